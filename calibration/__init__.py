@@ -1,0 +1,1 @@
+"""Calibration: record the walk-in experiment and fit the sound model A(d) = A0 exp(-alpha d) + Ae."""

@@ -1,0 +1,91 @@
+"""Backend registry: configuration names -> driver classes, imported only when chosen.
+
+A backend is registered as ``"module:Class"`` strings, never as an imported class, so choosing
+``sim`` never imports ``serial`` or ``sounddevice``. Each backend may also name a light config
+dataclass (``"module:ConfigClass"``, a module that imports no hardware library) so backend keys
+are validated when the configuration is loaded, before any device is touched.
+
+A backend class implements ``from_config(config, context) -> instance``; ``context`` is a
+``BackendContext`` carrying what several backends share (the clock, the simulated world, where
+the robot's pose comes from).
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+from robot_runtime.errors import BackendNotFoundError, MissingDependencyError
+
+
+@dataclass(frozen=True)
+class BackendEntry:
+    target: str  # "package.module:Class"
+    config: str | None = None  # "package.module:ConfigDataclass" (must not import hardware libs)
+    summary: str = ""
+    extra: str | None = None  # what to install if the import fails
+
+
+BACKENDS: dict[str, dict[str, BackendEntry]] = {
+    "microphone": {
+        "sim": BackendEntry("drivers.sim.microphone:SimMicrophone", "drivers.sim.config:SimMicrophoneConfig",
+                            "samples the simulated sound field at the robot's position"),
+        "sounddevice": BackendEntry("drivers.audio.microphone:SoundDeviceMicrophone",
+                                    "drivers.audio.config:MicrophoneConfig",
+                                    "RMS level of a real microphone through PortAudio",
+                                    "sounddevice (pip) and libportaudio2 (apt)"),
+    },
+    "speaker": {
+        "sim": BackendEntry("drivers.sim.speaker:SimSpeaker", "drivers.sim.config:SimSpeakerConfig",
+                            "its volume scales the simulated sound field"),
+        "sounddevice": BackendEntry("drivers.audio.speaker:SoundDeviceSpeaker",
+                                    "drivers.audio.config:SpeakerConfig",
+                                    "white noise on a real output through PortAudio",
+                                    "sounddevice (pip) and libportaudio2 (apt)"),
+    },
+    "base": {
+        "sim": BackendEntry("drivers.sim.base:SimBase", "drivers.sim.config:SimBaseConfig",
+                            "unicycle kinematics with a bumper at the simulated walls"),
+        "kobuki": BackendEntry("drivers.kobuki.driver:KobukiBase", "drivers.kobuki.config:KobukiConfig",
+                               "a TurtleBot2 Kobuki base over its USB serial link",
+                               "pyserial (pip)"),
+    },
+}
+
+
+def _import(target: str, what: str, extra: str | None) -> Any:
+    module_name, _, attr = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        hint = f"; install {extra}" if extra else ""
+        raise MissingDependencyError(f"cannot load the {what} ({err}){hint}") from err
+    return getattr(module, attr)
+
+
+def entry(role: str, name: str, *, source: str | None = None, key: str | None = None) -> BackendEntry:
+    known = BACKENDS.get(role, {})
+    if name not in known:
+        close = difflib.get_close_matches(name, list(known), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise BackendNotFoundError(
+            f"unknown {role} backend {name!r}{hint}; choose one of {', '.join(sorted(known))}",
+            source=source, key=key)
+    return known[name]
+
+
+def config_class(role: str, name: str, **where) -> type | None:
+    e = entry(role, name, **where)
+    return _import(e.config, f"{role} backend {name!r} settings", e.extra) if e.config else None
+
+
+def backend_class(role: str, name: str) -> type:
+    e = entry(role, name)
+    return _import(e.target, f"{role} backend {name!r}", e.extra)
+
+
+def create(role: str, name: str, config: Any, context: Any) -> Any:
+    """Import the chosen backend and build it from its validated config."""
+    return backend_class(role, name).from_config(config, context)

@@ -1,0 +1,47 @@
+"""The chemotaxis decision rules of PAPER.md as pure arithmetic: the one source of the algorithm.
+
+These functions are the controller's logic. They work unchanged on Python floats, NumPy scalars
+and NumPy arrays, and they use only arithmetic and comparisons so Numba can compile them as they
+are (``numba.njit(turn_probability)``): the swarm simulator's compiled kernel and the robot's
+controller call the same code, so the two can never drift apart.
+
+Selections are written as ``flag * a + (1 - flag) * b`` rather than ``1 + flag * (a - 1)`` so that
+the selected value is exactly ``a`` (P is exactly P_b * M, not P_b * (1 + (M - 1))).
+"""
+
+from __future__ import annotations
+
+import math
+
+TWO_PI = 2.0 * math.pi
+
+
+def block_gradient(new_mean, previous_mean):
+    """Sign of the change between two block means: +1 rising, -1 falling, 0 equal or unknown.
+
+    A NaN previous mean (fewer than two blocks so far) compares false both ways and gives 0.
+    """
+    return (new_mean > previous_mean) * 1 - (new_mean < previous_mean) * 1
+
+
+def turn_probability(filtered_level, threshold_level, gradient, p_base, multiplier_m, divisor_d):
+    """P = P_b, or below the threshold P_b * M when falling and P_b / D when rising.
+
+    A NaN filtered level (no block completed yet) compares false and gives P_b.
+    """
+    below = filtered_level < threshold_level
+    falling = below * (gradient < 0)
+    rising = below * (gradient > 0)
+    factor = falling * multiplier_m + (1 - falling) * 1.0
+    divisor = rising * divisor_d + (1 - rising) * 1.0
+    return p_base * factor / divisor
+
+
+def turn_angle(standard_normal, mean_rad, std_rad):
+    """A random turn relative to the heading: Normal(mean, std) from one standard normal draw."""
+    return mean_rad + std_rad * standard_normal
+
+
+def wrap_angle(angle_rad):
+    """Wrap to [-pi, pi): the rotation that reaches the same heading the shorter way."""
+    return (angle_rad + math.pi) % TWO_PI - math.pi

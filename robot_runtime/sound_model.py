@@ -1,0 +1,54 @@
+"""The nest's sound field: mean level A(d) = A0 exp(-alpha d) + Ae and its multiplicative noise.
+
+Units: a linear microphone level (the RMS of the samples on the robot's own scale), not dB.
+All functions accept scalars or NumPy arrays. The speaker volume scales the source term only;
+ambient noise Ae is there whether the nest plays or not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_runtime.errors import ConfigError
+from robot_runtime.schema import spec
+
+
+@dataclass(frozen=True)
+class SoundModel:
+    """Parameters of the fitted sound model (defaults: the paper's TurtleBot2 fit)."""
+
+    A0: float = spec(140.5193, gt=0, doc="source level above ambient at the speaker (level units)")
+    alpha_per_m: float = spec(0.1193, gt=0, doc="attenuation rate (1/m)")
+    Ae: float = spec(48.1824, ge=0, doc="ambient level far from the nest (level units)")
+    sigma: float = spec(0.06, ge=0, lt=1, doc="relative noise: std/mean of one sample")
+
+    def level(self, distance_m, volume=1.0):
+        """Mean level at ``distance_m`` metres with the speaker at ``volume`` (0..1)."""
+        return volume * self.A0 * np.exp(-self.alpha_per_m * np.asarray(distance_m, float)) + self.Ae
+
+    def distance(self, level):
+        """Inverse of ``level``: d = -ln((A - Ae) / A0) / alpha.
+
+        Levels at or below ambient have no finite distance and give ``inf``; levels above A(0)
+        give a negative distance (the sample was louder than the model's source).
+        """
+        excess = np.asarray(level, float) - self.Ae
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = -np.log(excess / self.A0) / self.alpha_per_m
+        return np.where(excess > 0, d, np.inf)
+
+    def threshold(self, work_area_radius_m: float) -> float:
+        """A_th = A(d_c): the level at the edge of the work area."""
+        return float(self.level(work_area_radius_m))
+
+    def sample(self, distance_m, rng: np.random.Generator, volume=1.0):
+        """Noisy samples A_i = A(d) (1 - e), e ~ Normal(0, sigma), one per distance given."""
+        mean = self.level(distance_m, volume)
+        return mean * (1.0 - self.sigma * rng.standard_normal(np.shape(mean)))
+
+    def validate(self) -> None:
+        if not math.isfinite(self.A0 + self.alpha_per_m + self.Ae + self.sigma):
+            raise ConfigError("sound model parameters must be finite numbers")
