@@ -1,0 +1,68 @@
+"""The ``robot-runtime`` command line: one entry point, one module per group of subcommands.
+
+Each module listed in ``COMMAND_MODULES`` exposes ``register(subparsers)``, adding its
+subcommands with ``parser.set_defaults(func=handler)``; a handler takes the parsed arguments and
+returns the exit status. Modules are imported when the CLI starts, so they must import their
+heavy libraries (serial, sounddevice, rerun, dask) inside the handlers, not at the top.
+
+Exit status: 0 success, 1 runtime failure, 2 bad configuration or usage, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from robot_runtime.errors import ConfigError, MissingDependencyError, RobotRuntimeError
+
+COMMAND_MODULES = [
+    "robot_runtime.cli_run",
+]
+
+EPILOG = """\
+examples:
+  robot-runtime run                         simulated explorer near a simulated nest (configs/sim.yaml)
+  robot-runtime run --duration 600 --seed 1 --log run.csv
+  robot-runtime run --config configs/turtlebot2.yaml      the real explorer robot
+  robot-runtime nest --config configs/nest.yaml           the real nest robot (speaker on)
+  robot-runtime COMMAND --help              details of one command
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="robot-runtime",
+        description="Chemotaxis virtual fence for TurtleBot2 swarms: a nest robot plays white noise, "
+                    "explorers climb its sound gradient and stay near it without any fence.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as err:
+        print(f"robot-runtime: configuration error: {err}", file=sys.stderr)
+        return 2
+    except MissingDependencyError as err:
+        print(f"robot-runtime: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robot-runtime: interrupted", file=sys.stderr)
+        return 130
+    except RobotRuntimeError as err:
+        print(f"robot-runtime: {err}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
