@@ -1,0 +1,72 @@
+"""What the control loop reports: one ``StepRecord`` per step, a ``RunInfo`` at the start.
+
+Observers (the CSV log, the rerun telemetry, the summary) implement ``RunObserver`` and receive
+these plain records; none of them can reach back into the loop, so a slow or failing observer
+cannot change what the robot does (the loop catches and reports observer errors).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+#: Columns of the per-step CSV log, in order (``StepRecord`` attribute names).
+CSV_COLUMNS = ("time_s", "x_m", "y_m", "heading_rad", "sample", "filtered", "gradient",
+               "probability", "action")
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    robot_name: str
+    role: str  # "explorer" or "nest"
+    dt_s: float
+    threshold_level: float
+    work_area_radius_m: float  # d_c (from the config, or the sound model's inverse of A_th)
+    nest_x_m: float = math.nan  # nest start in the robot's frame, when known
+    nest_y_m: float = math.nan
+    backends: dict = field(default_factory=dict)  # role -> backend name
+    config_source: str | None = None
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    step: int
+    time_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    sample: float  # NaN when no fresh sample this step
+    filtered: float  # NaN before the first block completes
+    gradient: int
+    probability: float
+    action: str  # "forward", "turning" or "stopped"
+    new_turn: bool = False
+    bumper: bool = False
+    cliff: bool = False
+    wheel_drop: bool = False
+    stale: bool = False
+    speed_m_s: float = 0.0
+    turn_rate_rad_s: float = 0.0
+    nest_x_m: float = math.nan
+    nest_y_m: float = math.nan
+    lateness_s: float = 0.0  # how late this step started against its deadline
+    overruns: int = 0  # total so far
+    events: tuple[str, ...] = ()  # text events of this step (bumper, safety stops, resumes)
+    extra: dict = field(default_factory=dict)  # backend telemetry (battery, link statistics)
+
+
+class RunObserver:
+    """Receives the run as it happens. All methods are optional."""
+
+    def on_start(self, info: RunInfo) -> None:
+        pass
+
+    def on_step(self, record: StepRecord) -> None:
+        pass
+
+    def on_finish(self, summary: dict) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
