@@ -45,3 +45,14 @@ def turn_angle(standard_normal, mean_rad, std_rad):
 def wrap_angle(angle_rad):
     """Wrap to [-pi, pi): the rotation that reaches the same heading the shorter way."""
     return (angle_rad + math.pi) % TWO_PI - math.pi
+
+
+def block_decision(new_mean, previous_mean, threshold_level, p_base, multiplier_m, divisor_d):
+    """What a completed block decides: (gradient against the previous block, held P).
+
+    The controller and the swarm kernel both call this when a block of samples completes, so the
+    order of the two rules (gradient first, then P from the new mean and that gradient) is written
+    once.
+    """
+    gradient = block_gradient(new_mean, previous_mean)
+    return gradient, turn_probability(new_mean, threshold_level, gradient, p_base, multiplier_m, divisor_d)

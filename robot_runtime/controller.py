@@ -127,11 +127,11 @@ class ChemotaxisController:
         block_completed = self._block_count == p.block_size
         if block_completed:
             mean = self._block_sum / p.block_size
-            self.gradient = rules.block_gradient(mean, self.previous_mean).astype(np.int8)
+            gradient, self.probability = rules.block_decision(
+                mean, self.previous_mean, p.threshold_level, p.p_base, p.multiplier_m, p.divisor_d)
+            self.gradient = gradient.astype(np.int8)
             self.previous_mean = mean
             self.filtered = mean
-            self.probability = rules.turn_probability(
-                mean, p.threshold_level, self.gradient, p.p_base, p.multiplier_m, p.divisor_d)
             self._block_sum = np.zeros(self.n)
             self._block_count = 0
 

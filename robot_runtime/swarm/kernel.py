@@ -1,0 +1,324 @@
+"""The compiled swarm path: the same rules as the controller, compiled with Numba, parallel over runs.
+
+The decision rules are not written here: ``chemotaxis_rules`` (block decision, turn angle, wrap)
+and ``walls`` (confine circle / rectangle) and ``world.separate_robots`` are compiled from their
+own source with ``compile_shared``. What this module adds is only what makes the loop fast while
+staying exact in distribution:
+
+- the block mean of 40 samples A_i (1 - e_i), e_i ~ N(0, sigma), is drawn as one Gaussian:
+  mean(A_i) - sigma * sqrt(sum A_i^2) / n * z (a sum of independent Gaussians is Gaussian);
+- within a block the turn probability P is constant, so the next turn step is drawn from the
+  geometric distribution instead of one uniform per step (the Bernoulli process of the
+  controller's ``u < P`` draws, sampled by its gaps); a new block redraws it (memoryless);
+- one SplitMix64 stream per run, seeded from the run's ``SeedSequence``, so a run gives the same
+  numbers alone or in any batch, on any thread or Dask worker.
+
+Only instant turns are compiled (the paper's reproduction setting); rotate mode runs on the plain
+path. ``tests/test_swarm_kernel.py`` checks this path against the plain controller path.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numba as nb
+import numpy as np
+
+from robot_runtime import chemotaxis_rules, walls
+from robot_runtime.swarm import world
+
+
+def compile_shared(module, names):
+    """Numba-compile functions of ``module`` from their own code, calls between them compiled too.
+
+    Each function is rebuilt over a copy of the module's globals in which the already compiled
+    functions replace the Python ones, so ``block_decision`` calling ``block_gradient`` compiles as
+    written; the source of the rules stays in one place.
+    """
+    scope = dict(vars(module))
+    out = {}
+    for name in names:
+        f = getattr(module, name)
+        g = types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__)
+        g.__qualname__ = f.__qualname__
+        g.__module__ = f.__module__
+        out[name] = scope[name] = nb.njit(cache=True)(g)
+    return out
+
+
+_rules = compile_shared(chemotaxis_rules, ["block_gradient", "turn_probability", "block_decision",
+                                           "turn_angle", "wrap_angle"])
+block_decision = _rules["block_decision"]
+turn_angle = _rules["turn_angle"]
+wrap_angle = _rules["wrap_angle"]
+_walls = compile_shared(walls, ["confine_circle", "confine_rectangle"])
+confine_circle = _walls["confine_circle"]
+confine_rectangle = _walls["confine_rectangle"]
+separate_robots = compile_shared(world, ["separate_robots"])["separate_robots"]
+
+# Float parameters (fp) and integer parameters (ip) of one configuration, by index.
+(DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
+ WX0, WY0, WX1, WY1, NEST_R, PAUSE) = range(22)
+N_FP = 22
+N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES = range(5)
+WALL_KINDS = {"none": 0, "circle": 1, "rectangle": 2}
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11, _ONE = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11), np.uint64(1)
+_NEVER = 1 << 60
+
+
+@nb.njit(cache=True, inline="always")
+def _next_u64(state):
+    s = state[0] + _GOLDEN
+    state[0] = s
+    z = (s ^ (s >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@nb.njit(cache=True, inline="always")
+def _uniform(state):
+    """Uniform on (0, 1]."""
+    return ((_next_u64(state) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(cache=True)
+def _normal(state):
+    return math.sqrt(-2.0 * math.log(_uniform(state))) * math.cos(2.0 * math.pi * _uniform(state))
+
+
+@nb.njit(cache=True)
+def _geometric(state, p):
+    """Trials up to and including the first success, success probability ``p`` per trial."""
+    if p >= 1.0:
+        return 1
+    if p <= 0.0:
+        return _NEVER
+    g = math.floor(math.log(_uniform(state)) / math.log1p(-p))
+    return _NEVER if g >= _NEVER else int(g) + 1
+
+
+@nb.njit(cache=True)
+def front_blocked_run(nx, ny, nh, x, y, nest_r, robot_r, pause):
+    """``nest.front_blocked`` for one nest and one run's robots (tested equal to it)."""
+    ch = math.cos(nh)
+    sh = math.sin(nh)
+    for i in range(x.shape[0]):
+        rx = x[i] - nx
+        ry = y[i] - ny
+        if rx * ch + ry * sh > 0.0 and math.hypot(rx, ry) - nest_r - robot_r < pause:
+            return True
+    return False
+
+
+@nb.njit(cache=True)
+def _run_one(x0, y0, h0, seed, track, fp, ip, edges, targ, cstart, citems, grid,
+             within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
+    n = x0.shape[0]
+    T = ip[N_STEPS]
+    B = ip[BLOCK]
+    dt = fp[DT]
+    step_len = fp[SPEED] * dt
+    E = edges.shape[0]
+    K = targ.shape[0]
+    L = track.shape[0]
+    r2 = fp[RADIUS] * fp[RADIUS]
+    # Locals, not fp[...] in the loops: the compiler cannot hoist loads from an array that may alias.
+    a0, alpha, ae, sigma = fp[A0], fp[ALPHA], fp[AE], fp[SIGMA]
+    thresh, pb, mm, dd = fp[THRESH], fp[PB], fp[MM], fp[DD]
+    turn_mean, turn_std, radius = fp[TURN_MEAN], fp[TURN_STD], fp[RADIUS]
+    wall_kind, robot_contact, nest_moves = ip[WALL_KIND], ip[ROBOT_CONTACT], ip[NEST_MOVES]
+    wcx, wcy, wr, wx0, wy0, wx1, wy1 = fp[WCX], fp[WCY], fp[WR], fp[WX0], fp[WY0], fp[WX1], fp[WY1]
+    nest_r, pause = fp[NEST_R], fp[PAUSE]
+    state = np.empty(1, np.uint64)
+    state[0] = seed
+    x = x0.copy()
+    y = y0.copy()
+    h = h0.copy()
+    c = np.cos(h)
+    s = np.sin(h)
+    prev = np.full(n, np.nan)
+    p = np.full(n, fp[PB])
+    next_turn = np.empty(n, np.int64)
+    for i in range(n):
+        next_turn[i] = -1 + _geometric(state, p[i])
+    sum_a = np.zeros(n)
+    sum_a2 = np.zeros(n)
+    contact = np.zeros(n, np.bool_)
+    hist = np.zeros(E + 1)
+    nk = 0
+    gx0, gy0, gcs, gnx, gny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
+    for step in range(T):
+        nxp = track[nk, 0]
+        nyp = track[nk, 1]
+        j = step % B
+        dsum = 0.0
+        for i in range(n):
+            dx = x[i] - nxp
+            dy = y[i] - nyp
+            d = math.sqrt(dx * dx + dy * dy)
+            a = a0 * math.exp(-alpha * d) + ae
+            sum_a[i] += a
+            sum_a2[i] += a * a
+            k = 0
+            while k < E and d >= edges[k]:
+                k += 1
+            hist[k] += 1.0
+            dsum += d
+        if j == 0:
+            mdist[step // B] = dsum / n
+        if rec_every > 0 and step % rec_every == 0:
+            f = step // rec_every
+            for i in range(n):
+                rec_xy[f, i, 0] = x[i]
+                rec_xy[f, i, 1] = y[i]
+                rec_h[f, i] = h[i]
+            rec_nest[f, 0] = nxp
+            rec_nest[f, 1] = nyp
+        if j == B - 1:
+            for i in range(n):
+                mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * _normal(state)
+                _, p[i] = block_decision(mean, prev[i], thresh, pb, mm, dd)
+                prev[i] = mean
+                sum_a[i] = 0.0
+                sum_a2[i] = 0.0
+                next_turn[i] = step - 1 + _geometric(state, p[i])
+        for i in range(n):
+            scheduled = next_turn[i] == step
+            if scheduled:
+                next_turn[i] = step + _geometric(state, p[i])
+            if scheduled or contact[i]:
+                h[i] += wrap_angle(turn_angle(_normal(state), turn_mean, turn_std))
+                c[i] = math.cos(h[i])
+                s[i] = math.sin(h[i])
+            else:
+                x[i] += step_len * c[i]
+                y[i] += step_len * s[i]
+            if wall_kind == 1:
+                x[i], y[i], contact[i] = confine_circle(x[i], y[i], wcx, wcy, wr, radius)
+            elif wall_kind == 2:
+                x[i], y[i], contact[i] = confine_rectangle(x[i], y[i], wx0, wy0, wx1, wy1, radius)
+            else:
+                contact[i] = False
+        if robot_contact:
+            separate_robots(x, y, contact, 2.0 * radius)
+        if nest_moves and nk < L - 1:
+            if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 2], x, y, nest_r,
+                                     radius, pause):
+                nk += 1
+        if K > 0:
+            for i in range(n):
+                cx = int(math.floor((x[i] - gx0) / gcs))
+                cy = int(math.floor((y[i] - gy0) / gcs))
+                if cx < 0 or cy < 0 or cx >= gnx or cy >= gny:
+                    continue
+                cell = cy * gnx + cx
+                for m in range(cstart[cell], cstart[cell + 1]):
+                    t = citems[m]
+                    if math.isinf(found[t]):
+                        ex = x[i] - targ[t, 0]
+                        ey = y[i] - targ[t, 1]
+                        if ex * ex + ey * ey <= r2:
+                            found[t] = (step + 1) * dt
+    total = 0.0
+    for k in range(E):
+        total += hist[k]
+        within[k] = total / T
+    nest_end[0] = track[nk, 0]
+    nest_end[1] = track[nk, 1]
+
+
+@nb.njit(cache=True, parallel=True)
+def _run_batch(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid,
+               within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
+    for r in nb.prange(x0.shape[0]):
+        _run_one(x0[r], y0[r], h0[r], seeds[r], track, fp, ip, edges, targ[r], cstart[r], citems[r], grid,
+                 within[r], found[r], mdist[r], nest_end[r], rec_every, rec_xy, rec_h, rec_nest)
+
+
+def _params(cfg: world.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
+    c, rb, sm, w = cfg.control, cfg.robots, cfg.sound_model, cfg.wall
+    fp = np.zeros(N_FP)
+    fp[[DT, SPEED, RADIUS, THRESH, PB, MM, DD]] = (c.dt_s, rb.speed_m_s, rb.radius_m, cfg.threshold, c.p_base,
+                                                  c.multiplier_m, c.divisor_d)
+    fp[[SIGMA, A0, ALPHA, AE]] = sm.sigma, sm.A0, sm.alpha_per_m, sm.Ae
+    params = cfg.controller_params()
+    fp[[TURN_MEAN, TURN_STD]] = params.turn_mean_rad, params.turn_std_rad
+    fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center, w.radius_m, *w.min_xy, *w.max_xy)
+    fp[[NEST_R, PAUSE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m
+    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving)],
+                  dtype=np.int64)
+    return fp, ip
+
+
+def target_grid(targets: np.ndarray, radius_m: float, cell_m: float = 1.0):
+    """Per-run cell lists (CSR) of the targets whose detection disc touches each cell."""
+    R, K = targets.shape[:2]
+    if K == 0:
+        return (np.zeros((R, 2), np.int64), np.zeros((R, 1), np.int64), np.array([0.0, 0.0, 1.0, 0.0, 0.0]))
+    lo = targets.reshape(-1, 2).min(axis=0) - radius_m - cell_m
+    hi = targets.reshape(-1, 2).max(axis=0) + radius_m + cell_m
+    nx, ny = (int(v) for v in np.ceil((hi - lo) / cell_m))
+    ix0 = np.floor((targets[..., 0] - radius_m - lo[0]) / cell_m).astype(np.int64)
+    ix1 = np.floor((targets[..., 0] + radius_m - lo[0]) / cell_m).astype(np.int64)
+    iy0 = np.floor((targets[..., 1] - radius_m - lo[1]) / cell_m).astype(np.int64)
+    iy1 = np.floor((targets[..., 1] + radius_m - lo[1]) / cell_m).astype(np.int64)
+    starts, items = [], []
+    for r in range(R):
+        cells, ids = [], []
+        for t in range(K):
+            for cx in range(ix0[r, t], ix1[r, t] + 1):
+                for cy in range(iy0[r, t], iy1[r, t] + 1):
+                    cells.append(cy * nx + cx)
+                    ids.append(t)
+        cells, ids = np.array(cells, np.int64), np.array(ids, np.int64)
+        order = np.argsort(cells, kind="stable")
+        counts = np.bincount(cells, minlength=nx * ny)
+        starts.append(np.concatenate([[0], np.cumsum(counts)]))
+        items.append(ids[order])
+    width = max(len(i) for i in items)
+    items = np.array([np.pad(i, (0, width - len(i))) for i in items])
+    return np.array(starts), items, np.array([lo[0], lo[1], cell_m, nx, ny], float)
+
+
+def _run(cfg, seed, config_index, reps, rec_every=0):
+    if cfg.control.turn_mode != "instant":
+        raise world.ConfigError("the compiled engine supports instant turns only")
+    reps = np.asarray(reps, np.int64)
+    R, N, K = len(reps), cfg.robots.count, cfg.targets.count
+    init = world.initial_state(cfg, seed, config_index, reps)
+    seeds = np.array([world.run_seed(seed, config_index, r, world.KERNEL).generate_state(1, np.uint64)[0]
+                      for r in reps], dtype=np.uint64)
+    fp, ip = _params(cfg)
+    T, B = cfg.n_steps, cfg.control.block_size
+    track = world.nest_track(cfg)
+    edges = np.asarray(cfg.distances_m, float)
+    cstart, citems, grid = target_grid(init.targets, cfg.robots.radius_m)
+    within = np.zeros((R, len(edges)))
+    found = np.full((R, K), np.inf)
+    mdist = np.zeros((R, (T + B - 1) // B))
+    nest_end = np.zeros((R, 2))
+    frames = (T + rec_every - 1) // rec_every if rec_every else 0
+    rec_xy, rec_h, rec_nest = np.zeros((frames, N, 2)), np.zeros((frames, N)), np.zeros((frames, 2))
+    _run_batch(init.x, init.y, init.heading, seeds, track, fp, ip, edges, init.targets, cstart, citems, grid,
+               within, found, mdist, nest_end, int(rec_every), rec_xy, rec_h, rec_nest)
+    results = world.RunResults(within, found, mdist, nest_end, reps)
+    recording = None
+    if rec_every:
+        recording = world.Recording(np.arange(frames) * rec_every * cfg.control.dt_s, rec_xy, rec_h, rec_nest,
+                                    cfg.control.work_area_radius_m, init.targets[0] if K else None,
+                                    found[0] if K else None)
+    return results, recording
+
+
+def simulate_compiled(cfg: world.SwarmConfig, seed: int, config_index: int, reps) -> world.RunResults:
+    return _run(cfg, seed, config_index, reps)[0]
+
+
+def record_compiled(cfg: world.SwarmConfig, seed: int, config_index: int, rep: int,
+                    every_n_steps: int = 40) -> world.Recording:
+    return _run(cfg, seed, config_index, [rep], rec_every=max(1, int(every_n_steps)))[1]

@@ -1,0 +1,374 @@
+"""The batched swarm world: configuration, seeds, initial state and the plain step-by-step path.
+
+One ``SwarmConfig`` describes one configuration (robots, controller, nest, wall, targets, sound
+model). A batch of runs of one configuration is advanced together: the plain path drives every
+robot of every repetition with one ``ChemotaxisController`` (one random generator per run), the
+compiled path (``kernel``) does the same arithmetic with the same rule functions. Both paths start
+from the same initial state and report the same ``RunResults``.
+
+Seeds: run ``rep`` of configuration ``config_index`` under master seed ``seed`` uses
+``SeedSequence(seed, spawn_key=(config_index, rep, purpose))``, so any run can be replayed alone
+and chunks can run anywhere (in-process, Dask) with identical numbers.
+
+Order of one control step (both paths): sense (sound sample and statistics at the current
+positions), decide (controller), move (turn, then drive), walls and robot contact (contact flags
+feed the next step's decision, like a bumper), nest (pauses while a robot is in front of it),
+targets (found when a robot's centre is within one robot radius; removed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robot_runtime.controller import ChemotaxisController, ControllerParams
+from robot_runtime.errors import ConfigError
+from robot_runtime.nest import NestPath, front_blocked
+from robot_runtime.schema import build, spec
+from robot_runtime.sound_model import SoundModel
+from robot_runtime.walls import Wall
+
+INIT, CONTROLLER, SOUND, KERNEL = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class RobotsConfig:
+    count: int = spec(10, ge=1, doc="exploration robots per run")
+    radius_m: float = spec(0.176, gt=0, doc="body radius (also the target detection radius)")
+    speed_m_s: float = spec(0.605, gt=0, doc="forward speed v_r")
+    start_min_m: float = spec(0.5, ge=0, doc="start: uniform over the annulus from this distance ...")
+    start_max_m: float = spec(3.0, gt=0, doc="... to this distance from the nest, random headings")
+    contact: bool = spec(False, doc="robot-robot contact: overlaps are separated, both robots turn")
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    dt_s: float = spec(0.025, gt=0, doc="control period (40 Hz)")
+    block_size: int = spec(40, ge=1, doc="samples per held block mean")
+    p_base: float = spec(0.0025, ge=0, le=1, doc="base turn probability per step P_b")
+    multiplier_m: float = spec(10.0, gt=0, doc="M: P = P_b * M below threshold when falling")
+    divisor_d: float = spec(1000.0, gt=0, doc="D: P = P_b / D below threshold when rising")
+    work_area_radius_m: float = spec(10.0, ge=0, doc="d_c; the threshold is A(d_c)")
+    threshold_level: float | None = spec(None, doc="A_th directly (overrides d_c for the threshold)")
+    turn_mode: str = spec("instant", choices=("instant", "rotate"), doc="instant (paper) or rotate in place")
+    turn_rate_rad_s: float = spec(math.pi, gt=0, doc="rotation rate in rotate mode")
+
+
+@dataclass(frozen=True)
+class NestConfig:
+    path: str = spec("stationary", choices=("stationary", "line", "sweep"), doc="the nest's path")
+    position: tuple[float, float] = spec((0.0, 0.0), doc="stationary position / start of the line")
+    speed_fraction: float = spec(0.0, ge=0, doc="v_n: nest speed as a fraction of v_r")
+    line_length_m: float = spec(100.0, ge=0, doc="length of the straight line")
+    line_heading_deg: float = spec(0.0, doc="direction of the straight line")
+    area_min: tuple[float, float] = spec((0.0, 0.0), doc="sweep area lower-left corner")
+    area_max: tuple[float, float] = spec((100.0, 100.0), doc="sweep area upper-right corner")
+    radius_m: float = spec(0.176, ge=0, doc="the nest robot's body radius")
+    pause_distance_m: float = spec(0.1, ge=0, doc="d_n: pause while a robot is this close to the front")
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    kind: str = spec("none", choices=("none", "circle", "rectangle"), doc="physical wall")
+    center: tuple[float, float] = spec((0.0, 0.0), doc="circle centre")
+    radius_m: float = spec(14.0, gt=0, doc="circle radius")
+    min_xy: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner")
+    max_xy: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner")
+
+    def wall(self) -> Wall:
+        return Wall(self.kind, self.center, self.radius_m, self.min_xy, self.max_xy)
+
+
+@dataclass(frozen=True)
+class TargetsConfig:
+    count: int = spec(0, ge=0, doc="targets placed uniformly over the area")
+    area: str = spec("circle", choices=("circle", "rectangle"), doc="search area shape")
+    center: tuple[float, float] = spec((0.0, 0.0), doc="circle centre")
+    radius_m: float = spec(14.0, gt=0, doc="circle radius")
+    min_xy: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner")
+    max_xy: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner")
+
+
+@dataclass(frozen=True)
+class SwarmConfig:
+    """One configuration of the swarm world."""
+
+    duration_s: float | None = spec(None, doc="simulated time; empty: until a moving nest ends its path")
+    engine: str = spec("auto", choices=("auto", "compiled", "plain"),
+                       doc="compiled kernel, plain controller steps, or auto (compiled for instant turns)")
+    distances_m: tuple[float, ...] = spec((6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0),
+                                          doc="d_r values of the containment statistic")
+    robots: RobotsConfig = field(default_factory=RobotsConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    nest: NestConfig = field(default_factory=NestConfig)
+    wall: WallConfig = field(default_factory=WallConfig)
+    targets: TargetsConfig = field(default_factory=TargetsConfig)
+    sound_model: SoundModel = field(default_factory=SoundModel)
+
+    def validate(self) -> None:
+        if self.robots.start_max_m < self.robots.start_min_m:
+            raise ConfigError("robots.start_max_m must be >= robots.start_min_m")
+        if self.duration_s is None and not self.nest_moving:
+            raise ConfigError("duration_s is required unless the nest moves along a path")
+        if self.duration_s is not None and self.duration_s <= 0:
+            raise ConfigError(f"duration_s must be > 0, got {self.duration_s}")
+        if list(self.distances_m) != sorted(self.distances_m) or not self.distances_m:
+            raise ConfigError("distances_m must be a non-empty increasing list")
+        if self.engine == "compiled" and self.control.turn_mode != "instant":
+            raise ConfigError("the compiled engine supports instant turns only; use engine: plain for rotate")
+
+    @property
+    def nest_moving(self) -> bool:
+        return self.nest.path != "stationary" and self.nest.speed_fraction > 0
+
+    @property
+    def nest_speed_m_s(self) -> float:
+        return self.nest.speed_fraction * self.robots.speed_m_s if self.nest.path != "stationary" else 0.0
+
+    def nest_path(self) -> NestPath:
+        n = self.nest
+        if n.path == "line":
+            return NestPath.line(n.position, math.radians(n.line_heading_deg), n.line_length_m)
+        if n.path == "sweep":
+            length = (self.duration_s or 0.0) * self.nest_speed_m_s + 1.0
+            return NestPath.sweep(n.area_min, n.area_max, self.control.work_area_radius_m, length)
+        return NestPath.stationary(n.position)
+
+    @property
+    def n_steps(self) -> int:
+        duration = self.duration_s
+        if duration is None:
+            duration = self.nest_path().length_m / self.nest_speed_m_s
+        return max(1, int(round(duration / self.control.dt_s)))
+
+    @property
+    def threshold(self) -> float:
+        c = self.control
+        return c.threshold_level if c.threshold_level is not None else self.sound_model.threshold(
+            c.work_area_radius_m)
+
+    @property
+    def use_kernel(self) -> bool:
+        return self.engine == "compiled" or (self.engine == "auto" and self.control.turn_mode == "instant")
+
+    def controller_params(self) -> ControllerParams:
+        c = self.control
+        return ControllerParams(speed_m_s=self.robots.speed_m_s, threshold_level=self.threshold, dt_s=c.dt_s,
+                                block_size=c.block_size, p_base=c.p_base, multiplier_m=c.multiplier_m,
+                                divisor_d=c.divisor_d, turn_mode=c.turn_mode,
+                                turn_rate_rad_s=c.turn_rate_rad_s)
+
+
+def load_config(data: dict | None, source: str | None = None) -> SwarmConfig:
+    return build(SwarmConfig, data, source=source)
+
+
+def run_seed(seed: int, config_index: int, rep: int, purpose: int) -> np.random.SeedSequence:
+    """The seed of one purpose (INIT, CONTROLLER, SOUND, KERNEL) of one run."""
+    return np.random.SeedSequence(int(seed), spawn_key=(int(config_index), int(rep), int(purpose)))
+
+
+@dataclass
+class InitialState:
+    """Start of a batch of R runs: robots (R, N), targets (R, K, 2)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    targets: np.ndarray
+
+
+def initial_state(cfg: SwarmConfig, seed: int, config_index: int, reps) -> InitialState:
+    """Robots uniform over the start annulus around the nest, random headings; targets uniform."""
+    reps = list(reps)
+    n, k = cfg.robots.count, cfg.targets.count
+    path = cfg.nest_path()
+    nx, ny, _ = path.position(0.0)
+    xs, ys, hs, ts = [], [], [], []
+    for rep in reps:
+        rng = np.random.Generator(np.random.PCG64(run_seed(seed, config_index, rep, INIT)))
+        r0, r1 = cfg.robots.start_min_m, cfg.robots.start_max_m
+        r = np.sqrt(rng.uniform(r0 * r0, r1 * r1, n))
+        a = rng.uniform(0.0, 2.0 * math.pi, n)
+        x, y = float(nx) + r * np.cos(a), float(ny) + r * np.sin(a)
+        x, y, _ = cfg.wall.wall().confine(x, y, cfg.robots.radius_m)
+        xs.append(x)
+        ys.append(y)
+        hs.append(rng.uniform(-math.pi, math.pi, n))
+        ts.append(_place_targets(cfg.targets, rng))
+    shape = (len(reps), n)
+    return InitialState(np.array(xs, float).reshape(shape), np.array(ys, float).reshape(shape),
+                        np.array(hs, float).reshape(shape), np.array(ts, float).reshape(len(reps), k, 2))
+
+
+def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
+    if t.area == "circle":
+        r = t.radius_m * np.sqrt(rng.random(t.count))
+        a = rng.uniform(0.0, 2.0 * math.pi, t.count)
+        return np.column_stack([t.center[0] + r * np.cos(a), t.center[1] + r * np.sin(a)])
+    lo, hi = np.asarray(t.min_xy, float), np.asarray(t.max_xy, float)
+    return lo + (hi - lo) * rng.random((t.count, 2))
+
+
+def nest_track(cfg: SwarmConfig) -> np.ndarray:
+    """(L, 3) nest poses after 0, 1, ... steps of unpaused motion (one row for a still nest).
+
+    A paused nest keeps its step count, so every nest of a batch is a row of this table.
+    """
+    path = cfg.nest_path()
+    if not cfg.nest_moving:
+        x, y, h = path.position(0.0)
+        return np.array([[float(x), float(y), float(h)]])
+    advance = cfg.nest_speed_m_s * cfg.control.dt_s
+    steps = min(cfg.n_steps, int(math.ceil(path.length_m / advance)))
+    x, y, h = path.position(np.arange(steps + 1) * advance)
+    return np.column_stack([x, y, h])
+
+
+def separate_robots(x, y, contact, min_gap_m):
+    """Robot-robot contact for one run: push overlapping pairs apart and flag both as in contact.
+
+    Plain loops over 1-D arrays, so the compiled kernel compiles this very function.
+    """
+    n = x.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[j] - x[i]
+            dy = y[j] - y[i]
+            d2 = dx * dx + dy * dy
+            if d2 < min_gap_m * min_gap_m:
+                d = math.sqrt(d2)
+                if d < 1e-12:
+                    dx, dy, d = 1.0, 0.0, 1.0
+                push = 0.5 * (min_gap_m - d) / d
+                x[i] -= dx * push
+                y[i] -= dy * push
+                x[j] += dx * push
+                y[j] += dy * push
+                contact[i] = True
+                contact[j] = True
+
+
+@dataclass
+class RunResults:
+    """What a batch of R runs reports.
+
+    ``within`` (R, len(distances_m)): time-averaged robots within each d_r of the nest;
+    ``found_time_s`` (R, K): when each target was found (inf if never);
+    ``mean_distance`` (R, S): mean robot distance from the nest sampled every block;
+    ``nest_end`` (R, 2): where each nest ended; ``reps``: the repetition numbers.
+    """
+
+    within: np.ndarray
+    found_time_s: np.ndarray
+    mean_distance: np.ndarray
+    nest_end: np.ndarray
+    reps: np.ndarray
+
+    @staticmethod
+    def concat(parts: list[RunResults]) -> RunResults:
+        return RunResults(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                            ("within", "found_time_s", "mean_distance", "nest_end", "reps")))
+
+
+@dataclass
+class Recording:
+    """One run's trajectory in the arrays the telemetry logger takes."""
+
+    times_s: np.ndarray
+    robots_xy: np.ndarray
+    robots_heading: np.ndarray
+    nest_xy: np.ndarray
+    work_area_radius_m: float
+    targets_xy: np.ndarray | None
+    target_found_time_s: np.ndarray | None
+
+    def as_kwargs(self) -> dict:
+        return dict(times_s=self.times_s, robots_xy=self.robots_xy, robots_heading=self.robots_heading,
+                    nest_xy=self.nest_xy, work_area_radius_m=self.work_area_radius_m,
+                    targets_xy=self.targets_xy, target_found_time_s=self.target_found_time_s)
+
+
+def simulate(cfg: SwarmConfig, seed: int, config_index: int, reps) -> RunResults:
+    """Run repetitions ``reps`` of one configuration with the engine the config asks for."""
+    reps = np.asarray(list(reps), dtype=np.int64)
+    if cfg.use_kernel:
+        from robot_runtime.swarm import kernel
+        return kernel.simulate_compiled(cfg, seed, config_index, reps)
+    return simulate_plain(cfg, seed, config_index, reps)
+
+
+def record_run(cfg: SwarmConfig, seed: int, config_index: int, rep: int,
+               every_n_steps: int = 40) -> Recording:
+    """Replay one run alone and record it every ``every_n_steps`` steps (same engine as ``simulate``)."""
+    if cfg.use_kernel:
+        from robot_runtime.swarm import kernel
+        return kernel.record_compiled(cfg, seed, config_index, rep, every_n_steps)
+    rec: dict = {}
+    simulate_plain(cfg, seed, config_index, np.array([rep]), record_every=every_n_steps, recording=rec)
+    return rec["recording"]
+
+
+def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_every: int = 0,
+                   recording: dict | None = None) -> RunResults:
+    """The reference path: every step through ``ChemotaxisController`` and the shared world code."""
+    reps = np.asarray(list(reps), dtype=np.int64)
+    R, N, K = len(reps), cfg.robots.count, cfg.targets.count
+    c, rb = cfg.control, cfg.robots
+    init = initial_state(cfg, seed, config_index, reps)
+    x, y, heading = init.x.copy(), init.y.copy(), init.heading.copy()
+    gens = [np.random.Generator(np.random.PCG64(run_seed(seed, config_index, r, CONTROLLER))) for r in reps]
+    sound_gens = [np.random.Generator(np.random.PCG64(run_seed(seed, config_index, r, SOUND))) for r in reps]
+    controller = ChemotaxisController(cfg.controller_params(), R * N, rng=gens)
+    wall = cfg.wall.wall()
+    track = nest_track(cfg)
+    nest_k = np.zeros(R, dtype=np.int64)
+    edges = np.asarray(cfg.distances_m, float)
+    within = np.zeros((R, len(edges)))
+    found = np.full((R, K), np.inf)
+    T, B = cfg.n_steps, c.block_size
+    mean_distance = np.zeros((R, (T + B - 1) // B))
+    contact = np.zeros((R, N), dtype=bool)
+    frames = []
+    for step in range(T):
+        nest = track[nest_k]
+        d = np.hypot(x - nest[:, :1], y - nest[:, 1:2])
+        within += (d[:, :, None] < edges).sum(axis=1)
+        if step % B == 0:
+            mean_distance[:, step // B] = d.mean(axis=1)
+        if record_every and step % record_every == 0:
+            frames.append((step * c.dt_s, x[0].copy(), y[0].copy(), heading[0].copy(), nest[0, :2].copy()))
+        levels = np.concatenate([cfg.sound_model.sample(d[i], g) for i, g in enumerate(sound_gens)])
+        out = controller.update(levels, contact.ravel())
+        heading = heading + out.turn_rate.reshape(R, N) * c.dt_s
+        speed = out.forward_speed.reshape(R, N)
+        x = x + speed * np.cos(heading) * c.dt_s
+        y = y + speed * np.sin(heading) * c.dt_s
+        x, y, contact = wall.confine(x, y, rb.radius_m)
+        contact = np.array(contact, dtype=bool).reshape(R, N)
+        if rb.contact:
+            for i in range(R):
+                separate_robots(x[i], y[i], contact[i], 2.0 * rb.radius_m)
+        if len(track) > 1:
+            nest = track[nest_k]
+            blocked = front_blocked(nest[:, :2], nest[:, 2], np.stack([x, y], axis=-1), cfg.nest.radius_m,
+                                    rb.radius_m, cfg.nest.pause_distance_m)
+            nest_k = np.minimum(nest_k + ~blocked, len(track) - 1)
+        if K:
+            t = init.targets
+            dist2 = (x[:, :, None] - t[:, None, :, 0]) ** 2 + (y[:, :, None] - t[:, None, :, 1]) ** 2
+            hit = (dist2 <= rb.radius_m ** 2).any(axis=1) & np.isinf(found)
+            found[hit] = (step + 1) * c.dt_s
+    if recording is not None:
+        recording["recording"] = _recording_from_frames(cfg, frames, init, found)
+    return RunResults(within / T, found, mean_distance, track[nest_k][:, :2], reps)
+
+
+def _recording_from_frames(cfg, frames, init, found) -> Recording:
+    times = np.array([f[0] for f in frames])
+    xy = np.stack([np.column_stack([f[1], f[2]]) for f in frames])
+    return Recording(times, xy, np.stack([f[3] for f in frames]), np.stack([f[4] for f in frames]),
+                     cfg.control.work_area_radius_m, init.targets[0] if cfg.targets.count else None,
+                     found[0] if cfg.targets.count else None)
