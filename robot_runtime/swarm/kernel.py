@@ -61,7 +61,7 @@ separate_robots = compile_shared(world, ["separate_robots"])["separate_robots"]
 (DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
  WX0, WY0, WX1, WY1, NEST_R, PAUSE) = range(22)
 N_FP = 22
-N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES = range(5)
+N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR = range(6)
 WALL_KINDS = {"none": 0, "circle": 1, "rectangle": 2}
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -72,33 +72,33 @@ _NEVER = 1 << 60
 
 
 @nb.njit(cache=True, inline="always")
-def _next_u64(state):
-    s = state[0] + _GOLDEN
-    state[0] = s
+def _next_u64(state, i):
+    s = state[i] + _GOLDEN
+    state[i] = s
     z = (s ^ (s >> _S30)) * _MIX1
     z = (z ^ (z >> _S27)) * _MIX2
     return z ^ (z >> _S31)
 
 
 @nb.njit(cache=True, inline="always")
-def _uniform(state):
-    """Uniform on (0, 1]."""
-    return ((_next_u64(state) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
+def _uniform(state, i):
+    """Uniform on (0, 1] from stream ``i``."""
+    return ((_next_u64(state, i) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
 
 
 @nb.njit(cache=True)
-def _normal(state):
-    return math.sqrt(-2.0 * math.log(_uniform(state))) * math.cos(2.0 * math.pi * _uniform(state))
+def _normal(state, i):
+    return math.sqrt(-2.0 * math.log(_uniform(state, i))) * math.cos(2.0 * math.pi * _uniform(state, i))
 
 
 @nb.njit(cache=True)
-def _geometric(state, p):
+def _geometric(state, i, p):
     """Trials up to and including the first success, success probability ``p`` per trial."""
     if p >= 1.0:
         return 1
     if p <= 0.0:
         return _NEVER
-    g = math.floor(math.log(_uniform(state)) / math.log1p(-p))
+    g = math.floor(math.log(_uniform(state, i)) / math.log1p(-p))
     return _NEVER if g >= _NEVER else int(g) + 1
 
 
@@ -115,27 +115,40 @@ def front_blocked_run(nx, ny, nh, x, y, nest_r, robot_r, pause):
     return False
 
 
+@nb.njit(cache=True, inline="always")
+def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, r2, dt):
+    """Mark the targets within one robot radius of robot ``i`` as found (and so removed)."""
+    cx = int(math.floor((x[i] - gx0) / gcs))
+    cy = int(math.floor((y[i] - gy0) / gcs))
+    if cx < 0 or cy < 0 or cx >= gnx or cy >= gny:
+        return
+    cell = cy * gnx + cx
+    for m in range(cstart[cell], cstart[cell + 1]):
+        t = citems[m]
+        if math.isinf(found[t]):
+            ex = x[i] - targ[t, 0]
+            ey = y[i] - targ[t, 1]
+            if ex * ex + ey * ey <= r2:
+                found[t] = (step + 1) * dt
+
+
 @nb.njit(cache=True)
-def _run_one(x0, y0, h0, seed, track, fp, ip, edges, targ, cstart, citems, grid,
+def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid,
              within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
     n = x0.shape[0]
     T = ip[N_STEPS]
     B = ip[BLOCK]
     dt = fp[DT]
-    step_len = fp[SPEED] * dt
-    E = edges.shape[0]
     K = targ.shape[0]
     L = track.shape[0]
-    r2 = fp[RADIUS] * fp[RADIUS]
-    # Locals, not fp[...] in the loops: the compiler cannot hoist loads from an array that may alias.
-    a0, alpha, ae, sigma = fp[A0], fp[ALPHA], fp[AE], fp[SIGMA]
-    thresh, pb, mm, dd = fp[THRESH], fp[PB], fp[MM], fp[DD]
-    turn_mean, turn_std, radius = fp[TURN_MEAN], fp[TURN_STD], fp[RADIUS]
+    radius = fp[RADIUS]
+    r2 = radius * radius
     wall_kind, robot_contact, nest_moves = ip[WALL_KIND], ip[ROBOT_CONTACT], ip[NEST_MOVES]
-    wcx, wcy, wr, wx0, wy0, wx1, wy1 = fp[WCX], fp[WCY], fp[WR], fp[WX0], fp[WY0], fp[WX1], fp[WY1]
+    # Robots interact (per step) only through a moving nest or robot contact; otherwise each robot
+    # runs a whole block on its own, which keeps its state in registers.
+    coupled = nest_moves or robot_contact or ip[STEP_MAJOR]
     nest_r, pause = fp[NEST_R], fp[PAUSE]
-    state = np.empty(1, np.uint64)
-    state[0] = seed
+    state = seeds.copy()
     x = x0.copy()
     y = y0.copy()
     h = h0.copy()
@@ -145,87 +158,91 @@ def _run_one(x0, y0, h0, seed, track, fp, ip, edges, targ, cstart, citems, grid,
     p = np.full(n, fp[PB])
     next_turn = np.empty(n, np.int64)
     for i in range(n):
-        next_turn[i] = -1 + _geometric(state, p[i])
+        next_turn[i] = -1 + _geometric(state, i, p[i])
     sum_a = np.zeros(n)
     sum_a2 = np.zeros(n)
     contact = np.zeros(n, np.bool_)
-    hist = np.zeros(E + 1)
+    hist = np.zeros(edges.shape[0] + 1)
     nk = 0
     gx0, gy0, gcs, gnx, gny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
-    for step in range(T):
-        nxp = track[nk, 0]
-        nyp = track[nk, 1]
-        j = step % B
-        dsum = 0.0
-        for i in range(n):
-            dx = x[i] - nxp
-            dy = y[i] - nyp
-            d = math.sqrt(dx * dx + dy * dy)
-            a = a0 * math.exp(-alpha * d) + ae
-            sum_a[i] += a
-            sum_a2[i] += a * a
-            k = 0
-            while k < E and d >= edges[k]:
-                k += 1
-            hist[k] += 1.0
-            dsum += d
-        if j == 0:
-            mdist[step // B] = dsum / n
-        if rec_every > 0 and step % rec_every == 0:
-            f = step // rec_every
-            for i in range(n):
-                rec_xy[f, i, 0] = x[i]
-                rec_xy[f, i, 1] = y[i]
-                rec_h[f, i] = h[i]
-            rec_nest[f, 0] = nxp
-            rec_nest[f, 1] = nyp
-        if j == B - 1:
-            for i in range(n):
-                mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * _normal(state)
-                _, p[i] = block_decision(mean, prev[i], thresh, pb, mm, dd)
-                prev[i] = mean
-                sum_a[i] = 0.0
-                sum_a2[i] = 0.0
-                next_turn[i] = step - 1 + _geometric(state, p[i])
-        for i in range(n):
-            scheduled = next_turn[i] == step
-            if scheduled:
-                next_turn[i] = step + _geometric(state, p[i])
-            if scheduled or contact[i]:
-                h[i] += wrap_angle(turn_angle(_normal(state), turn_mean, turn_std))
-                c[i] = math.cos(h[i])
-                s[i] = math.sin(h[i])
-            else:
-                x[i] += step_len * c[i]
-                y[i] += step_len * s[i]
-            if wall_kind == 1:
-                x[i], y[i], contact[i] = confine_circle(x[i], y[i], wcx, wcy, wr, radius)
-            elif wall_kind == 2:
-                x[i], y[i], contact[i] = confine_rectangle(x[i], y[i], wx0, wy0, wx1, wy1, radius)
-            else:
-                contact[i] = False
-        if robot_contact:
-            separate_robots(x, y, contact, 2.0 * radius)
-        if nest_moves and nk < L - 1:
-            if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 2], x, y, nest_r,
-                                     radius, pause):
-                nk += 1
-        if K > 0:
-            for i in range(n):
-                cx = int(math.floor((x[i] - gx0) / gcs))
-                cy = int(math.floor((y[i] - gy0) / gcs))
-                if cx < 0 or cy < 0 or cx >= gnx or cy >= gny:
-                    continue
-                cell = cy * gnx + cx
-                for m in range(cstart[cell], cstart[cell + 1]):
-                    t = citems[m]
-                    if math.isinf(found[t]):
-                        ex = x[i] - targ[t, 0]
-                        ey = y[i] - targ[t, 1]
-                        if ex * ex + ey * ey <= r2:
-                            found[t] = (step + 1) * dt
+    step_len, a0, alpha, ae, sigma = fp[SPEED] * dt, fp[A0], fp[ALPHA], fp[AE], fp[SIGMA]
+    thresh, pb, mm, dd, turn_mean, turn_std = fp[THRESH], fp[PB], fp[MM], fp[DD], fp[TURN_MEAN], fp[TURN_STD]
+    wcx, wcy, wr, wx0, wy0, wx1, wy1 = fp[WCX], fp[WCY], fp[WR], fp[WX0], fp[WY0], fp[WX1], fp[WY1]
+    n_edges = edges.shape[0]
+    for b0 in range(0, T, B):
+        b1 = min(T, b0 + B)
+        # Coupled: step-major (all robots, then contact, nest and targets); else robot-major.
+        n_outer, n_inner = (b1 - b0, n) if coupled else (n, b1 - b0)
+        for o in range(n_outer):
+            for u in range(n_inner):
+                if coupled:
+                    step, i = b0 + o, u
+                else:
+                    step, i = b0 + u, o
+                nxp = track[nk, 0]
+                nyp = track[nk, 1]
+                if rec_every > 0 and step % rec_every == 0:
+                    f = step // rec_every
+                    rec_xy[f, i, 0] = x[i]
+                    rec_xy[f, i, 1] = y[i]
+                    rec_h[f, i] = h[i]
+                    if i == 0:
+                        rec_nest[f, 0] = nxp
+                        rec_nest[f, 1] = nyp
+                # Sense: the sample's mean level, and the containment statistic.
+                j = step - b0
+                dx = x[i] - nxp
+                dy = y[i] - nyp
+                d = math.sqrt(dx * dx + dy * dy)
+                a = a0 * math.exp(-alpha * d) + ae
+                sum_a[i] += a
+                sum_a2[i] += a * a
+                k = 0
+                while k < n_edges and d >= edges[k]:
+                    k += 1
+                hist[k] += 1.0
+                if j == 0:
+                    mdist[step // B] += d / n
+                # Decide: a completed block gives a new held P (the shared rule) and a new turn time.
+                if j == B - 1:
+                    mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * _normal(state, i)
+                    _, p[i] = block_decision(mean, prev[i], thresh, pb, mm, dd)
+                    prev[i] = mean
+                    sum_a[i] = 0.0
+                    sum_a2[i] = 0.0
+                    next_turn[i] = step - 1 + _geometric(state, i, p[i])
+                scheduled = next_turn[i] == step
+                if scheduled:
+                    next_turn[i] = step + _geometric(state, i, p[i])
+                # Move: an instant turn (speed 0 this step) or one step straight on; then the wall.
+                if scheduled or contact[i]:
+                    h[i] += wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
+                    c[i] = math.cos(h[i])
+                    s[i] = math.sin(h[i])
+                else:
+                    x[i] += step_len * c[i]
+                    y[i] += step_len * s[i]
+                if wall_kind == 1:
+                    x[i], y[i], contact[i] = confine_circle(x[i], y[i], wcx, wcy, wr, radius)
+                elif wall_kind == 2:
+                    x[i], y[i], contact[i] = confine_rectangle(x[i], y[i], wx0, wy0, wx1, wy1, radius)
+                else:
+                    contact[i] = False
+                if K > 0 and not coupled:
+                    _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, r2, dt)
+            if coupled:
+                if robot_contact:
+                    separate_robots(x, y, contact, 2.0 * radius)
+                if nest_moves and nk < L - 1:
+                    if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 2], x, y, nest_r,
+                                             radius, pause):
+                        nk += 1
+                if K > 0:
+                    for i in range(n):
+                        _find_targets(i, b0 + o, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny,
+                                      r2, dt)
     total = 0.0
-    for k in range(E):
+    for k in range(edges.shape[0]):
         total += hist[k]
         within[k] = total / T
     nest_end[0] = track[nk, 0]
@@ -250,7 +267,7 @@ def _params(cfg: world.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
     fp[[TURN_MEAN, TURN_STD]] = params.turn_mean_rad, params.turn_std_rad
     fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center, w.radius_m, *w.min_xy, *w.max_xy)
     fp[[NEST_R, PAUSE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m
-    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving)],
+    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving), 0],
                   dtype=np.int64)
     return fp, ip
 
@@ -285,15 +302,17 @@ def target_grid(targets: np.ndarray, radius_m: float, cell_m: float = 1.0):
     return np.array(starts), items, np.array([lo[0], lo[1], cell_m, nx, ny], float)
 
 
-def _run(cfg, seed, config_index, reps, rec_every=0):
+def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False):
     if cfg.control.turn_mode != "instant":
         raise world.ConfigError("the compiled engine supports instant turns only")
     reps = np.asarray(reps, np.int64)
     R, N, K = len(reps), cfg.robots.count, cfg.targets.count
     init = world.initial_state(cfg, seed, config_index, reps)
-    seeds = np.array([world.run_seed(seed, config_index, r, world.KERNEL).generate_state(1, np.uint64)[0]
-                      for r in reps], dtype=np.uint64)
+    # One stream per robot, so results do not depend on the order robots are stepped in.
+    seeds = np.array([world.run_seed(seed, config_index, r, world.KERNEL).generate_state(N, np.uint64)
+                      for r in reps], dtype=np.uint64).reshape(R, N)
     fp, ip = _params(cfg)
+    ip[STEP_MAJOR] = int(step_major)
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
     edges = np.asarray(cfg.distances_m, float)

@@ -1,0 +1,83 @@
+"""Benchmark of the swarm simulator on this machine: prints the figures quoted in docs/swarm.md.
+
+1. robot-steps per second of the compiled path on the containment workload (10 robots x 30 runs
+   x 1500 s at 40 Hz), median of a few repeats after a warm-up compile;
+2. the same for the plain step-by-step controller path (a shorter run, scaled), for comparison;
+3. the wall time of ``reproduce all --reps 30`` (a subprocess, so compile-cache loading counts);
+4. peak resident memory of that subprocess.
+
+Run from the repository root: ``python benchmarks/bench_swarm.py [--repeats 5] [--skip-all]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def robot_steps_per_s(repeats: int) -> tuple[float, list[float]]:
+    from robot_runtime.swarm import world
+
+    cfg = world.load_config({"duration_s": 1500, "engine": "compiled", "control": {"work_area_radius_m": 10}})
+    world.simulate(cfg, 1, 0, range(2))  # warm-up: compile or load the cache
+    steps = 30 * cfg.robots.count * cfg.n_steps
+    rates = []
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        world.simulate(cfg, 100 + r, 0, range(30))
+        rates.append(steps / (time.perf_counter() - t0))
+    return statistics.median(rates), rates
+
+
+def plain_steps_per_s() -> float:
+    from robot_runtime.swarm import world
+
+    cfg = world.load_config({"duration_s": 60, "engine": "plain", "control": {"work_area_radius_m": 10}})
+    t0 = time.perf_counter()
+    world.simulate(cfg, 1, 0, range(30))
+    return 30 * cfg.robots.count * cfg.n_steps / (time.perf_counter() - t0)
+
+
+def reproduce_all() -> tuple[float, float]:
+    with tempfile.TemporaryDirectory() as out:
+        cmd = [sys.executable, "-m", "robot_runtime", "reproduce", "all", "--reps", "30", "--out", out]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wall = time.perf_counter() - t0
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return wall, peak_mb
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--skip-all", action="store_true", help="skip the reproduce-all timing")
+    args = ap.parse_args()
+    import numba
+
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, Python "
+          f"{platform.python_version()}")
+    median, rates = robot_steps_per_s(args.repeats)
+    print(f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz): "
+          f"{median:.3g} robot-steps/s (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)})")
+    print(f"plain controller path (same workload, 60 s): {plain_steps_per_s():.3g} robot-steps/s")
+    if not args.skip_all:
+        wall, peak = reproduce_all()
+        print(f"reproduce all --reps 30: {wall:.1f} s wall time, peak memory {peak:.0f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+# PAPER.md experiment 1: containment around a stationary nest.
+# Statistic: robots within d_r of the nest, averaged over the run, then over the repetitions.
+name: containment
+title: Containment around a stationary nest (M = 10, D = 1000, 1500 s)
+report: containment
+reps: 30
+base:
+  duration_s: 1500
+  distances_m: [6, 8, 10, 12, 14, 16, 18, 20, 22]
+  control: {multiplier_m: 10, divisor_d: 1000}
+axes:
+  - name: dc
+    key: control.work_area_radius_m
+    values: [6, 8, 10, 12, 14]
+paper:
+  # rows d_r = 6 ... 22, columns d_c = 6 ... 14 (null where d_r < d_c)
+  mean:
+    - [4.4, null, null, null, null]
+    - [7.9, 5.3, null, null, null]
+    - [9.4, 8.3, 6.0, null, null]
+    - [9.8, 9.5, 8.6, 6.5, null]
+    - [10.0, 9.8, 9.6, 8.8, 6.7]
+    - [10.0, 10.0, 9.9, 9.7, 8.7]
+    - [10.0, 10.0, 10.0, 9.9, 9.6]
+    - [10.0, 10.0, 10.0, 10.0, 9.9]
+    - [10.0, 10.0, 10.0, 10.0, 10.0]

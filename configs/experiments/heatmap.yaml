@@ -1,0 +1,24 @@
+# PAPER.md experiment 2: M and D heat maps, d_c = 10 m. A moving nest drives 100 m in a straight
+# line (the run lasts as long as that takes at full speed); a stationary nest runs 1500 s.
+# The paper does not list its grid; this is PAPER.md's default grid.
+name: heatmap
+title: Robots within d_r = 10 and 16 m over M x D, for v_n = 0, 0.125, 0.25 (d_c = 10 m)
+report: heatmap
+reps: 30
+base:
+  duration_s: 1500
+  distances_m: [10, 16]
+  control: {work_area_radius_m: 10}
+  nest: {line_length_m: 100, line_heading_deg: 0}
+axes:
+  - name: vn
+    values:
+      - {value: 0, set: {nest.path: stationary}}
+      - {value: 0.125, set: {nest.path: line, nest.speed_fraction: 0.125, duration_s: null}}
+      - {value: 0.25, set: {nest.path: line, nest.speed_fraction: 0.25, duration_s: null}}
+  - name: M
+    key: control.multiplier_m
+    values: [1, 2, 4, 6, 8, 10, 20, 50]
+  - name: D
+    key: control.divisor_d
+    values: [1, 10, 100, 1000]

@@ -1,0 +1,23 @@
+# PAPER.md experiment 3: 100 targets uniform in a disc of 14 m around a stationary nest.
+# Bounded: circular wall at 14 m, no chemotaxis; Unbounded: no wall, no chemotaxis.
+name: search-stationary
+title: Targets found around a stationary nest (100 targets in a 14 m disc)
+report: search
+reps: 30
+times_s: [200, 400, 600, 800, 1000]
+base:
+  duration_s: 1000
+  distances_m: [14]
+  control: {multiplier_m: 10, divisor_d: 1000}
+  targets: {count: 100, area: circle, center: [0, 0], radius_m: 14}
+axes:
+  - name: case
+    values:
+      - {value: Bounded, set: {wall.kind: circle, wall.radius_m: 14, control.multiplier_m: 1,
+                               control.divisor_d: 1}}
+      - {value: Unbounded, set: {control.multiplier_m: 1, control.divisor_d: 1}}
+      - {value: "d_c = 10", set: {control.work_area_radius_m: 10}}
+      - {value: "d_c = 12", set: {control.work_area_radius_m: 12}}
+      - {value: "d_c = 14", set: {control.work_area_radius_m: 14}}
+paper:
+  Bounded: [49.4, 71.2, 84.5, 91.2, 95.2]

@@ -1,0 +1,228 @@
+"""``reproduce``, ``swarm`` and ``design``: the swarm simulator's commands.
+
+- ``reproduce NAME|all``: run the paper's experiments (``configs/experiments``) and write JSON,
+  markdown and figures per experiment into ``--out``.
+- ``swarm --config FILE [--set key=value ...]``: one ad-hoc configuration, printed as a table.
+- ``design --dw METRES [--vn SPEED]``: the d_c, M and D that keep >= 95 % of the robots within
+  d_w, found by simulation, beside the paper's rule d_c = d_w - 4.
+
+All three take ``--workers N`` (local Dask cluster) or ``--scheduler ADDRESS``; the default runs
+in-process. The same seed gives the same numbers either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+EXAMPLES = """\
+examples:
+  robot-runtime reproduce containment --reps 30 --out results
+  robot-runtime reproduce all --workers 2
+  robot-runtime swarm --config configs/experiments/swarm-example.yaml --set control.multiplier_m=6
+  robot-runtime design --dw 14 --vn 0.125
+"""
+
+
+def _add_scale_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=1, help="master seed (default 1)")
+    p.add_argument("--workers", type=int, default=0, help="run on a local Dask cluster of N worker processes")
+    p.add_argument("--scheduler", default=None, help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
+    p.add_argument("--chunk-reps", type=int, default=30, help="repetitions per Dask task (default 30)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="run the paper's simulation experiments and write reports",
+                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("name", help="containment, heatmap, search-stationary, search-moving, hardware-arena, "
+                                "all, or the path of an experiment file")
+    p.add_argument("--reps", type=int, default=None,
+                   help="repetitions per configuration (default: the file's, 30)")
+    p.add_argument("--out", default="results", help="output directory (default results/)")
+    _add_scale_out(p)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("swarm", help="simulate one swarm configuration", epilog=EXAMPLES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default=None, help="swarm configuration YAML (default: built-in defaults)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a dotted key, e.g. control.multiplier_m=6 (repeatable)")
+    p.add_argument("--reps", type=int, default=30, help="repetitions (default 30)")
+    p.add_argument("--out", default=None, help="also write swarm.json here")
+    p.add_argument("--telemetry-record", default=None, metavar="FILE.rrd",
+                   help="record one run's trajectory to a rerun file")
+    p.add_argument("--telemetry-run", type=int, default=0, metavar="I", help="which repetition to record")
+    _add_scale_out(p)
+    p.set_defaults(func=cmd_swarm)
+
+    p = sub.add_parser("design", help="recommend d_c, M and D for a wanted containment radius d_w",
+                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--dw", type=float, required=True, help="radius (m) that must hold >= 95 %% of the robots")
+    p.add_argument("--vn", type=float, default=0.0, help="nest speed as a fraction of v_r (default 0)")
+    p.add_argument("--reps", type=int, default=10, help="repetitions per candidate (default 10)")
+    p.add_argument("--duration", type=float, default=1500.0, help="run length for a stationary nest (s)")
+    p.add_argument("--fraction", type=float, default=0.95, help="wanted fraction within d_w (default 0.95)")
+    _add_scale_out(p)
+    p.set_defaults(func=cmd_design)
+
+
+def _progress(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="chunk", leave=False)
+
+
+def cmd_reproduce(args) -> int:
+    from robot_runtime.errors import ConfigError
+    from robot_runtime.swarm import distributed, experiments, reporting, world
+
+    names = list(experiments.EXPERIMENT_NAMES) if args.name == "all" else [args.name]
+    loaded = [experiments.load_experiment(n) for n in names]
+    if args.reps is not None and args.reps < 2:
+        raise ConfigError(f"--reps must be at least 2 (a confidence interval needs two runs), "
+                          f"got {args.reps}")
+    plans = []
+    for exp in loaded:
+        reps = args.reps or exp.reps
+        cl = experiments.cells(exp)
+        plans.append((exp, cl, reps, len(distributed.make_chunks([c.config for c in cl], args.seed, reps,
+                                                                  args.chunk_reps))))
+    out = Path(args.out)
+    start_all = time.perf_counter()
+    bar = _progress(sum(p[3] for p in plans), "reproduce")
+    try:
+        for exp, cl, reps, _ in plans:
+            bar.set_description(exp.name)
+            t0 = time.perf_counter()
+            results = distributed.run_sweep([c.config for c in cl], args.seed, reps, workers=args.workers,
+                                            scheduler=args.scheduler, chunk_reps=args.chunk_reps,
+                                            progress=bar.update)
+            elapsed = time.perf_counter() - t0
+            summary = experiments.summarise(exp, results, cl)
+            snap = cl[min(exp.snapshot_cell, len(cl) - 1)]
+            recording = world.record_run(snap.config, args.seed, snap.index, 0, every_n_steps=40)
+            paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed)
+            bar.write(f"{exp.name}: {len(cl)} configurations x {reps} runs in {elapsed:.1f} s -> "
+                      f"{', '.join(str(p) for p in paths[:2])}")
+            for line in headline(summary):
+                bar.write("  " + line)
+    finally:
+        bar.close()
+    print(f"total {time.perf_counter() - start_all:.1f} s")
+    return 0
+
+
+def headline(summary: dict) -> list[str]:
+    lines = []
+    if summary.get("max_abs_difference_from_paper") is not None:
+        worst = summary["max_abs_difference_from_paper"]
+        lines.append(f"largest difference from the paper's table: {worst:.2f}")
+    for case, diff in (summary.get("difference_from_paper") or {}).items():
+        lines.append(f"{case}: difference from the paper {', '.join(f'{d:+.1f}' for d in diff)}")
+    return lines
+
+
+def _parse_sets(pairs: list[str]) -> list[tuple[str, object]]:
+    import yaml
+
+    from robot_runtime.errors import ConfigError
+
+    out = []
+    for pair in pairs:
+        if "=" not in pair:
+            raise ConfigError(f"--set expects KEY=VALUE, got {pair!r}")
+        key, value = pair.split("=", 1)
+        out.append((key.strip(), yaml.safe_load(value)))
+    return out
+
+
+def load_swarm_config(path: str | None, sets: list[str]):
+    import yaml
+
+    from robot_runtime.errors import ConfigError
+    from robot_runtime.swarm import experiments, world
+
+    data: dict = {}
+    if path:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"no such configuration file: {path}")
+        try:
+            data = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{path}: not valid YAML: {err}") from err
+    else:
+        data = {"duration_s": 1500}
+    for key, value in _parse_sets(sets):
+        experiments.set_dotted(data, key, value)
+    return world.load_config(data, source=path or "(defaults)")
+
+
+def cmd_swarm(args) -> int:
+    import json
+
+    import numpy as np
+
+    from robot_runtime.swarm import distributed, experiments
+
+    cfg = load_swarm_config(args.config, args.set)
+    t0 = time.perf_counter()
+    bar = _progress(len(distributed.make_chunks([cfg], args.seed, args.reps, args.chunk_reps)), "swarm")
+    try:
+        (res,) = distributed.run_sweep([cfg], args.seed, args.reps, workers=args.workers,
+                                       scheduler=args.scheduler, chunk_reps=args.chunk_reps,
+                                       progress=bar.update)
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    mean, ci = experiments.mean_ci(res.within)
+    print(f"{args.reps} runs of {cfg.robots.count} robots, {cfg.n_steps * cfg.control.dt_s:g} s, "
+          f"in {elapsed:.2f} s")
+    print("robots within d_r of the nest (time average):")
+    for dr, m, h in zip(cfg.distances_m, mean, ci):
+        print(f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}")
+    out = {"within": {"dr": list(cfg.distances_m), "mean": experiments._r(mean), "ci95": experiments._r(ci)}}
+    if cfg.targets.count:
+        times = np.linspace(0, cfg.n_steps * cfg.control.dt_s, 6)[1:]
+        fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
+        print("targets found:")
+        for t, m, h in zip(times, fm, fh):
+            print(f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}")
+        out["found"] = {"t_s": list(times), "mean": experiments._r(fm), "ci95": experiments._r(fh)}
+    if args.out:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        (Path(args.out) / "swarm.json").write_text(json.dumps(out, indent=1))
+    if args.telemetry_record:
+        _record_telemetry(cfg, args)
+    return 0
+
+
+def _record_telemetry(cfg, args) -> None:
+    from robot_runtime.errors import MissingDependencyError
+    from robot_runtime.swarm import world
+
+    try:
+        from robot_runtime.telemetry.swarm import log_swarm_run
+    except ImportError as err:
+        raise MissingDependencyError(f"--telemetry-record needs robot_runtime.telemetry.swarm: {err}") \
+            from err
+    rec = world.record_run(cfg, args.seed, 0, args.telemetry_run, every_n_steps=4)
+    log_swarm_run(args.telemetry_record, **rec.as_kwargs())
+    print(f"recorded run {args.telemetry_run} to {args.telemetry_record}")
+
+
+def cmd_design(args) -> int:
+    from robot_runtime.errors import ConfigError
+    from robot_runtime.swarm import experiments as design
+
+    if args.dw <= 1.0:
+        raise ConfigError(f"--dw must be more than 1 m, got {args.dw}")
+    if not 0 < args.fraction < 1:
+        raise ConfigError(f"--fraction must be between 0 and 1, got {args.fraction}")
+    report = design.recommend(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
+                              fraction=args.fraction, workers=args.workers, scheduler=args.scheduler)
+    for line in report:
+        print(line)
+    return 0
+

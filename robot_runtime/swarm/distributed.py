@@ -1,0 +1,94 @@
+"""Running a sweep as chunks: in-process (default), on a local Dask cluster, or on a Dask scheduler.
+
+A chunk is (configuration, seed, config index, some repetitions). Every run draws only from its
+own seeds, so how the repetitions are cut into chunks and where the chunks run never changes a
+number: in-process, ``--workers N`` and ``--scheduler ADDRESS`` give identical results.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_runtime.errors import MissingDependencyError, RobotRuntimeError
+from robot_runtime.swarm import world
+
+
+@dataclass(frozen=True)
+class Chunk:
+    config: world.SwarmConfig
+    seed: int
+    config_index: int
+    reps: tuple[int, ...]
+
+
+def run_chunk(chunk: Chunk) -> world.RunResults:
+    return world.simulate(chunk.config, chunk.seed, chunk.config_index, chunk.reps)
+
+
+def make_chunks(configs: Sequence[world.SwarmConfig], seed: int, reps: int,
+                chunk_reps: int = 30) -> list[Chunk]:
+    chunks = []
+    for index, cfg in enumerate(configs):
+        for start in range(0, reps, chunk_reps):
+            chunks.append(Chunk(cfg, int(seed), index, tuple(range(start, min(reps, start + chunk_reps)))))
+    return chunks
+
+
+def run_sweep(configs: Sequence[world.SwarmConfig], seed: int, reps: int, *, workers: int = 0,
+              scheduler: str | None = None, chunk_reps: int = 30,
+              progress: Callable[[int], None] | None = None) -> list[world.RunResults]:
+    """Results per configuration (repetitions in order), however the chunks were run."""
+    chunks = make_chunks(configs, seed, reps, chunk_reps)
+    if scheduler or workers:
+        outputs = _run_dask(chunks, workers, scheduler, progress)
+    else:
+        outputs = []
+        for chunk in chunks:
+            outputs.append(run_chunk(chunk))
+            if progress:
+                progress(1)
+    per_config: list[list[world.RunResults]] = [[] for _ in configs]
+    for chunk, out in zip(chunks, outputs):
+        per_config[chunk.config_index].append(out)
+    return [world.RunResults.concat(parts) for parts in per_config]
+
+
+def _run_dask(chunks, workers, scheduler, progress):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as err:
+        raise MissingDependencyError("Dask scale-out needs dask[distributed]: "
+                                     "pip install 'dask[distributed]'") from err
+    cluster = None
+    try:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+    except (OSError, TimeoutError) as err:
+        raise RobotRuntimeError(f"cannot reach the Dask scheduler {scheduler or '(local cluster)'}: {err}") \
+            from err
+    try:
+        futures = client.map(run_chunk, chunks, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        outputs: list = [None] * len(chunks)
+        for future in as_completed(futures):
+            outputs[index[future.key]] = future.result()
+            if progress:
+                progress(1)
+        return outputs
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def results_equal(a: list[world.RunResults], b: list[world.RunResults]) -> bool:
+    fields = ("within", "found_time_s", "mean_distance", "nest_end", "reps")
+    return all(np.array_equal(getattr(x, f), getattr(y, f)) for x, y in zip(a, b) for f in fields) \
+        and len(a) == len(b)
