@@ -181,12 +181,20 @@ class Base(Device):
     """A differential-drive base: velocity commands in, pose and contact sensors out."""
 
     role = "base"
+    #: True when ``state().pose`` is already in the world frame (a simulated base's true pose);
+    #: a real base reports odometry relative to where it was switched on.
+    odometry_in_world_frame = False
 
     def __init__(self, limits: BaseLimits | None = None) -> None:
         super().__init__()
         self.limits = limits or BaseLimits()
         self._last_state = BaseState()
         self._last_command = (0.0, 0.0)
+
+    @property
+    def last_state(self) -> BaseState:
+        """The state returned by the latest ``state()`` call (no device access)."""
+        return self._last_state
 
     @property
     def last_command(self) -> tuple[float, float]:

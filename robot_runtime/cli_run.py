@@ -1,5 +1,148 @@
-"""``robot-runtime run`` and ``robot-runtime nest`` (placeholder until the control loop lands)."""
+"""``robot-runtime run`` (an explorer) and ``robot-runtime nest`` (the nest robot).
+
+Both read a configuration file (default ``configs/sim.yaml``: a simulated explorer near a
+simulated nest, faster than real time), apply ``--set`` overrides, open the configured backends
+and run the control loop; at the end they print a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from robot_runtime import config as config_mod
+
+RUN_EPILOG = """\
+examples:
+  robot-runtime run                                   default simulated run (configs/sim.yaml)
+  robot-runtime run --duration 600 --seed 1 --log run.csv
+  robot-runtime run --set control.multiplier_M=6 --set nest.motion=line --set nest.speed_fraction=0.125
+  robot-runtime run --config configs/turtlebot2.yaml  the real explorer (Kobuki + microphone)
+
+the CSV log has one row per control step:
+  time_s, x_m, y_m, heading_rad, sample, filtered, gradient, probability, action
+exit status: 0 done, 1 device failure, 2 bad configuration, 130 interrupted (wheels stopped).
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="configuration file (default: configs/sim.yaml)")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help="run length (default: run.duration_s)")
+    p.add_argument("--seed", type=int, metavar="N", help="seed of every random stream (default: run.seed)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override one setting, e.g. --set control.multiplier_M=6 (repeatable)")
+    p.add_argument("--clock", choices=("sim", "wall"), help="sim: as fast as possible; wall: real time")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _telemetry_arguments(p)
+
+
+def _telemetry_arguments(p: argparse.ArgumentParser) -> None:
+    try:
+        from robot_runtime.telemetry import add_arguments
+    except ImportError:
+        return
+    add_arguments(p)
+
+
+def _telemetry_observer(args):
+    try:
+        from robot_runtime.telemetry import observer_from_args
+    except ImportError:
+        return None
+    return observer_from_args(args)
+
+
+def load_config(args) -> config_mod.RuntimeConfig:
+    overrides = list(args.overrides)
+    if args.duration is not None:
+        overrides.append(f"run.duration_s={args.duration}")
+    if args.seed is not None:
+        overrides.append(f"run.seed={args.seed}")
+    if args.clock is not None:
+        overrides.append(f"run.clock={args.clock}")
+    return config_mod.load(args.config, overrides)
 
 
 def register(sub) -> None:
-    pass
+    p = sub.add_parser("run", help="run one explorer robot (simulated by default)",
+                       description="Run one explorer with the configured backends: it keeps near the nest "
+                                   "by climbing the nest's sound gradient (chemotaxis).",
+                       epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _common(p)
+    p.add_argument("--log", metavar="FILE.csv", help="write one CSV row per control step")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("nest", help="run the nest robot (speaker on, motion per its config)",
+                       description="Run the nest robot: play white noise and move along the configured "
+                                   "path (stationary, line or sweep), pausing while its front is blocked.")
+    _common(p)
+    p.set_defaults(func=cmd_nest)
+
+    p = sub.add_parser("config-keys", help="list every configuration key with its default and meaning")
+    p.set_defaults(func=cmd_keys)
+
+
+def _print_summary(title: str, summary: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+        return
+    print(title)
+    labels = [("sim_time_s", "simulated time", "{:.1f} s"), ("wall_time_s", "wall time", "{:.2f} s"),
+              ("share_inside_dc", "time inside d_c", "{:.1%}"),
+              ("share_within_dc_plus_4", "time within d_c + 4 m", "{:.1%}"),
+              ("mean_distance_m", "mean distance from nest", "{:.2f} m"),
+              ("max_distance_m", "max distance from nest", "{:.2f} m"),
+              ("turns", "turns", "{}"), ("bumps", "bumper contacts", "{}"),
+              ("overruns", "loop overruns", "{}"), ("stale_steps", "steps with a stale microphone", "{}"),
+              ("nest_travelled_m", "nest travelled", "{:.1f} m"),
+              ("nest_paused_s", "nest paused", "{:.1f} s")]
+    for key, label, fmt in labels:
+        if key in summary:
+            print(f"  {label:<32} {fmt.format(summary[key])}")
+    if summary.get("interrupted"):
+        print("  interrupted: the wheels were stopped")
+
+
+def cmd_run(args) -> int:
+    from robot_runtime.observers import CsvLog
+    from robot_runtime.runtime import run_explorer
+
+    cfg = load_config(args)
+    observers = []
+    if args.log:
+        observers.append(CsvLog(args.log))
+    tel = _telemetry_observer(args)
+    if tel is not None:
+        observers.append(tel)
+    summary = run_explorer(cfg, observers)
+    title = (f"explorer {cfg.robot.name!r}: d_c = {cfg.work_area_radius_m:.2f} m "
+             f"(A_th = {cfg.threshold_level:.2f}), M = {cfg.control.multiplier_M:g}, "
+             f"D = {cfg.control.divisor_D:g}, seed {cfg.run.seed}")
+    _print_summary(title, summary, args.json)
+    if args.log and not args.json:
+        print(f"  log: {args.log} ({summary['steps']} rows)")
+    return 130 if summary.get("interrupted") else 0
+
+
+def cmd_nest(args) -> int:
+    from robot_runtime.nest_runner import run_nest
+
+    cfg = load_config(args)
+    tel = _telemetry_observer(args)
+    summary = run_nest(cfg, [tel] if tel is not None else [])
+    _print_summary(f"nest {cfg.robot.name!r}: {cfg.nest.motion}, v_n = {cfg.nest.speed_fraction:g}",
+                   summary, args.json)
+    return 130 if summary.get("interrupted") else 0
+
+
+def cmd_keys(args) -> int:
+    from robot_runtime.schema import describe
+
+    for section, cls in config_mod._SECTIONS.items():
+        for key, default, doc in describe(cls, section):
+            print(f"{key:<40} {default:<22} {doc}")
+    print(f"{'sound_model.include':<40} {'None':<22} a fitted sound model file (relative to the config)")
+    print(f"{'backends.ROLE.backend':<40} {'sim':<22} ROLE is microphone, speaker or base; see docs")
+    sys.stdout.flush()
+    return 0

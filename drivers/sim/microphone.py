@@ -1,0 +1,39 @@
+"""Simulated microphone: one sample of the simulated sound field per read, at the robot's pose.
+
+Config keys (``backends.microphone``): ``backend: sim``, ``dropouts`` (intervals with no samples,
+to exercise the stale-sample safety rule). Samples are stamped with the loop clock's time.
+"""
+
+from __future__ import annotations
+
+from drivers.roles import Microphone, Sample
+from drivers.sim.config import SimMicrophoneConfig
+
+
+class SimMicrophone(Microphone):
+    def __init__(self, world, clock, config: SimMicrophoneConfig) -> None:
+        super().__init__()
+        self.world = world
+        self.clock = clock
+        self.config = config
+        self._last: Sample | None = None
+        self.delivered = 0
+
+    @classmethod
+    def from_config(cls, config: SimMicrophoneConfig | None, context) -> SimMicrophone:
+        return cls(context.world, context.clock, config or SimMicrophoneConfig())
+
+    def _in_dropout(self, t: float) -> bool:
+        return any(start <= t < start + duration for start, duration in self.config.dropouts)
+
+    def _read(self) -> Sample | None:
+        now = self.clock.now()
+        if self._last is not None and self._last.timestamp_s == now:
+            return self._last  # one sample per instant, however often the loop asks
+        if not self._in_dropout(now):
+            self._last = Sample(self.world.sample_level(now), now)
+            self.delivered += 1
+        return self._last
+
+    def stats(self) -> dict:
+        return {"samples": self.delivered}

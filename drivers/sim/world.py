@@ -1,0 +1,119 @@
+"""The simulated world of one explorer: nest, walls, sound field, and the explorer's true pose.
+
+Time advances only through ``advance_to(t)``, which the simulated devices call with the clock's
+time before they read or write; motion is integrated in steps of at most ``dt`` with the last
+commanded velocity (zero-order hold, like a real base between commands). Contact with a wall or
+the nest's body pushes the explorer back and latches a bumper event until the base reads it.
+
+The explorer's position used by the sound field comes from ``pose_of_explorer`` (set by the
+runtime): the true pose of a simulated base, or the odometry of a real base (e.g. the Kobuki
+emulator) placed at the simulated start pose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from drivers.roles import Pose
+from robot_runtime.nest import NestMotion, NestPath, front_blocked
+
+
+def nest_path_from_config(cfg) -> NestPath:
+    """The nest's path for a ``RuntimeConfig`` (shared with the nest robot's own runtime)."""
+    n = cfg.nest
+    if n.motion == "stationary" or n.speed_fraction == 0:
+        return NestPath.stationary(n.start_xy_m)
+    if n.motion == "line":
+        return NestPath.line(n.start_xy_m, math.radians(n.heading_deg), n.line_length_m)
+    length = cfg.nest_speed_m_s * cfg.run.duration_s + 1.0
+    return NestPath.sweep(n.sweep_min_xy_m, n.sweep_max_xy_m, cfg.work_area_radius_m, length)
+
+
+class SimWorld:
+    def __init__(self, cfg, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.dt = cfg.control.dt_s
+        self.model = cfg.sound_model
+        self.wall = cfg.world.walls.wall()
+        self.robot_radius = cfg.robot.radius_m
+        self.nest = NestMotion(nest_path_from_config(cfg), cfg.nest_speed_m_s)
+        self.volume = cfg.nest.volume
+        self.noise_rng = np.random.default_rng(rng.integers(2**63))
+        self.time_s = 0.0
+        self.command = (0.0, 0.0)
+        self.bumper_latched = False
+        self.start_pose = self._start_pose(rng)
+        self.x, self.y, self.heading = self.start_pose.x_m, self.start_pose.y_m, self.start_pose.heading_rad
+        self.pose_of_explorer: Callable[[], Pose] = self.true_pose
+
+    def _start_pose(self, rng: np.random.Generator) -> Pose:
+        w = self.cfg.world
+        if w.start_pose is not None:
+            x, y, h = w.start_pose
+            return Pose(x, y, math.radians(h))
+        nx, ny, _ = self.nest.pose()
+        lo, hi = w.start_distance_m
+        d = rng.uniform(lo, hi)
+        bearing = rng.uniform(-math.pi, math.pi)
+        heading = rng.uniform(-math.pi, math.pi)
+        return Pose(nx + d * math.cos(bearing), ny + d * math.sin(bearing), heading)
+
+    def true_pose(self) -> Pose:
+        return Pose(self.x, self.y, self.heading)
+
+    def nest_pose(self) -> tuple[float, float, float]:
+        return self.nest.pose()
+
+    def distance_to_nest(self, pose: Pose | None = None) -> float:
+        pose = pose or self.pose_of_explorer()
+        nx, ny, _ = self.nest.pose()
+        return math.hypot(pose.x_m - nx, pose.y_m - ny)
+
+    def set_command(self, speed_m_s: float, turn_rate_rad_s: float, now_s: float) -> None:
+        self.advance_to(now_s)
+        self.command = (speed_m_s, turn_rate_rad_s)
+
+    def advance_to(self, t_s: float) -> None:
+        while self.time_s < t_s - 1e-12:
+            h = min(self.dt, t_s - self.time_s)
+            self._integrate(h)
+            self.time_s += h
+
+    def _integrate(self, h: float) -> None:
+        v, w = self.command
+        th = self.heading
+        if abs(w) < 1e-12:
+            self.x += v * math.cos(th) * h
+            self.y += v * math.sin(th) * h
+        else:  # exact arc of a unicycle at constant (v, w)
+            self.x += v / w * (math.sin(th + w * h) - math.sin(th))
+            self.y -= v / w * (math.cos(th + w * h) - math.cos(th))
+        self.heading = (th + w * h + math.pi) % (2 * math.pi) - math.pi
+        x, y, hit = self.wall.confine(self.x, self.y, self.robot_radius)
+        self.x, self.y = float(x), float(y)
+        nx, ny, nh = self.nest.pose()
+        if self.cfg.world.nest_is_obstacle:
+            dx, dy = self.x - nx, self.y - ny
+            dist = math.hypot(dx, dy)
+            limit = self.robot_radius + self.cfg.nest.radius_m
+            if dist < limit:
+                scale = limit / max(dist, 1e-9)
+                self.x, self.y = nx + dx * scale, ny + dy * scale
+                hit = True
+        self.bumper_latched |= bool(hit)
+        pose = self.pose_of_explorer()
+        blocked = front_blocked((nx, ny), nh, [(pose.x_m, pose.y_m)], self.cfg.nest.radius_m,
+                                self.robot_radius, self.cfg.nest.pause_distance_m)
+        self.nest.step(h, bool(blocked))
+
+    def take_bumper(self) -> bool:
+        hit, self.bumper_latched = self.bumper_latched, False
+        return hit
+
+    def sample_level(self, now_s: float) -> float:
+        """One noisy sound sample at the explorer's position: A(d) (1 - e) with the speaker volume."""
+        self.advance_to(now_s)
+        return float(self.model.sample(self.distance_to_nest(), self.noise_rng, self.volume))

@@ -1,0 +1,329 @@
+"""The runtime configuration: YAML files in ``configs/`` read once into frozen dataclasses.
+
+Sections (all keys carry units in their names; ``robot-runtime config-keys`` lists them all):
+
+- ``robot``: name, speed, body radius;
+- ``control``: the chemotaxis controller (rate, block size, P_b, M, D, the work area as either
+  ``work_area_radius_m`` (d_c) or ``threshold_level`` (A_th), turn mode and rate, stale rule);
+- ``sound_model``: A0, alpha_per_m, Ae, sigma, or ``include: FILE`` naming a fitted model
+  (written by ``robot-runtime calibrate fit``; a path relative to the config file);
+- ``nest``: motion (stationary, line, sweep), its path and speed fraction, pause distance, volume;
+- ``world``: the simulated world (walls, start distances), used only by simulated backends;
+- ``backends``: ``microphone``, ``speaker``, ``base``, each ``{backend: NAME, ...}`` whose other
+  keys are validated by that backend's own settings class;
+- ``run``: duration, clock (``sim`` jumps, ``wall`` is real time), seed.
+
+Every error is a ``ConfigError`` with one line naming the file, the key, the value and what is
+allowed. ``--set key=value`` overrides are applied to the YAML data before validation, so they are
+validated exactly like the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from drivers import registry
+from robot_runtime.controller import ControllerParams
+from robot_runtime.errors import ConfigError
+from robot_runtime.schema import build, spec
+from robot_runtime.sound_model import SoundModel
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_CONFIG = PROJECT_ROOT / "configs" / "sim.yaml"
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    name: str = spec("explorer", doc="robot name (telemetry entity, log headers)")
+    speed_m_s: float = spec(0.605, gt=0, le=2.0, doc="forward speed v_r (m/s)")
+    radius_m: float = spec(0.176, gt=0, le=1.0, doc="body radius for contact (m)")
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    rate_hz: float = spec(40.0, gt=0, le=1000, doc="control steps per second (dt = 1/rate)")
+    block_size: int = spec(40, ge=1, le=100000, doc="samples per block mean (n)")
+    base_turn_probability: float = spec(0.0025, gt=0, le=1, doc="P_b, turn probability per step")
+    multiplier_M: float = spec(10.0, ge=1, doc="M: P = P_b * M when below threshold and falling")
+    divisor_D: float = spec(1000.0, ge=1, doc="D: P = P_b / D when below threshold and rising")
+    work_area_radius_m: float | None = spec(None, gt=0, doc="d_c (m); give this or threshold_level")
+    threshold_level: float | None = spec(None, gt=0, doc="A_th (level units); give this or d_c")
+    turn_mode: str = spec("instant", choices=("instant", "rotate"),
+                          doc="instant (simulation) or rotate in place at turn_rate_rad_s")
+    turn_rate_rad_s: float = spec(math.pi, gt=0, le=20, doc="rotation rate of rotate-mode turns")
+    turn_angle_mean_deg: float = spec(180.0, doc="mean of the random turn angle (deg)")
+    turn_angle_std_deg: float = spec(90.0, ge=0, doc="std of the random turn angle (deg)")
+    stale_sample_s: float = spec(0.5, gt=0, doc="stop the wheels when the newest sample is older (s)")
+
+    def validate(self) -> None:
+        if (self.work_area_radius_m is None) == (self.threshold_level is None):
+            raise ConfigError("give exactly one of work_area_radius_m (d_c, metres) and threshold_level "
+                              "(A_th, a level)", key="control")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class NestConfig:
+    motion: str = spec("stationary", choices=("stationary", "line", "sweep"), doc="how the nest moves")
+    start_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="nest start position (m)")
+    heading_deg: float = spec(0.0, doc="direction of a straight-line path (deg)")
+    speed_fraction: float = spec(0.0, ge=0, le=1, doc="v_n: nest speed as a fraction of robot speed")
+    line_length_m: float = spec(100.0, gt=0, doc="length of a straight-line path (m)")
+    sweep_min_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="lower-left corner of the swept area")
+    sweep_max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="upper-right corner of the swept area")
+    pause_distance_m: float = spec(0.1, ge=0, doc="d_n: pause while anything is this close to the front")
+    radius_m: float = spec(0.176, gt=0, doc="nest body radius (m)")
+    volume: float = spec(1.0, ge=0, le=1, doc="speaker volume (0..1)")
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    kind: str = spec("none", choices=("none", "circle", "rectangle"), doc="simulated wall shape")
+    center_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="circle centre (m)")
+    radius_m: float = spec(14.0, gt=0, doc="circle radius (m)")
+    min_xy_m: tuple[float, float] = spec((-1.5, -3.2), doc="rectangle lower-left corner (m)")
+    max_xy_m: tuple[float, float] = spec((1.5, 3.2), doc="rectangle upper-right corner (m)")
+
+    def wall(self):
+        from robot_runtime.walls import Wall
+        return Wall(self.kind, self.center_xy_m, self.radius_m, self.min_xy_m, self.max_xy_m)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    walls: WallConfig = field(default_factory=WallConfig)
+    start_distance_m: tuple[float, float] = spec((0.5, 3.0), doc="explorer starts uniformly this far "
+                                                 "from the nest (m), random heading")
+    start_pose: tuple[float, float, float] | None = spec(None, doc="fixed start [x_m, y_m, heading_deg] "
+                                                         "instead of a random one")
+    nest_is_obstacle: bool = spec(True, doc="the nest's body triggers the explorer's bumper")
+
+    def validate(self) -> None:
+        lo, hi = self.start_distance_m
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"start_distance_m {list(self.start_distance_m)} must be [min, max] with "
+                              "0 <= min <= max", key="world.start_distance_m")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    duration_s: float = spec(600.0, gt=0, doc="run length (s); --duration overrides")
+    clock: str = spec("sim", choices=("sim", "wall"), doc="sim: as fast as possible; wall: real time")
+    seed: int = spec(0, ge=0, doc="seed of every random stream of the run; --seed overrides")
+
+
+@dataclass(frozen=True)
+class BackendChoice:
+    """A backend name and its validated settings object (``None`` when it has no settings)."""
+
+    name: str
+    settings: Any = None
+
+
+@dataclass(frozen=True)
+class BackendsConfig:
+    microphone: BackendChoice = field(default_factory=lambda: BackendChoice("sim"))
+    speaker: BackendChoice = field(default_factory=lambda: BackendChoice("sim"))
+    base: BackendChoice = field(default_factory=lambda: BackendChoice("sim"))
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    control: ControlConfig = field(default_factory=lambda: ControlConfig(work_area_radius_m=10.0))
+    sound_model: SoundModel = field(default_factory=SoundModel)
+    nest: NestConfig = field(default_factory=NestConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    backends: BackendsConfig = field(default_factory=BackendsConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+    source: str | None = None
+
+    @property
+    def threshold_level(self) -> float:
+        if self.control.threshold_level is not None:
+            return self.control.threshold_level
+        return self.sound_model.threshold(self.control.work_area_radius_m)
+
+    @property
+    def work_area_radius_m(self) -> float:
+        if self.control.work_area_radius_m is not None:
+            return self.control.work_area_radius_m
+        return float(self.sound_model.distance(self.control.threshold_level))
+
+    @property
+    def nest_speed_m_s(self) -> float:
+        return self.nest.speed_fraction * self.robot.speed_m_s
+
+    def controller_params(self) -> ControllerParams:
+        c = self.control
+        return ControllerParams(
+            speed_m_s=self.robot.speed_m_s, threshold_level=self.threshold_level, dt_s=c.dt_s,
+            block_size=c.block_size, p_base=c.base_turn_probability, multiplier_m=c.multiplier_M,
+            divisor_d=c.divisor_D, turn_mode=c.turn_mode, turn_rate_rad_s=c.turn_rate_rad_s,
+            turn_mean_rad=math.radians(c.turn_angle_mean_deg),
+            turn_std_rad=math.radians(c.turn_angle_std_deg))
+
+
+_SECTIONS = {"robot": RobotConfig, "control": ControlConfig, "sound_model": SoundModel,
+             "nest": NestConfig, "world": WorldConfig, "run": RunConfig}
+_SOUND_KEYS = ("A0", "alpha_per_m", "Ae", "sigma")
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"control.multiplier_M=6"`` -> (["control", "multiplier_M"], 6); the value is YAML."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. --set control.multiplier_M=6")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"--set {text!r}: the value is not valid YAML ({err})") from None
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = data
+        for part in path[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"--set {text!r}: {part!r} is not a section")
+            node = child
+        node[path[-1]] = value
+    return data
+
+
+def _read_yaml(path: Path, what: str) -> Any:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}", source=str(path)) from None
+    except OSError as err:
+        raise ConfigError(f"cannot read the {what}: {err.strerror}", source=str(path)) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"invalid YAML: {where}{problem}", source=str(path)) from None
+
+
+def _sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
+    if data is None:
+        return SoundModel()
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a mapping of settings, got {data!r}", source=source, key="sound_model")
+    data = dict(data)
+    include = data.pop("include", None)
+    merged: dict = {}
+    if include is not None:
+        if not isinstance(include, str):
+            raise ConfigError(f"{include!r} is not a file name", source=source, key="sound_model.include")
+        path = (base_dir / include).resolve()
+        model_data = _read_yaml(path, "sound model file")
+        if not isinstance(model_data, dict) or not all(k in model_data for k in _SOUND_KEYS):
+            raise ConfigError(f"{path} is not a sound model: it needs the keys {', '.join(_SOUND_KEYS)} "
+                              "(write one with 'robot-runtime calibrate fit')",
+                              source=source, key="sound_model.include")
+        merged = {k: model_data[k] for k in _SOUND_KEYS}
+    merged.update(data)  # keys given beside include override the fitted ones
+    return build(SoundModel, merged, source=source, prefix="sound_model")
+
+
+def _backends(data: Any, source: str) -> BackendsConfig:
+    if data is None:
+        return BackendsConfig()
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a mapping of roles, got {data!r}", source=source, key="backends")
+    roles = ("microphone", "speaker", "base")
+    choices = {}
+    for role, section in data.items():
+        key = f"backends.{role}"
+        if role not in roles:
+            import difflib
+            close = difflib.get_close_matches(str(role), roles, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; roles are {', '.join(roles)}"
+            raise ConfigError(f"unknown role{hint}", source=source, key=key)
+        if isinstance(section, str):
+            section = {"backend": section}
+        if not isinstance(section, dict) or "backend" not in section:
+            raise ConfigError(f"expected {{backend: NAME, ...}}, got {section!r}", source=source, key=key)
+        section = dict(section)
+        name = section.pop("backend")
+        if not isinstance(name, str):
+            raise ConfigError(f"{name!r} is not a backend name", source=source, key=f"{key}.backend")
+        cls = registry.config_class(role, name, source=source, key=f"{key}.backend")
+        if cls is None:
+            if section:
+                raise ConfigError(f"backend {name!r} takes no settings, got {', '.join(section)}",
+                                  source=source, key=key)
+            settings = None
+        else:
+            settings = build(cls, section, source=source, prefix=key)
+        choices[role] = BackendChoice(name, settings)
+    return BackendsConfig(**choices)
+
+
+def from_mapping(data: Any, *, source: str = "<config>", base_dir: Path | None = None) -> RuntimeConfig:
+    """Validate already-parsed YAML data into a ``RuntimeConfig``."""
+    base_dir = base_dir or Path.cwd()
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"the file must hold a mapping of sections, got {type(data).__name__}",
+                          source=source)
+    known = [*_SECTIONS, "sound_model", "backends"]
+    for key in data:
+        if key not in known:
+            import difflib
+            close = difflib.get_close_matches(str(key), known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; sections are {', '.join(known)}"
+            raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
+    parts = {name: build(cls, data.get(name), source=source, prefix=name)
+             for name, cls in _SECTIONS.items() if name != "sound_model"}
+    if data.get("control") is None or ("work_area_radius_m" not in data["control"]
+                                       and "threshold_level" not in data["control"]):
+        # Neither given: the paper's simulated d_c.
+        parts["control"] = replace(parts["control"], work_area_radius_m=10.0)
+    cfg = RuntimeConfig(sound_model=_sound_model(data.get("sound_model"), source, base_dir),
+                        backends=_backends(data.get("backends"), source), source=source, **parts)
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: RuntimeConfig) -> None:
+    src = cfg.source
+    if cfg.control.turn_mode == "instant" and cfg.backends.base.name != "sim":
+        raise ConfigError("turn_mode 'instant' is only possible in simulation; a real base must use "
+                          "'rotate'", source=src, key="control.turn_mode")
+    if cfg.control.threshold_level is not None and cfg.control.threshold_level <= cfg.sound_model.Ae:
+        raise ConfigError(f"{cfg.control.threshold_level!r} is at or below the ambient level Ae = "
+                          f"{cfg.sound_model.Ae}: the robot could never be inside the work area",
+                          source=src, key="control.threshold_level")
+
+
+def load(path: str | Path | None = None, overrides: list[str] | None = None) -> RuntimeConfig:
+    """Read, override and validate a configuration file (default: ``configs/sim.yaml``)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    data = _read_yaml(path, "configuration file")
+    if overrides:
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ConfigError("the file must hold a mapping of sections", source=str(path))
+        data = apply_overrides(data, overrides)
+    return from_mapping(data, source=str(path), base_dir=path.resolve().parent)

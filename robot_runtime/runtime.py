@@ -1,0 +1,156 @@
+"""Assembling a robot from its configuration: clock, context, backends, controller, loop.
+
+``open_robot`` builds every configured backend through the registry inside an ``ExitStack`` so
+whatever was opened is closed again (the base stopped first) however the run ends. The explorer
+and the nest robot share this assembly; only what runs in the loop differs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drivers import registry
+from drivers.context import BackendContext
+from drivers.roles import Pose
+from robot_runtime.clock import Clock, SimClock, WallClock
+from robot_runtime.config import RuntimeConfig
+from robot_runtime.controller import ChemotaxisController
+from robot_runtime.errors import SafetyStop
+from robot_runtime.loop import ControlLoop
+from robot_runtime.observers import RunStats
+from robot_runtime.records import RunInfo, RunObserver
+
+
+def make_clock(cfg: RuntimeConfig) -> Clock:
+    return SimClock() if cfg.run.clock == "sim" else WallClock()
+
+
+def make_context(cfg: RuntimeConfig, clock: Clock) -> BackendContext:
+    def world_factory():
+        from drivers.sim.world import SimWorld
+        return SimWorld(cfg, np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 1])))
+
+    return BackendContext(clock=clock, seed=cfg.run.seed, source=cfg.source, runtime_config=cfg,
+                          world_factory=world_factory)
+
+
+def _compose(start: Pose, odom: Pose) -> Pose:
+    """Odometry (relative to where the base started) placed at a start pose in the world frame."""
+    c, s = math.cos(start.heading_rad), math.sin(start.heading_rad)
+    return Pose(start.x_m + c * odom.x_m - s * odom.y_m, start.y_m + s * odom.x_m + c * odom.y_m,
+                start.heading_rad + odom.heading_rad)
+
+
+@dataclass
+class Robot:
+    """The opened devices of one robot (any of them may be ``None`` if its role is unused)."""
+
+    config: RuntimeConfig
+    clock: Clock
+    context: BackendContext
+    base: Any = None
+    microphone: Any = None
+    speaker: Any = None
+    extras: dict = field(default_factory=dict)
+
+    def nest_position(self):
+        if self.context.has_world:
+            x, y, _ = self.context.world.nest_pose()
+            return x, y
+        return None
+
+
+@contextlib.contextmanager
+def open_robot(cfg: RuntimeConfig, roles: Sequence[str], clock: Clock | None = None) -> Iterator[Robot]:
+    """Open the backends of ``roles`` (e.g. ("base", "microphone")) and close them afterwards."""
+    clock = clock or make_clock(cfg)
+    context = make_context(cfg, clock)
+    robot = Robot(cfg, clock, context)
+    with contextlib.ExitStack() as stack:
+        if "base" in roles:
+            choice = cfg.backends.base
+            robot.base = stack.enter_context(registry.create("base", choice.name, choice.settings, context))
+            if context.pose_provider is None:
+                # A real base reports odometry from where it started; in a simulated sound field
+                # that start is the world's start pose.
+                base = robot.base
+
+                def world_pose() -> Pose:
+                    start = context.world.start_pose
+                    return _compose(start, base.last_state.pose)
+
+                context.pose_provider = world_pose
+        for role in ("microphone", "speaker"):
+            if role in roles:
+                choice = getattr(cfg.backends, role)
+                setattr(robot, role, stack.enter_context(registry.create(role, choice.name, choice.settings,
+                                                                          context)))
+        if context.has_world:
+            context.world.pose_of_explorer = context.robot_pose
+        yield robot
+
+
+@contextlib.contextmanager
+def stop_on_signals(loop_stop) -> Iterator[None]:
+    """SIGINT and SIGTERM end the loop at the next step boundary (the wheels then stop).
+
+    A second signal raises ``SafetyStop`` at once, for a loop that is stuck in a device call.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hits = {"n": 0}
+
+    def handler(signum, frame):
+        hits["n"] += 1
+        loop_stop()
+        if hits["n"] > 1:
+            raise SafetyStop(f"stopped by signal {signal.Signals(signum).name}")
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def run_info(cfg: RuntimeConfig, role: str, robot: Robot) -> RunInfo:
+    nest = robot.nest_position() or cfg.nest.start_xy_m
+    return RunInfo(robot_name=cfg.robot.name, role=role, dt_s=cfg.control.dt_s,
+                   threshold_level=cfg.threshold_level, work_area_radius_m=cfg.work_area_radius_m,
+                   nest_x_m=nest[0], nest_y_m=nest[1],
+                   backends={r: getattr(cfg.backends, r).name for r in ("base", "microphone", "speaker")},
+                   config_source=cfg.source, seed=cfg.run.seed)
+
+
+def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),
+                 clock: Clock | None = None) -> dict:
+    """Run one explorer for ``cfg.run.duration_s``; returns the summary (loop + statistics)."""
+    stats = RunStats()
+    with open_robot(cfg, ("base", "microphone"), clock) as robot:
+        controller = ChemotaxisController(cfg.controller_params(), 1,
+                                          robot.context.rng("controller"))
+        loop = ControlLoop(controller, robot.microphone, robot.base, robot.clock, dt_s=cfg.control.dt_s,
+                           stale_sample_s=cfg.control.stale_sample_s, observers=[stats, *observers],
+                           nest_position=robot.nest_position if robot.context.has_world else None)
+        info = run_info(cfg, "explorer", robot)
+        try:
+            with stop_on_signals(loop.request_stop):
+                summary = loop.run(cfg.run.duration_s, info)
+        finally:
+            for obs in observers:
+                with contextlib.suppress(Exception):
+                    obs.close()
+        summary.update(stats.summary())
+        summary["microphone"] = robot.microphone.stats()
+        summary["base"] = robot.base.stats()
+        return summary
