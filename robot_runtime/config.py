@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -293,12 +293,13 @@ def from_mapping(data: Any, *, source: str = "<config>", base_dir: Path | None =
             close = difflib.get_close_matches(str(key), known, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; sections are {', '.join(known)}"
             raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
+    control = data.get("control")
+    if control is None or (isinstance(control, dict) and "work_area_radius_m" not in control
+                           and "threshold_level" not in control):
+        # Neither d_c nor A_th given: the paper's simulated d_c of 10 m.
+        data = {**data, "control": {**(control or {}), "work_area_radius_m": 10.0}}
     parts = {name: build(cls, data.get(name), source=source, prefix=name)
              for name, cls in _SECTIONS.items() if name != "sound_model"}
-    if data.get("control") is None or ("work_area_radius_m" not in data["control"]
-                                       and "threshold_level" not in data["control"]):
-        # Neither given: the paper's simulated d_c.
-        parts["control"] = replace(parts["control"], work_area_radius_m=10.0)
     cfg = RuntimeConfig(sound_model=_sound_model(data.get("sound_model"), source, base_dir),
                         backends=_backends(data.get("backends"), source), source=source, **parts)
     _check_consistency(cfg)

@@ -153,4 +153,5 @@ def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),
         summary.update(stats.summary())
         summary["microphone"] = robot.microphone.stats()
         summary["base"] = robot.base.stats()
+        summary["final_command"] = list(robot.base.last_command)
         return summary

@@ -1,0 +1,99 @@
+"""Configuration loading: shipped files load, bad files exit 2 with one line naming the key."""
+
+from __future__ import annotations
+
+import pytest
+
+from robot_runtime import config
+from robot_runtime.errors import ConfigError
+
+
+@pytest.mark.parametrize("name", ["sim.yaml", "turtlebot2.yaml", "nest.yaml"])
+def test_shipped_configs_load(repo_root, name):
+    cfg = config.load(repo_root / "configs" / name)
+    assert cfg.control.dt_s == pytest.approx(0.025)
+
+
+def test_sim_yaml_is_the_papers_setting(repo_root):
+    cfg = config.load(repo_root / "configs" / "sim.yaml")
+    assert cfg.work_area_radius_m == 10 and cfg.control.multiplier_M == 10 and cfg.control.divisor_D == 1000
+    assert cfg.robot.speed_m_s == 0.605 and cfg.control.turn_mode == "instant"
+    assert cfg.world.start_distance_m == (0.5, 3.0)
+    assert cfg.threshold_level == pytest.approx(140.5193 * 2.718281828 ** (-1.193) + 48.1824, rel=1e-6)
+
+
+def test_turtlebot2_uses_a_level_threshold(repo_root):
+    cfg = config.load(repo_root / "configs" / "turtlebot2.yaml")
+    assert cfg.threshold_level == 180 and cfg.control.multiplier_M == 6
+    assert cfg.work_area_radius_m == pytest.approx(0.54, abs=0.01)
+    assert cfg.control.turn_mode == "rotate" and cfg.backends.base.name == "kobuki"
+
+
+BAD = {
+    "wrong_type": ("control:\n  multiplier_M: lots\n", "control.multiplier_M", "not a number"),
+    "out_of_range": ("robot:\n  speed_m_s: -1\n", "robot.speed_m_s", "out of range"),
+    "unknown_key": ("control:\n  multiplier_m: 6\n", "control.multiplier_m", "did you mean 'multiplier_M'"),
+    "unknown_section": ("contrl:\n  multiplier_M: 6\n", "contrl", "did you mean 'control'"),
+    "invalid_yaml": ("control:\n  multiplier_M: [1, 2\n", "invalid YAML", "line"),
+    "unknown_backend": ("backends:\n  base: {backend: kobuky}\n", "backends.base.backend", "did you mean 'kobuki'"),
+    "bad_choice": ("control:\n  turn_mode: spin\n", "control.turn_mode", "instant, rotate"),
+    "both_thresholds": ("control:\n  work_area_radius_m: 5\n  threshold_level: 180\n", "control",
+                        "exactly one"),
+    "instant_on_hardware": ("backends:\n  base: {backend: kobuki}\n", "control.turn_mode", "only possible"),
+    "threshold_below_ambient": ("control:\n  threshold_level: 10\n", "control.threshold_level", "ambient"),
+    "not_a_mapping": ("- 1\n- 2\n", "mapping", "list"),
+    "bad_sound_include": ("sound_model: {include: nowhere.yaml}\n", "sound model file not found", "nowhere"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_config_messages(tmp_path, case):
+    text, key, hint = BAD[case]
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        config.load(path)
+    message = str(info.value)
+    assert key in message and hint in message, message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize("case", ["wrong_type", "out_of_range", "unknown_key", "invalid_yaml",
+                                  "unknown_backend", "bad_choice"])
+def test_bad_config_exits_2_with_one_line(tmp_path, cli, case):
+    text, key, _ = BAD[case]
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(text)
+    result = cli("run", "--config", str(path), "--duration", "1")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and str(path) in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_missing_file_exits_2(cli, tmp_path):
+    result = cli("run", "--config", str(tmp_path / "absent.yaml"))
+    assert result.returncode == 2
+    assert "configuration file not found" in result.stderr and "absent.yaml" in result.stderr
+
+
+def test_bad_override_is_validated_like_the_file(cli):
+    result = cli("run", "--set", "control.block_size=0", "--duration", "1")
+    assert result.returncode == 2 and "control.block_size" in result.stderr and ">= 1" in result.stderr
+
+
+def test_sound_model_include(tmp_path):
+    (tmp_path / "model.yaml").write_text("A0: 100.0\nalpha_per_m: 0.2\nAe: 30.0\nsigma: 0.05\n"
+                                         "fit: {r2: 0.99}\n")
+    (tmp_path / "robot.yaml").write_text("sound_model: {include: model.yaml, sigma: 0.07}\n"
+                                         "control: {work_area_radius_m: 3}\n")
+    cfg = config.load(tmp_path / "robot.yaml")
+    assert (cfg.sound_model.A0, cfg.sound_model.alpha_per_m, cfg.sound_model.Ae) == (100.0, 0.2, 30.0)
+    assert cfg.sound_model.sigma == 0.07  # a key beside include overrides the fitted value
+    assert cfg.threshold_level == pytest.approx(100 * 2.718281828459045 ** (-0.6) + 30)
+
+
+def test_overrides_parse_yaml_values():
+    assert config.parse_override("nest.start_xy_m=[1, 2]") == (["nest", "start_xy_m"], [1, 2])
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        config.parse_override("nonsense")
