@@ -1,0 +1,121 @@
+"""``reproduce``, ``swarm`` and ``design`` from the command line: files written, keys, errors."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import pytest
+
+from conftest import run_cli
+from robot_runtime.swarm import experiments
+
+CONTAINMENT = """\
+name: tiny-containment
+report: containment
+reps: 3
+base:
+  duration_s: 30
+  distances_m: [2, 3, 4]
+axes:
+  - name: dc
+    key: control.work_area_radius_m
+    values: [2, 3]
+paper:
+  mean: [[1.0, null], [2.0, 3.0], [3.0, 4.0]]
+"""
+
+SEARCH = """\
+name: tiny-search
+report: search
+reps: 3
+times_s: [10, 20]
+base:
+  duration_s: 20
+  distances_m: [3]
+  targets: {count: 20, area: circle, radius_m: 3}
+axes:
+  - name: case
+    values:
+      - {value: Bounded, set: {wall.kind: circle, wall.radius_m: 3, control.multiplier_m: 1, control.divisor_d: 1}}
+      - {value: "d_c = 2", set: {control.work_area_radius_m: 2}}
+paper:
+  Bounded: [5.0, 8.0]
+"""
+
+
+def test_every_shipped_experiment_file_loads():
+    for name in experiments.EXPERIMENT_NAMES:
+        exp = experiments.load_experiment(name)
+        assert experiments.cells(exp)
+
+
+def test_reproduce_writes_json_markdown_and_figures(tmp_path):
+    (tmp_path / "c.yaml").write_text(CONTAINMENT)
+    (tmp_path / "s.yaml").write_text(SEARCH)
+    out = tmp_path / "out"
+    for f in ("c.yaml", "s.yaml"):
+        res = run_cli("reproduce", str(tmp_path / f), "--reps", "3", "--seed", "2", "--out", str(out))
+        assert res.returncode == 0, res.stderr
+    c = json.loads((out / "tiny-containment.json").read_text())
+    assert c["dc"] == [2.0, 3.0] and c["dr"] == [2.0, 3.0, 4.0]
+    assert c["mean"][0][1] is None and c["ci95"][0][1] is None  # d_r = 2 < d_c = 3
+    assert all(v is not None for v in c["mean"][1]) and len(c["mean"]) == 3
+    assert 0 <= c["mean"][0][0] <= c["mean"][2][0] <= 10
+    md = (out / "tiny-containment.md").read_text()
+    assert "/ 1.0 /" in md and "Largest difference from the paper" in md
+    s = json.loads((out / "tiny-search.json").read_text())
+    assert s["case"] == ["Bounded", "d_c = 2"] and s["t_s"] == [10.0, 20.0]
+    assert len(s["mean"]) == 2 and len(s["ci95"][0]) == 2 and s["mean"][0][0] <= s["mean"][0][1]
+    assert "Bounded (paper)" in (out / "tiny-search.md").read_text()
+    for png in ("tiny-search-found.png", "tiny-search-snapshots.png", "tiny-containment-snapshots.png"):
+        assert (out / png).read_bytes()[:4] == b"\x89PNG"
+    # Same seed, same numbers.
+    again = run_cli("reproduce", str(tmp_path / "c.yaml"), "--reps", "3", "--seed", "2", "--out",
+                    str(tmp_path / "again"))
+    assert again.returncode == 0
+    assert json.loads((tmp_path / "again" / "tiny-containment.json").read_text())["mean"] == c["mean"]
+
+
+@pytest.mark.parametrize("body, message", [
+    ("name: x\nreport: containment\nbase: {robots: {cout: 3}}\naxes: []\n", "did you mean 'count'"),
+    ("name: x\nreport: tables\n", "choose one of"),
+    ("name: x\nreport: containment\nbase: {duration_s: 10}\naxes: [{name: dc, values: [1]}]\n", "no 'key'"),
+    ("name: x\nreport: search\nbase: {duration_s: 10}\n", "times_s"),
+    ("name: [x\n", "not valid YAML"),
+])
+def test_bad_experiment_file_exits_2_with_a_clear_message(tmp_path, body, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(body)
+    res = run_cli("reproduce", str(path), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2
+    assert message in res.stderr and "Traceback" not in res.stderr
+
+
+def test_unknown_experiment_name_exits_2():
+    res = run_cli("reproduce", "containmant")
+    assert res.returncode == 2 and "known experiments" in res.stderr
+
+
+def test_swarm_command_with_overrides(tmp_path):
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text(textwrap.dedent("""\
+        duration_s: 20
+        distances_m: [2, 5]
+        targets: {count: 10, radius_m: 3}
+        """))
+    res = run_cli("swarm", "--config", str(cfg), "--reps", "4", "--set", "control.multiplier_m=6",
+                  "--set", "robots.count=3", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    assert "4 runs of 3 robots" in res.stdout and "targets found" in res.stdout
+    data = json.loads((tmp_path / "swarm.json").read_text())
+    assert data["within"]["dr"] == [2.0, 5.0] and max(data["within"]["mean"]) <= 3
+    bad = run_cli("swarm", "--config", str(cfg), "--set", "control.multiplier_m=-1")
+    assert bad.returncode == 2 and "control.multiplier_m" in bad.stderr
+
+
+def test_design_recommends_and_compares_with_the_paper_rule():
+    res = run_cli("design", "--dw", "5", "--reps", "3", "--duration", "60")
+    assert res.returncode == 0, res.stderr
+    assert "recommended: d_c =" in res.stdout or "no candidate" in res.stdout
+    assert "d_c = d_w - 4 = 1 m" in res.stdout

@@ -1,0 +1,72 @@
+"""The compiled path against the plain controller path: same statistics, within their uncertainty.
+
+The two paths share the rules but not their random streams (the kernel draws block means and turn
+times in closed form), so they are compared in distribution: for each statistic the difference of
+the means must lie within 4 standard errors of the difference (fixed seeds: the test is
+deterministic; 4 SE keeps it from being fragile while a real bias, e.g. a wrong block mean, a wrong
+gradient sign or turns at the wrong rate, moves the means by far more).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_runtime import chemotaxis_rules
+from robot_runtime.swarm import kernel, world
+
+REPS = 24
+
+
+def both(data: dict) -> tuple[world.RunResults, world.RunResults]:
+    cfgs = [world.load_config({**data, "engine": e}) for e in ("plain", "compiled")]
+    return tuple(world.simulate(c, 42, 0, range(REPS)) for c in cfgs)
+
+
+def assert_agree(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
+    diff = np.abs(a.mean(axis=0) - b.mean(axis=0))
+    assert np.all(diff <= 4 * se + 1e-9), f"{what}: plain {a.mean(axis=0)} vs compiled {b.mean(axis=0)} (SE {se})"
+
+
+def test_containment_statistic_agrees():
+    # A small work area and 300 s: robots leave d_c often, so the chemotactic rules dominate.
+    plain, fast = both({"duration_s": 300, "control": {"work_area_radius_m": 2.0}, "distances_m": [1, 2, 3, 4, 6]})
+    assert_agree(plain.within, fast.within, "robots within d_r")
+    assert_agree(plain.mean_distance[:, -100:].mean(axis=1, keepdims=True),
+                 fast.mean_distance[:, -100:].mean(axis=1, keepdims=True), "mean distance")
+    # Chemotaxis is active: far fewer robots stray than in a plain random walk would.
+    assert fast.within[:, -1].mean() > 8.0
+
+
+def test_targets_found_with_a_wall_agree():
+    plain, fast = both({"duration_s": 200, "control": {"multiplier_m": 1, "divisor_d": 1},
+                        "wall": {"kind": "circle", "radius_m": 4}, "distances_m": [4],
+                        "targets": {"count": 40, "area": "circle", "radius_m": 4}})
+    times = np.array([25.0, 50.0, 100.0, 200.0])
+    count = [(r.found_time_s[:, :, None] <= times).sum(axis=1) for r in (plain, fast)]
+    assert_agree(count[0].astype(float), count[1].astype(float), "targets found")
+    assert 5 < count[1][:, -1].mean() < 40
+
+
+def test_moving_nest_agrees():
+    plain, fast = both({"duration_s": None, "control": {"work_area_radius_m": 3, "multiplier_m": 6},
+                        "nest": {"path": "line", "speed_fraction": 0.25, "line_length_m": 30},
+                        "distances_m": [2, 3, 5, 8]})
+    assert_agree(plain.within, fast.within, "robots within d_r of a moving nest")
+
+
+def test_kernel_compiles_the_shared_rules_themselves():
+    # The compiled functions are built from the rule module's own code objects.
+    for name in ("block_decision", "turn_angle", "wrap_angle"):
+        assert getattr(kernel, name).py_func.__code__ is getattr(chemotaxis_rules, name).__code__
+    g, p = kernel.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)
+    assert (g, p) == chemotaxis_rules.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)
+
+
+@pytest.mark.parametrize("p", [0.0025, 0.025, 0.5])
+def test_geometric_turn_times_have_the_bernoulli_rate(p):
+    state = np.array([12345], dtype=np.uint64)
+    draws = np.array([kernel._geometric(state, 0, p) for _ in range(20000)])
+    assert draws.min() >= 1
+    assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p ** 2 / len(draws))

@@ -1,0 +1,146 @@
+"""Swarm world: seeds replay single runs, chunking never changes numbers, the pieces behave as specified."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_runtime.errors import ConfigError
+from robot_runtime.nest import front_blocked
+from robot_runtime.schema import to_dict
+from robot_runtime.swarm import distributed, kernel, world
+
+
+def small(**over) -> world.SwarmConfig:
+    data = {"duration_s": 60, "control": {"work_area_radius_m": 3}, "distances_m": [2, 4, 8]}
+    for key, value in over.items():
+        node = data
+        parts = key.split("__")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return world.load_config(data)
+
+
+def assert_same(a: world.RunResults, b: world.RunResults) -> None:
+    for f in ("within", "found_time_s", "mean_distance", "nest_end"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+
+
+@pytest.mark.parametrize("engine", ["compiled", "plain"])
+def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine):
+    cfg = small(engine=engine, targets__count=20, targets__radius_m=4, wall__kind="circle", wall__radius_m=4)
+    batch = world.simulate(cfg, 7, 2, range(5))
+    alone = world.simulate(cfg, 7, 2, [3])
+    assert_same(alone, world.RunResults(*(getattr(batch, f)[3:4] for f in
+                                          ("within", "found_time_s", "mean_distance", "nest_end", "reps"))))
+    other_seed = world.simulate(cfg, 8, 2, [3])
+    assert not np.array_equal(other_seed.within, alone.within)
+
+
+def test_recorded_run_is_the_same_run():
+    cfg = small(targets__count=30, targets__radius_m=3)
+    batch = world.simulate(cfg, 3, 0, range(3))
+    rec = world.record_run(cfg, 3, 0, 1, every_n_steps=40)
+    np.testing.assert_array_equal(rec.target_found_time_s, batch.found_time_s[1])
+    init = world.initial_state(cfg, 3, 0, [1])
+    np.testing.assert_array_equal(rec.robots_xy[0, :, 0], init.x[0])
+    n = cfg.robots.count
+    assert rec.robots_xy.shape == (len(rec.times_s), n, 2) and rec.robots_heading.shape == (len(rec.times_s), n)
+    assert rec.nest_xy.shape == (len(rec.times_s), 2)
+    # The recorded mean distance every block matches the batch statistic of that run.
+    d = np.hypot(*(rec.robots_xy - rec.nest_xy[:, None, :]).transpose(2, 0, 1)).mean(axis=1)
+    np.testing.assert_allclose(d, batch.mean_distance[1], rtol=1e-12)
+
+
+def test_robot_order_does_not_change_the_kernel_numbers():
+    cfg = small(targets__count=20, targets__radius_m=4)
+    a, _ = kernel._run(cfg, 5, 0, range(4))
+    b, _ = kernel._run(cfg, 5, 0, range(4), step_major=True)
+    assert_same(a, b)
+
+
+def test_chunking_does_not_change_numbers():
+    cfgs = [small(), small(control__multiplier_m=4)]
+    whole = distributed.run_sweep(cfgs, 11, 6, chunk_reps=30)
+    pieces = distributed.run_sweep(cfgs, 11, 6, chunk_reps=4)
+    assert distributed.results_equal(whole, pieces)
+
+
+def test_start_positions_are_in_the_annulus_with_random_headings():
+    cfg = small(robots__count=200)
+    init = world.initial_state(cfg, 1, 0, [0])
+    r = np.hypot(init.x, init.y)
+    assert r.min() >= 0.5 and r.max() <= 3.0
+    assert abs(np.median(r ** 2) - (0.25 + 9) / 2) < 0.8  # uniform over the annulus' area
+    assert np.ptp(init.heading) > 5.5
+
+
+def test_nest_front_check_of_the_kernel_equals_the_shared_rule():
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        nx, ny, nh = rng.normal(size=3) * 0.5
+        x, y = rng.normal(size=(2, 5)) * 0.5
+        expect = bool(front_blocked(np.array([nx, ny]), nh, np.column_stack([x, y]), 0.176, 0.176, 0.1))
+        assert kernel.front_blocked_run(nx, ny, nh, x, y, 0.176, 0.176, 0.1) == expect
+
+
+@pytest.mark.parametrize("engine", ["compiled", "plain"])
+def test_a_robot_in_front_pauses_the_nest(engine):
+    # One almost motionless robot 0.3 m from the nest: in front (x > 0) it holds the nest for good.
+    cfg = small(engine=engine, robots__count=1, robots__speed_m_s=1e-9, robots__start_min_m=0.3,
+                robots__start_max_m=0.3, duration_s=None, nest__path="line", nest__speed_fraction=1e8,
+                nest__line_length_m=0.5, control__p_base=0.0)
+    cfg = world.load_config({**to_dict(cfg), "duration_s": 2.0})
+    init = world.initial_state(cfg, 1, 0, range(12))
+    res = world.simulate(cfg, 1, 0, range(12))
+    ahead = init.x[:, 0] > 0
+    assert ahead.any() and (~ahead).any()
+    np.testing.assert_array_equal(res.nest_end[ahead, 0], 0.0)
+    assert np.all(res.nest_end[~ahead, 0] > 0.0)
+
+
+def test_walls_keep_robots_inside():
+    cfg = small(wall__kind="rectangle", wall__min_xy=[-2, -1], wall__max_xy=[2, 1], robots__start_max_m=0.8,
+                robots__start_min_m=0.0, control__p_base=0.0)
+    rec = world.record_run(cfg, 2, 0, 0, every_n_steps=1)
+    xy = rec.robots_xy
+    assert xy[..., 0].min() >= -2 + 0.176 - 1e-9 and xy[..., 0].max() <= 2 - 0.176 + 1e-9
+    assert xy[..., 1].min() >= -1 + 0.176 - 1e-9 and xy[..., 1].max() <= 1 - 0.176 + 1e-9
+    # Robots that never turn on their own still turn: every wall contact makes a random turn.
+    turned = np.abs(np.diff(rec.robots_heading, axis=0)) > 1e-9
+    assert turned.sum() > 10
+
+
+def test_robot_contact_keeps_robots_apart():
+    cfg = small(robots__contact=True, robots__count=10, robots__start_max_m=1.0, robots__start_min_m=0.0,
+                wall__kind="circle", wall__radius_m=1.5)
+    rec = world.record_run(cfg, 4, 0, 0, every_n_steps=1)
+    last = rec.robots_xy[-1]
+    gaps = np.hypot(*(last[:, None, :] - last[None, :, :]).transpose(2, 0, 1))[np.triu_indices(10, 1)]
+    assert gaps.min() > 2 * 0.176 * 0.8  # pairwise separation (a wall push can re-overlap a little)
+
+
+def test_moving_nest_ends_its_line_and_duration_is_automatic():
+    cfg = small(duration_s=None, nest__path="line", nest__speed_fraction=0.5, nest__line_length_m=10.0)
+    assert cfg.n_steps == round(10.0 / (0.5 * 0.605) / 0.025)
+    res = world.simulate(cfg, 1, 0, range(3))
+    assert np.all(res.nest_end[:, 0] <= 10.0 + 1e-9) and np.all(res.nest_end[:, 0] > 8.0)
+
+
+def test_rotate_turns_run_on_the_plain_path_only():
+    cfg = small(control__turn_mode="rotate", control__turn_rate_rad_s=math.pi)
+    assert not cfg.use_kernel
+    res = world.simulate(cfg, 1, 0, range(2))
+    assert res.within.shape == (2, 3)
+    with pytest.raises(ConfigError, match="instant"):
+        small(control__turn_mode="rotate", engine="compiled")
+
+
+def test_bad_values_are_config_errors():
+    with pytest.raises(ConfigError, match="robots.count"):
+        world.load_config({"duration_s": 10, "robots": {"count": 0}})
+    with pytest.raises(ConfigError, match="duration_s"):
+        world.load_config({})
