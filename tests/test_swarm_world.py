@@ -62,6 +62,17 @@ def test_robot_order_does_not_change_the_kernel_numbers():
     assert_same(a, b)
 
 
+@pytest.mark.parametrize("over", [{}, {"wall__kind": "circle", "wall__radius_m": 3.0},
+                                  {"duration_s": None, "nest__path": "line", "nest__speed_fraction": 0.3,
+                                   "nest__line_length_m": 15.0}])
+def test_skipping_target_checks_does_not_change_what_is_found(over):
+    cfg = small(targets__count=200, targets__radius_m=5, **over)
+    a, _ = kernel._run(cfg, 9, 0, range(6))
+    b, _ = kernel._run(cfg, 9, 0, range(6), no_skip=True)
+    assert_same(a, b)
+    assert np.isfinite(a.found_time_s).sum() > 50
+
+
 def test_chunking_does_not_change_numbers():
     cfgs = [small(), small(control__multiplier_m=4)]
     whole = distributed.run_sweep(cfgs, 11, 6, chunk_reps=30)
@@ -84,7 +95,7 @@ def test_nest_front_check_of_the_kernel_equals_the_shared_rule():
         nx, ny, nh = rng.normal(size=3) * 0.5
         x, y = rng.normal(size=(2, 5)) * 0.5
         expect = bool(front_blocked(np.array([nx, ny]), nh, np.column_stack([x, y]), 0.176, 0.176, 0.1))
-        assert kernel.front_blocked_run(nx, ny, nh, x, y, 0.176, 0.176, 0.1) == expect
+        assert kernel.front_blocked_run(nx, ny, np.cos(nh), np.sin(nh), x, y, 0.176, 0.176, 0.1) == expect
 
 
 @pytest.mark.parametrize("engine", ["compiled", "plain"])

@@ -61,7 +61,7 @@ separate_robots = compile_shared(world, ["separate_robots"])["separate_robots"]
 (DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
  WX0, WY0, WX1, WY1, NEST_R, PAUSE) = range(22)
 N_FP = 22
-N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR = range(6)
+N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP = range(7)
 WALL_KINDS = {"none": 0, "circle": 1, "rectangle": 2}
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -103,10 +103,11 @@ def _geometric(state, i, p):
 
 
 @nb.njit(cache=True)
-def front_blocked_run(nx, ny, nh, x, y, nest_r, robot_r, pause):
-    """``nest.front_blocked`` for one nest and one run's robots (tested equal to it)."""
-    ch = math.cos(nh)
-    sh = math.sin(nh)
+def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
+    """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and one run's robots.
+
+    Tested equal to the shared rule.
+    """
     for i in range(x.shape[0]):
         rx = x[i] - nx
         ry = y[i] - ny
@@ -116,20 +117,42 @@ def front_blocked_run(nx, ny, nh, x, y, nest_r, robot_r, pause):
 
 
 @nb.njit(cache=True, inline="always")
-def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, r2, dt):
-    """Mark the targets within one robot radius of robot ``i`` as found (and so removed)."""
-    cx = int(math.floor((x[i] - gx0) / gcs))
-    cy = int(math.floor((y[i] - gy0) / gcs))
+def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, radius, step_len, dt):
+    """Mark targets within one robot radius of robot ``i`` found (so removed); return safe steps.
+
+    Targets sit in the grid cell of their centre. Besides finding targets, the search bounds the
+    distance from the robot to the nearest remaining one (targets in the 3 x 3 cells around it, or
+    the border of those cells); a robot moves at most ``step_len`` per step (a wall only pulls it
+    back), so for that many steps minus one no target can come within reach and the check can be
+    skipped without changing any result.
+    """
+    px = x[i]
+    py = y[i]
+    cx = int(math.floor((px - gx0) / gcs))
+    cy = int(math.floor((py - gy0) / gcs))
     if cx < 0 or cy < 0 or cx >= gnx or cy >= gny:
-        return
-    cell = cy * gnx + cx
-    for m in range(cstart[cell], cstart[cell + 1]):
-        t = citems[m]
-        if math.isinf(found[t]):
-            ex = x[i] - targ[t, 0]
-            ey = y[i] - targ[t, 1]
-            if ex * ex + ey * ey <= r2:
-                found[t] = (step + 1) * dt
+        ox = max(gx0 - px, 0.0, px - (gx0 + gnx * gcs))
+        oy = max(gy0 - py, 0.0, py - (gy0 + gny * gcs))
+        bound = math.sqrt(ox * ox + oy * oy)
+    else:
+        bound = min(px - (gx0 + (cx - 1) * gcs), gx0 + (cx + 2) * gcs - px,
+                    py - (gy0 + (cy - 1) * gcs), gy0 + (cy + 2) * gcs - py)
+        r2 = radius * radius
+        for ny in range(max(cy - 1, 0), min(cy + 2, gny)):
+            for nx in range(max(cx - 1, 0), min(cx + 2, gnx)):
+                cell = ny * gnx + nx
+                for m in range(cstart[cell], cstart[cell + 1]):
+                    t = citems[m]
+                    if math.isinf(found[t]):
+                        ex = px - targ[t, 0]
+                        ey = py - targ[t, 1]
+                        d2 = ex * ex + ey * ey
+                        if d2 <= r2:
+                            found[t] = (step + 1) * dt
+                        else:
+                            bound = min(bound, math.sqrt(d2))
+    safe = (bound - radius) / step_len - 1.0
+    return int(min(safe, 1e9)) if safe > 0.0 else 0
 
 
 @nb.njit(cache=True)
@@ -142,11 +165,11 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
     K = targ.shape[0]
     L = track.shape[0]
     radius = fp[RADIUS]
-    r2 = radius * radius
     wall_kind, robot_contact, nest_moves = ip[WALL_KIND], ip[ROBOT_CONTACT], ip[NEST_MOVES]
     # Robots interact (per step) only through a moving nest or robot contact; otherwise each robot
     # runs a whole block on its own, which keeps its state in registers.
     coupled = nest_moves or robot_contact or ip[STEP_MAJOR]
+    no_skip = ip[NO_SKIP]  # tests: check targets every step
     nest_r, pause = fp[NEST_R], fp[PAUSE]
     state = seeds.copy()
     x = x0.copy()
@@ -161,6 +184,9 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
         next_turn[i] = -1 + _geometric(state, i, p[i])
     sum_a = np.zeros(n)
     sum_a2 = np.zeros(n)
+    last_d = np.zeros(n)
+    last_e = np.ones(n)
+    skip = np.zeros(n, np.int64)
     contact = np.zeros(n, np.bool_)
     hist = np.zeros(edges.shape[0] + 1)
     nk = 0
@@ -194,7 +220,17 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
                 dx = x[i] - nxp
                 dy = y[i] - nyp
                 d = math.sqrt(dx * dx + dy * dy)
-                a = a0 * math.exp(-alpha * d) + ae
+                # exp(-alpha d) updated by its Taylor series in the step's change of distance: with
+                # |alpha dd| <= 0.01 the 5th-order term is < 1e-12 relative (about 2e-16 at the
+                # paper's speeds), i.e. as exact as exp itself; a block start or a big jump re-anchors.
+                xx = alpha * (d - last_d[i])
+                if j == 0 or abs(xx) > 0.01:
+                    e = math.exp(-alpha * d)
+                else:
+                    e = last_e[i] * (1.0 - xx * (1.0 - xx * (0.5 - xx * (1.0 / 6.0 - xx * (1.0 / 24.0)))))
+                last_d[i] = d
+                last_e[i] = e
+                a = a0 * e + ae
                 sum_a[i] += a
                 sum_a2[i] += a * a
                 k = 0
@@ -229,18 +265,26 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
                 else:
                     contact[i] = False
                 if K > 0 and not coupled:
-                    _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, r2, dt)
+                    if skip[i] > 0 and not no_skip:
+                        skip[i] -= 1
+                    else:
+                        skip[i] = _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs,
+                                                gnx, gny, radius, step_len, dt)
             if coupled:
                 if robot_contact:
                     separate_robots(x, y, contact, 2.0 * radius)
                 if nest_moves and nk < L - 1:
-                    if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 2], x, y, nest_r,
+                    if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, nest_r,
                                              radius, pause):
                         nk += 1
                 if K > 0:
                     for i in range(n):
-                        _find_targets(i, b0 + o, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny,
-                                      r2, dt)
+                        # Robot contact can push a robot further than one step: no skipping then.
+                        if skip[i] > 0 and not (robot_contact or no_skip):
+                            skip[i] -= 1
+                        else:
+                            skip[i] = _find_targets(i, b0 + o, x, y, found, targ, cstart, citems, gx0, gy0,
+                                                    gcs, gnx, gny, radius, step_len, dt)
     total = 0.0
     for k in range(edges.shape[0]):
         total += hist[k]
@@ -267,42 +311,32 @@ def _params(cfg: world.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
     fp[[TURN_MEAN, TURN_STD]] = params.turn_mean_rad, params.turn_std_rad
     fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center, w.radius_m, *w.min_xy, *w.max_xy)
     fp[[NEST_R, PAUSE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m
-    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving), 0],
+    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving), 0,
+                   0],
                   dtype=np.int64)
     return fp, ip
 
 
-def target_grid(targets: np.ndarray, radius_m: float, cell_m: float = 1.0):
-    """Per-run cell lists (CSR) of the targets whose detection disc touches each cell."""
+def target_grid(targets: np.ndarray, cell_m: float = 2.0):
+    """Per-run cell lists (CSR) of the targets by the cell of their centre, on one grid for all runs."""
     R, K = targets.shape[:2]
     if K == 0:
         return (np.zeros((R, 2), np.int64), np.zeros((R, 1), np.int64), np.array([0.0, 0.0, 1.0, 0.0, 0.0]))
-    lo = targets.reshape(-1, 2).min(axis=0) - radius_m - cell_m
-    hi = targets.reshape(-1, 2).max(axis=0) + radius_m + cell_m
+    lo = targets.reshape(-1, 2).min(axis=0) - cell_m
+    hi = targets.reshape(-1, 2).max(axis=0) + cell_m
     nx, ny = (int(v) for v in np.ceil((hi - lo) / cell_m))
-    ix0 = np.floor((targets[..., 0] - radius_m - lo[0]) / cell_m).astype(np.int64)
-    ix1 = np.floor((targets[..., 0] + radius_m - lo[0]) / cell_m).astype(np.int64)
-    iy0 = np.floor((targets[..., 1] - radius_m - lo[1]) / cell_m).astype(np.int64)
-    iy1 = np.floor((targets[..., 1] + radius_m - lo[1]) / cell_m).astype(np.int64)
-    starts, items = [], []
+    cx = np.clip(np.floor((targets[..., 0] - lo[0]) / cell_m).astype(np.int64), 0, nx - 1)
+    cy = np.clip(np.floor((targets[..., 1] - lo[1]) / cell_m).astype(np.int64), 0, ny - 1)
+    cells = cy * nx + cx
+    starts = np.zeros((R, nx * ny + 1), np.int64)
+    items = np.zeros((R, K), np.int64)
     for r in range(R):
-        cells, ids = [], []
-        for t in range(K):
-            for cx in range(ix0[r, t], ix1[r, t] + 1):
-                for cy in range(iy0[r, t], iy1[r, t] + 1):
-                    cells.append(cy * nx + cx)
-                    ids.append(t)
-        cells, ids = np.array(cells, np.int64), np.array(ids, np.int64)
-        order = np.argsort(cells, kind="stable")
-        counts = np.bincount(cells, minlength=nx * ny)
-        starts.append(np.concatenate([[0], np.cumsum(counts)]))
-        items.append(ids[order])
-    width = max(len(i) for i in items)
-    items = np.array([np.pad(i, (0, width - len(i))) for i in items])
-    return np.array(starts), items, np.array([lo[0], lo[1], cell_m, nx, ny], float)
+        starts[r, 1:] = np.cumsum(np.bincount(cells[r], minlength=nx * ny))
+        items[r] = np.argsort(cells[r], kind="stable")
+    return starts, items, np.array([lo[0], lo[1], cell_m, nx, ny], float)
 
 
-def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False):
+def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=False):
     if cfg.control.turn_mode != "instant":
         raise world.ConfigError("the compiled engine supports instant turns only")
     reps = np.asarray(reps, np.int64)
@@ -313,10 +347,12 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False):
                       for r in reps], dtype=np.uint64).reshape(R, N)
     fp, ip = _params(cfg)
     ip[STEP_MAJOR] = int(step_major)
+    ip[NO_SKIP] = int(no_skip)
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
+    track = np.column_stack([track, np.cos(track[:, 2]), np.sin(track[:, 2])])  # heading trig once
     edges = np.asarray(cfg.distances_m, float)
-    cstart, citems, grid = target_grid(init.targets, cfg.robots.radius_m)
+    cstart, citems, grid = target_grid(init.targets)
     within = np.zeros((R, len(edges)))
     found = np.full((R, K), np.inf)
     mdist = np.zeros((R, (T + B - 1) // B))
