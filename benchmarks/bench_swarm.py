@@ -59,6 +59,16 @@ def reproduce_all() -> tuple[float, float]:
     return wall, peak_mb
 
 
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -66,7 +76,7 @@ def main() -> int:
     args = ap.parse_args()
     import numba
 
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+    print(f"machine: {cpu_model()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, "
           f"numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, Python "
           f"{platform.python_version()}")
     median, rates = robot_steps_per_s(args.repeats)

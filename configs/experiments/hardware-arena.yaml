@@ -6,6 +6,7 @@ name: hardware-arena
 title: Hardware arena in simulation (one explorer, v_r = 0.1 m/s, A_th = 180)
 report: distance
 reps: 30
+snapshot_cell: 1   # the run shown in the snapshots: the moving corridor
 window_s: 100
 base:
   duration_s: 600

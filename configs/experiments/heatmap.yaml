@@ -5,6 +5,7 @@ name: heatmap
 title: Robots within d_r = 10 and 16 m over M x D, for v_n = 0, 0.125, 0.25 (d_c = 10 m)
 report: heatmap
 reps: 30
+snapshot_cell: 47  # the run shown in the snapshots: v_n = 0.125, M = 6, D = 1000
 base:
   duration_s: 1500
   distances_m: [10, 16]

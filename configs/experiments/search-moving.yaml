@@ -5,6 +5,7 @@ name: search-moving
 title: Targets found with a sweeping nest (100 targets in 100 m x 100 m, d_c = 12 m, M = 6, D = 1000)
 report: search
 reps: 30
+snapshot_cell: 3   # the run shown in the snapshots: v_n = 0.125
 times_s: [2000, 4000, 6000, 8000, 10000]
 base:
   duration_s: 10000

@@ -4,6 +4,7 @@ name: search-stationary
 title: Targets found around a stationary nest (100 targets in a 14 m disc)
 report: search
 reps: 30
+snapshot_cell: 3   # the run shown in the snapshots: d_c = 12
 times_s: [200, 400, 600, 800, 1000]
 base:
   duration_s: 1000
