@@ -56,6 +56,16 @@ def test_moving_nest_agrees():
     assert_agree(plain.within, fast.within, "robots within d_r of a moving nest")
 
 
+def test_robot_contact_in_a_crowded_arena_agrees():
+    plain, fast = both({"duration_s": 60, "robots": {"count": 6, "contact": True, "start_min_m": 0.0,
+                                                     "start_max_m": 1.2},
+                        "wall": {"kind": "circle", "radius_m": 1.5}, "control": {"work_area_radius_m": 0.5},
+                        "distances_m": [0.5, 0.8, 1.1]})
+    assert_agree(plain.within, fast.within, "robots within d_r with robot contact")
+    assert_agree(plain.mean_distance.mean(axis=1, keepdims=True), fast.mean_distance.mean(axis=1, keepdims=True),
+                 "mean distance with robot contact")
+
+
 def test_kernel_compiles_the_shared_rules_themselves():
     # The compiled functions are built from the rule module's own code objects.
     for name in ("block_decision", "turn_angle", "wrap_angle"):

@@ -243,7 +243,8 @@ def recommend(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, dura
                 dc -= 0.5
     paper_m = 6.0 if moving else 10.0
     rule_dc = dw - 4.0
-    lines = [f"goal: >= {fraction:.0%} of the robots within d_w = {dw:g} m of a nest moving at v_n = {vn:g} "
+    nest = f"a nest moving at v_n = {vn:g}" if moving else "a stationary nest"
+    lines = [f"goal: >= {fraction:.0%} of the robots within d_w = {dw:g} m of {nest} "
              f"({reps} runs per candidate, time average)"]
     if found:
         dc, mean, half, m, d = max(found, key=lambda f: (f[0], f[1]))
