@@ -1,0 +1,208 @@
+"""``robot-runtime calibrate record|fit|threshold``: the paper's sound-model calibration as commands.
+
+- ``record``: drive the explorer straight at the nest's speaker and log (time, distance, level) to
+  one CSV per run (``calibration.recorder``).
+- ``fit``: fit A(d) = A0 exp(-alpha d) + Ae and the relative noise sigma to those CSVs, write the
+  sound-model YAML and optionally the calibration figure.
+- ``threshold``: print A(d_c), the activation threshold to put in the robot's config.
+
+Unusable data or options (``CalibrationError``) print one message and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from calibration.errors import CalibrationError
+
+#: The paper's design rule for a stationary nest: d_c = d_w - 4 keeps 95 % of robots within d_w.
+DW_MARGIN_M = 4.0
+
+EPILOG = """\
+examples:
+  robot-runtime calibrate record --config configs/turtlebot2.yaml --start-distance 15 --speed 0.1 \\
+      --runs 5 --out walkin/
+  robot-runtime calibrate fit walkin/*.csv --out sound_model.yaml --plot fit.png
+  robot-runtime calibrate threshold --model sound_model.yaml --dw 14
+"""
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "calibrate", help="record walk-ins, fit the sound model, compute the activation threshold",
+        description="Calibrate the nest's sound model on your hardware (the paper's walk-in procedure).",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    cal = parser.add_subparsers(dest="calibrate_command", metavar="STEP")
+    parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
+
+    rec = cal.add_parser("record", help="drive straight at the speaker, logging distance and level",
+                         description="Drive the explorer straight at the nest's speaker while logging "
+                                     "one row per control step (time, distance, raw level) to one CSV "
+                                     "per run.")
+    rec.add_argument("--config", help="runtime config (default: configs/sim.yaml)")
+    rec.add_argument("--start-distance", type=float, default=15.0, metavar="M",
+                     help="distance from the speaker at the start of each run (default 15 m)")
+    rec.add_argument("--min-distance", type=float, default=0.3, metavar="M",
+                     help="stop this close to the speaker (default 0.3 m)")
+    rec.add_argument("--speed", type=float, default=0.1, metavar="M_S",
+                     help="driving speed (default 0.1 m/s, the paper's)")
+    rec.add_argument("--runs", type=int, default=5, help="number of runs (default 5)")
+    rec.add_argument("--out", required=True, metavar="DIR", help="directory for the run CSVs")
+    rec.add_argument("--yes", action="store_true",
+                     help="do not wait for the operator between runs: drive back to the start instead")
+    rec.add_argument("--seed", type=int, default=None, help="random seed (simulated devices)")
+    rec.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a config value (dotted key), as with `run`")
+    rec.set_defaults(func=_guarded(_record))
+
+    fit = cal.add_parser("fit", help="fit A0, alpha, Ae and sigma to walk-in CSVs",
+                         description="Fit A(d) = A0 exp(-alpha d) + Ae by bounded non-linear least "
+                                     "squares and measure the relative noise in 1 m segments.")
+    fit.add_argument("files", nargs="*", metavar="CSV", help="walk-in CSV files (or directories of them)")
+    fit.add_argument("--out", required=True, metavar="YAML", help="sound-model file to write")
+    fit.add_argument("--plot", metavar="PNG", help="also write the calibration figure")
+    fit.add_argument("--loss", choices=("linear", "soft_l1", "huber"), default="linear",
+                     help="robust loss against outliers (default linear: plain least squares)")
+    fit.add_argument("--weighting", choices=("relative", "none"), default="relative",
+                     help="relative: weight samples by 1/A(d), right for multiplicative noise (default); "
+                          "none: the paper's unweighted fit")
+    fit.add_argument("--initial", metavar="A0=..,alpha_per_m=..,Ae=..",
+                     help="starting values (default: found from the data)")
+    fit.add_argument("--segment", type=float, default=1.0, metavar="M",
+                     help="segment length of the noise analysis (default 1 m)")
+    fit.add_argument("--min-span", type=float, default=5.0, metavar="M",
+                     help="smallest distance range accepted (default 5 m)")
+    fit.add_argument("--min-samples", type=int, default=30, help="fewest samples accepted (default 30)")
+    fit.add_argument("--max-evaluations", type=int, default=2000, metavar="N",
+                     help="model evaluations allowed per fit pass (default 2000)")
+    fit.set_defaults(func=_guarded(_fit))
+
+    thr = cal.add_parser("threshold", help="print the activation threshold A(d_c) for a sound model",
+                         description="Print A_th = A(d_c) for the robot's config.")
+    thr.add_argument("--model", required=True, metavar="YAML", help="sound-model file from `calibrate fit`")
+    group = thr.add_mutually_exclusive_group(required=True)
+    group.add_argument("--dc", type=float, metavar="M", help="work-area radius d_c")
+    group.add_argument("--dw", type=float, metavar="M",
+                       help="radius d_w that should hold 95 %% of the swarm (stationary nest: d_c = d_w - 4)")
+    thr.set_defaults(func=_guarded(_threshold))
+
+
+def _guarded(handler):
+    def run(args) -> int:
+        try:
+            return handler(args)
+        except CalibrationError as err:
+            print(f"robot-runtime calibrate: {err}", file=sys.stderr)
+            return 2
+    return run
+
+
+def _expand(files) -> list[Path]:
+    out: list[Path] = []
+    for f in files:
+        p = Path(f)
+        if p.is_dir():
+            found = sorted(p.glob("*.csv"))
+            if not found:
+                raise CalibrationError(f"{p}: directory holds no .csv walk-in files")
+            out.extend(found)
+        else:
+            out.append(p)
+    return out
+
+
+def _fit(args) -> int:
+    import numpy as np
+
+    from calibration.fit import FitOptions, fit_sound_model, parse_initial
+    from calibration.model_file import fit_section, write_sound_model
+    from calibration.noise import analyse_noise
+    from calibration.walkin_csv import read_walkins
+    from robot_runtime.sound_model import SoundModel
+
+    if args.segment <= 0:
+        raise CalibrationError(f"--segment must be a positive length in metres, got {args.segment}")
+    paths = _expand(args.files)
+    runs = read_walkins(paths)
+    empty = [r.path for r in runs if len(r) == 0]
+    for path in empty:
+        print(f"warning: {path} holds no samples", file=sys.stderr)
+    distance = np.concatenate([r.distance_m for r in runs])
+    level = np.concatenate([r.level for r in runs])
+    options = FitOptions(loss=args.loss, weighting=args.weighting,
+                         initial=parse_initial(args.initial) if args.initial else None,
+                         min_samples=args.min_samples, min_span_m=args.min_span,
+                         max_evaluations=args.max_evaluations)
+    result = fit_sound_model(distance, level, options)
+    noise = analyse_noise([(r.distance_m, r.level) for r in runs if len(r)], segment_m=args.segment)
+    print(format_fit(result, noise, len(runs) - len(empty)))
+    model = SoundModel(A0=result.A0.value, alpha_per_m=result.alpha_per_m.value, Ae=result.Ae.value,
+                       sigma=noise.sigma)
+    out = write_sound_model(args.out, model, fit_section(result, noise, [str(p) for p in paths]))
+    print(f"wrote {out}")
+    if args.plot:
+        from calibration.plot import plot_calibration
+
+        print(f"wrote {plot_calibration(args.plot, runs, result, noise)}")
+    return 0
+
+
+def format_fit(result, noise, n_runs: int) -> str:
+    pct = int(round(100 * result.confidence))
+    lines = [f"fitted {n_runs} run(s), {result.n_samples} samples, {result.distance_min_m:.2f} to "
+             f"{result.distance_max_m:.2f} m (weighting {result.weighting}, loss {result.loss})",
+             f"  {'parameter':<12} {'value':>12} {'std error':>11}   {pct} % interval"]
+    for e in result.estimates:
+        lines.append(f"  {e.name:<12} {e.value:>12.6g} {e.stderr:>11.3g}   [{e.ci_low:.6g}, {e.ci_high:.6g}]")
+    lines.append(f"  R^2 {result.r_squared:.4f}, residual RMS {result.residual_rms:.4g} "
+                 f"({100 * result.relative_rms:.1f} % of the level)")
+    if noise is not None:
+        lines.append(f"noise: sigma = {noise.sigma:.4g} from {len(noise.segments)} segments of "
+                     f"{noise.segment_m:g} m (mean of segments {noise.sigma_mean:.4g}, {pct} % interval "
+                     f"[{noise.sigma_ci_low:.4g}, {noise.sigma_ci_high:.4g}])")
+        lines.append(f"  ratio constant with distance: {noise.verdict()}")
+    return "\n".join(lines)
+
+
+def _threshold(args) -> int:
+    from calibration.model_file import load_sound_model
+
+    model = load_sound_model(args.model)
+    if args.dw is not None:
+        dc = args.dw - DW_MARGIN_M
+        if dc <= 0:
+            raise CalibrationError(
+                f"--dw {args.dw:g} m is too small for the rule d_c = d_w - {DW_MARGIN_M:g} "
+                f"(d_c would be {dc:g} m): give d_w above {DW_MARGIN_M:g} m or choose --dc directly")
+        rule = (f"d_c = d_w - {DW_MARGIN_M:g} = {dc:g} m (the paper's rule keeps 95 % of the swarm "
+                f"within d_w = {args.dw:g} m; it holds for a stationary nest only, a moving nest has "
+                "no such rule)")
+    else:
+        dc = args.dc
+        if not dc > 0:
+            raise CalibrationError(f"--dc must be a positive distance in metres, got {dc:g}")
+        rule = f"d_c = {dc:g} m"
+    level = model.threshold(dc)
+    print(rule)
+    print(f"A_th = A({dc:g} m) = {model.A0:.6g} exp(-{model.alpha_per_m:.6g} x {dc:g}) + {model.Ae:.6g} "
+          f"= {level:.6g}")
+    excess = level - model.Ae
+    spread = model.sigma * level
+    if excess < spread:
+        print(f"warning: at {dc:g} m the nest is only {excess:.3g} above ambient while one sample "
+              f"scatters by {spread:.3g} (sigma x level): the gradient there is weak, consider a "
+              "smaller d_c or a louder speaker", file=sys.stderr)
+    print(f"put this in the robot's config: {THRESHOLD_KEY}: {level:.6g}")
+    return 0
+
+
+#: Where the activation threshold lives in the runtime config.
+THRESHOLD_KEY = "control.threshold_level"
+
+
+def _record(args) -> int:
+    from calibration.recorder import record_command
+
+    return record_command(args)

@@ -1,0 +1,145 @@
+"""The CSV file of one walk-in run: what ``calibrate record`` writes and ``calibrate fit`` reads.
+
+Format (plain text, one file per run)::
+
+    # robot-runtime walk-in run
+    # date: 2026-05-01T10:12:03+00:00
+    # config: configs/sim.yaml
+    # base: sim
+    # microphone: sim
+    # start_distance_m: 15
+    # speed_m_s: 0.1
+    # run: 1 of 5
+    time_s,distance_m,level
+    0.000,15.0000,52.31
+    ...
+    # stopped: min_distance
+
+Lines starting with ``#`` are ``key: value`` metadata and may appear anywhere (the stop reason is
+written last, once it is known). The one column header line is required before the first data
+row; every data row has three finite numbers: time in seconds since the run started, distance
+to the speaker in metres, raw microphone level (linear units, not dB). The reader names the file
+and the line of the first malformed row.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from calibration.errors import CalibrationError
+
+COLUMNS = ("time_s", "distance_m", "level")
+TITLE = "robot-runtime walk-in run"
+
+
+@dataclass(frozen=True)
+class WalkinRun:
+    path: str
+    metadata: dict = field(default_factory=dict)
+    time_s: np.ndarray = field(default_factory=lambda: np.empty(0))
+    distance_m: np.ndarray = field(default_factory=lambda: np.empty(0))
+    level: np.ndarray = field(default_factory=lambda: np.empty(0))
+
+    def __len__(self) -> int:
+        return int(self.level.size)
+
+
+class WalkinWriter:
+    """Writes one run; rows are flushed as they come so an interrupted run keeps its data."""
+
+    def __init__(self, path, metadata: dict, flush_every: int = 40) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115 - closed in close()
+        self._file.write(f"# {TITLE}\n")
+        for key, value in metadata.items():
+            self.comment(key, value)
+        self._file.write(",".join(COLUMNS) + "\n")
+        self._flush_every = flush_every
+        self.rows = 0
+
+    def comment(self, key: str, value) -> None:
+        text = " ".join(str(value).split())  # one line, whatever the value
+        self._file.write(f"# {key}: {text}\n")
+
+    def write(self, time_s: float, distance_m: float, level: float) -> None:
+        self._file.write(f"{time_s:.3f},{distance_m:.4f},{level:.6g}\n")
+        self.rows += 1
+        if self.rows % self._flush_every == 0:
+            self._file.flush()
+
+    def close(self, **trailer) -> None:
+        if self._file.closed:
+            return
+        for key, value in trailer.items():
+            self.comment(key, value)
+        self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_walkin(path) -> WalkinRun:
+    """Read one run; ``CalibrationError`` names the file and line of malformed input."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CalibrationError(f"{p}: no such walk-in file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise CalibrationError(f"{p}: cannot read the walk-in file ({err})") from err
+    metadata: dict = {}
+    rows: list[tuple[float, float, float]] = []
+    header_seen = False
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        where = f"{p}, line {lineno}"
+        if line.startswith("#"):
+            key, sep, value = line[1:].partition(":")
+            if sep and key.strip():
+                metadata[key.strip()] = value.strip()
+            continue
+        fields = [f.strip() for f in line.split(",")]
+        if not header_seen:
+            if tuple(fields) != COLUMNS:
+                raise CalibrationError(f"{where}: expected the column header {','.join(COLUMNS)!r}, "
+                                       f"got {line[:60]!r} (is this a walk-in CSV from calibrate record?)")
+            header_seen = True
+            continue
+        if len(fields) != len(COLUMNS):
+            raise CalibrationError(f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), "
+                                   f"got {len(fields)}: {line[:60]!r}")
+        values = []
+        for name, f in zip(COLUMNS, fields):
+            try:
+                v = float(f)
+            except ValueError:
+                raise CalibrationError(f"{where}: {name} {f!r} is not a number") from None
+            if not math.isfinite(v):
+                raise CalibrationError(f"{where}: {name} {f!r} is not a finite number")
+            values.append(v)
+        if values[1] < 0:
+            raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
+        rows.append((values[0], values[1], values[2]))
+    if not header_seen:
+        raise CalibrationError(f"{p}: no column header {','.join(COLUMNS)!r}: not a walk-in CSV "
+                               "(or an empty file)")
+    arr = np.array(rows, float).reshape(-1, 3)
+    return WalkinRun(path=str(p), metadata=metadata, time_s=arr[:, 0], distance_m=arr[:, 1],
+                     level=arr[:, 2])
+
+
+def read_walkins(paths) -> list[WalkinRun]:
+    paths = list(paths)
+    if not paths:
+        raise CalibrationError("no walk-in files given: pass the CSV files written by calibrate record")
+    return [read_walkin(p) for p in paths]
