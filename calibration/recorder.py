@@ -15,7 +15,8 @@ microphone. One run:
   the file's last comment line).
 
 ``drive_back`` reverses along the same line to the run's start pose (used between runs with
-``--yes``; the Kobuki has no rear bumper, so on hardware only do this on a clear line).
+``--yes``; the Kobuki has no rear bumper, so on hardware only do this on a clear line). A bumper
+within the first ``BUMPER_GRACE_M`` of reversing is the contact the run ended with and is ignored.
 ``record_command`` is the ``calibrate record`` handler: it builds the robot from the runtime
 config; with a simulated world it places the explorer ``--start-distance`` metres from the nest,
 facing it (``world.start_pose``).
@@ -36,6 +37,7 @@ from robot_runtime.clock import Clock
 from robot_runtime.errors import DeviceTimeoutError
 
 FIRST_SAMPLE_TIMEOUT_S = 5.0
+BUMPER_GRACE_M = 0.3  # reversing this far from a contact may still report it
 
 
 @dataclass(frozen=True)
@@ -157,14 +159,18 @@ class WalkinRecorder:
         speed = min(max(s.return_speed_m_s, s.speed_m_s), self.base.limits.max_speed_m_s)
         t0 = self.clock.now()
         limit = 2.0 * (s.start_distance_m - s.min_distance_m) / speed + 30.0
+        first = None
         try:
             k = 0
             while True:
                 state = self.base.state()
                 left = self._along(start, state.pose)  # metres still to reverse
+                first = left if first is None else first
                 if left <= 1e-3:  # a millimetre: floating-point arrival never lands on exactly 0
                     return "start"
-                if state.bumper:
+                # The run may have ended pressed against the nest: a bumper while backing away from
+                # it is that contact; only a contact further back means the robot hit something.
+                if state.bumper and first - left > BUMPER_GRACE_M:
                     return "bumper"
                 if self.clock.now() - t0 > limit:
                     return "timeout"

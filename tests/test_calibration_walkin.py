@@ -131,9 +131,9 @@ def test_runtime_with_the_fitted_model_honours_the_threshold(session, tmp_path):
     assert share > 80
 
 
-def _recorder(overrides, **settings):
-    cfg = config_mod.load(None, ["world.start_pose=[15, 0, 180]", *overrides])
-    return cfg, WalkinSettings(dt_s=cfg.control.dt_s, **settings)
+def _recorder(overrides, start_distance_m=15.0, **settings):
+    cfg = config_mod.load(None, [f"world.start_pose=[{start_distance_m}, 0, 180]", *overrides])
+    return cfg, WalkinSettings(start_distance_m=start_distance_m, dt_s=cfg.control.dt_s, **settings)
 
 
 def test_stops_at_min_distance_and_distance_matches_the_truth(tmp_path):
@@ -154,8 +154,7 @@ def test_heading_is_held_against_a_drifting_base(tmp_path):
     with open_robot(cfg, ("base", "microphone")) as robot:
         send = robot.base._send_velocity
         robot.base._send_velocity = lambda v, w: send(v, w + 0.05)  # wheels that pull to the left
-        rec = WalkinRecorder(robot.base, robot.microphone, robot.clock,
-                             WalkinSettings(**{**s.__dict__, "start_distance_m": 10.0}))
+        rec = WalkinRecorder(robot.base, robot.microphone, robot.clock, s)
         with WalkinWriter(tmp_path / "r.csv", {}) as w:
             out = rec.record_run(w)
         pose = robot.base.state().pose
@@ -163,6 +162,18 @@ def test_heading_is_held_against_a_drifting_base(tmp_path):
     heading_error = abs((pose.heading_rad - math.pi + math.pi) % (2 * math.pi) - math.pi)
     assert heading_error < 0.06  # proportional hold: steady error = drift / gain = 0.05 rad
     assert abs(pose.y_m) < 0.6  # uncorrected, this drift would drive a 2 m circle
+
+
+def test_drive_back_returns_to_the_start_after_a_bumper_stop(tmp_path):
+    cfg, s = _recorder([], start_distance_m=5.0)
+    with open_robot(cfg, ("base", "microphone")) as robot:
+        rec = WalkinRecorder(robot.base, robot.microphone, robot.clock, s)
+        with WalkinWriter(tmp_path / "r.csv", {}) as w:
+            out = rec.record_run(w)
+        assert out.reason == "bumper"
+        robot.context.world.bumper_latched = True  # still pressed against the nest, as on a wall clock
+        assert rec.drive_back(out.start_pose) == "start"
+        assert robot.context.world.distance_to_nest() == pytest.approx(5.0, abs=2e-3)
 
 
 def test_ctrl_c_keeps_what_was_recorded(tmp_path):
