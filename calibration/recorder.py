@@ -33,6 +33,7 @@ from pathlib import Path
 from calibration.errors import CalibrationError
 from calibration.walkin_csv import WalkinWriter
 from drivers.roles import Base, Microphone, Pose
+from robot_runtime.chemotaxis_rules import wrap_angle
 from robot_runtime.clock import Clock
 from robot_runtime.errors import DeviceTimeoutError
 
@@ -75,8 +76,6 @@ class RunOutcome:
     start_pose: Pose
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class WalkinRecorder:
@@ -89,7 +88,7 @@ class WalkinRecorder:
 
     def _correction(self, pose: Pose, heading: float) -> float:
         s = self.settings
-        w = s.heading_gain_per_s * _wrap(heading - pose.heading_rad)
+        w = s.heading_gain_per_s * wrap_angle(heading - pose.heading_rad)
         return max(-s.max_correction_rad_s, min(s.max_correction_rad_s, w))
 
     @staticmethod
