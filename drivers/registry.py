@@ -60,7 +60,9 @@ def _import(target: str, what: str, extra: str | None) -> Any:
     try:
         module = importlib.import_module(module_name)
     except ImportError as err:
-        hint = f"; install {extra}" if extra else ""
+        # Only a missing third-party library earns an install hint, not a broken module of ours.
+        ours = (err.name or "").split(".")[0] in ("drivers", "robot_runtime", "calibration")
+        hint = f"; install {extra}" if extra and not ours else ""
         raise MissingDependencyError(f"cannot load the {what} ({err}){hint}") from err
     return getattr(module, attr)
 
