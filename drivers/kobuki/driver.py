@@ -1,0 +1,406 @@
+"""The ``kobuki`` base backend: a TurtleBot2 Kobuki over its USB serial link, with pyserial.
+
+Config keys (``drivers.kobuki.config.KobukiConfig``): ``port``, ``dead_man_s``,
+``command_rate_hz``, ``link_timeout_s``, ``reconnect_min_s``, ``reconnect_max_s``,
+``start_timeout_s``, ``max_speed_m_s``, ``max_turn_rate_rad_s``, ``use_gyro``.
+
+One reader thread, owned and joined by the driver, does all port I/O: it feeds received bytes to
+the streaming decoder, updates odometry and sensors, and answers every valid feedback frame with
+one base-control frame (50 Hz lockstep, as the official driver does; at ``command_rate_hz`` when
+feedback is missing). ``command()`` only records the wish. The firmware keeps its last command
+forever, so the thread sends zero once no command has arrived for ``dead_man_s``; closing sends a
+stop frame before the port closes. When the port vanishes the wheels are commanded to zero, the
+port is reopened with a doubling back-off and odometry is re-initialised (the pose carries on).
+pyserial errors become ``robot_runtime.errors`` types here.
+"""
+
+from __future__ import annotations
+
+import collections
+import errno
+import logging
+import threading
+import time
+from collections.abc import Callable
+
+from drivers.kobuki import codec
+from drivers.kobuki.config import KobukiConfig
+from drivers.kobuki.decoder import FrameDecoder
+from drivers.kobuki.odometry import Odometry
+from drivers.roles import Base, BaseLimits, BaseState, Pose
+from robot_runtime.errors import (
+    ConfigError,
+    DeviceIOError,
+    DeviceStartError,
+    DeviceTimeoutError,
+    MissingDependencyError,
+)
+
+log = logging.getLogger("drivers.kobuki")
+
+_VERSION_REQUEST_PERIOD_S = 0.2
+_READ_TIMEOUT_S = 0.01
+
+FeedbackListener = Callable[[codec.Feedback, float], None]
+
+
+def _import_serial():
+    try:
+        import serial
+    except ImportError as err:
+        raise MissingDependencyError("the kobuki backend needs pyserial: pip install pyserial") from err
+    return serial
+
+
+def open_port(url: str, serial_module=None):
+    """Open a Kobuki port (device path or pyserial URL) at 115200 8N1, translating errors."""
+    serial = serial_module or _import_serial()
+    try:
+        return serial.serial_for_url(
+            url, baudrate=115200, bytesize=serial.EIGHTBITS, parity=serial.PARITY_NONE,
+            stopbits=serial.STOPBITS_ONE, rtscts=False, xonxoff=False, dsrdtr=False,
+            timeout=_READ_TIMEOUT_S, write_timeout=0.5, exclusive=True)
+    except ValueError as err:
+        raise ConfigError(f"cannot use {url!r} as a serial port ({err}); give a device path such as "
+                          "/dev/kobuki or a pyserial URL such as spy:///dev/kobuki", key="port") from err
+    except serial.SerialException as err:
+        code = getattr(err, "errno", None)
+        if code == errno.ENOENT:
+            hint = ("no such device: is the base switched on and its USB cable plugged in? "
+                    "/dev/kobuki needs the udev rule in configs/99-kobuki.rules")
+        elif code == errno.EACCES:
+            hint = "permission denied: add yourself to the dialout group (then log in again)"
+        elif code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK):
+            hint = "the port is in use by another program (another robot-runtime or kobuki monitor?)"
+        else:
+            hint = str(err)
+        raise DeviceStartError(f"cannot open the Kobuki port {url}: {hint}") from err
+
+
+class KobukiBase(Base):
+    """Base role over the Kobuki serial protocol. Build with ``from_config`` or directly."""
+
+    def __init__(self, config: KobukiConfig | None = None, *, verify_firmware: bool = True) -> None:
+        self.config = config or KobukiConfig()
+        cfg = self.config
+        super().__init__(BaseLimits(cfg.max_speed_m_s, cfg.max_turn_rate_rad_s))
+        self._serial = _import_serial()
+        self._lock = threading.Lock()
+        self._stop_event = threading.Event()
+        self._version_event = threading.Event()
+        self._decoder = FrameDecoder()
+        self._odom = Odometry(use_gyro=cfg.use_gyro)
+        self._listeners: list[FeedbackListener] = []
+        self._port = None
+        self._thread_error: BaseException | None = None
+        # What the host wants sent (speed mm/s, radius mm) and when it last said so.
+        self._target = (0, 0)
+        self._target_time: float | None = None
+        self._sent = (0, 0)
+        self._last_sent_time = 0.0
+        self._outbox: list[bytes] = []
+        self._gp_shadow = codec.GP_OUTPUT_DEFAULT
+        # Latest feedback.
+        self._feedback: dict = {}
+        self._last_frame_time: float | None = None
+        self._frame_times: collections.deque = collections.deque()
+        self._link_was_up = False
+        self.hw_version: codec.Version | None = None
+        self.fw_version: codec.Version | None = None
+        self.udid: tuple[int, int, int] | None = None
+        self.controller_info: codec.ControllerInfo | None = None
+        self._want_version = True
+        self._last_version_request = 0.0
+        # Link statistics.
+        self.reconnects = 0
+        self.disconnects = 0
+        self.dead_man_stops = 0
+        self.write_timeouts = 0
+        self._next_attempt = 0.0
+        self._backoff_s = cfg.reconnect_min_s
+
+        self._port = open_port(cfg.port, self._serial)
+        self._thread = threading.Thread(target=self._run, name="kobuki-reader", daemon=True)
+        self._thread.start()
+        try:
+            self._wait_for_version(verify_firmware)
+        except BaseException:
+            self._shutdown()
+            self._closed = True
+            raise
+
+    @classmethod
+    def from_config(cls, config: KobukiConfig, context=None) -> KobukiBase:
+        return cls(config)
+
+    # -- start-up -----------------------------------------------------------------------------
+
+    def _wait_for_version(self, verify: bool) -> None:
+        cfg = self.config
+        if not self._version_event.wait(cfg.start_timeout_s):
+            self._raise_if_thread_failed()
+            if self._last_frame_time is None:
+                raise DeviceTimeoutError(
+                    f"no feedback from the Kobuki on {cfg.port} within {cfg.start_timeout_s} s: is the base "
+                    "switched on (the power switch is on its side) and is this the right port?")
+            raise DeviceTimeoutError(
+                f"the Kobuki on {cfg.port} streams feedback but did not answer the version request within "
+                f"{cfg.start_timeout_s} s; check the firmware (recommended 1.1.4 or 1.2.0)")
+        fw = self.fw_version
+        if verify and fw is not None and fw.major != codec.COMPATIBLE_FIRMWARE_MAJOR:
+            raise DeviceStartError(
+                f"the Kobuki firmware is {fw}, but this driver speaks major version "
+                f"{codec.COMPATIBLE_FIRMWARE_MAJOR}; flash firmware 1.2.0 (or 1.1.4)")
+        if fw is not None and fw.as_tuple not in codec.RECOMMENDED_FIRMWARE:
+            log.warning("Kobuki firmware %s is not one of the recommended versions 1.1.4 or 1.2.0; "
+                        "it should work, but consider flashing 1.2.0", fw)
+        # The gain answer is wanted too, but old firmware may not know the request (unverified).
+        deadline = time.monotonic() + 0.5
+        while self.controller_info is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if self.controller_info is None:
+            log.warning("the Kobuki did not report its controller gains (firmware %s)", fw)
+
+    # -- the Base role ----------------------------------------------------------------------
+
+    def _send_velocity(self, speed_m_s: float, turn_rate_rad_s: float) -> None:
+        self._raise_if_thread_failed()
+        sr = codec.twist_to_speed_radius(speed_m_s, turn_rate_rad_s)
+        with self._lock:
+            self._target = sr
+            self._target_time = time.monotonic()
+
+    def _read_state(self) -> BaseState:
+        self._raise_if_thread_failed()
+        with self._lock:
+            basic: codec.BasicSensors | None = self._feedback.get("basic")
+            pose = Pose(*self._odom.pose)
+            extra = self._stats_locked()
+        if basic is None:
+            return BaseState(pose=pose, extra=extra)
+        return BaseState(pose=pose, bumper=basic.bumper != 0, cliff=basic.cliff != 0,
+                         wheel_drop=basic.wheel_drop != 0, extra=extra)
+
+    def _release(self) -> None:
+        self._shutdown()
+
+    # -- extras: sounds, LEDs and power rails, gains, telemetry -------------------------------
+
+    def play_tone(self, frequency_hz: float, duration_ms: int) -> None:
+        self._queue(codec.sound(codec.note_for_frequency(frequency_hz), duration_ms))
+
+    def play_sequence(self, number: int) -> None:
+        self._queue(codec.sound_sequence(number))
+
+    def set_gp_output(self, bits: int, mask: int = 0xFFFF) -> int:
+        """Change only the ``mask`` bits of the general-purpose output word; returns the new word.
+
+        The word is always written whole, so a shadow (starting with every power rail on) keeps
+        the bits nobody asked to change.
+        """
+        with self._lock:
+            self._gp_shadow = (self._gp_shadow & ~mask & 0xFFFF) | (bits & mask)
+            word = self._gp_shadow
+        self._queue(codec.gp_output(word))
+        return word
+
+    @property
+    def gp_output(self) -> int:
+        return self._gp_shadow
+
+    def set_controller_gain(self, gain_type: int, p: int, i: int, d: int) -> None:
+        self._queue(codec.set_controller_gain(gain_type, p, i, d))
+
+    def subscribe(self, listener: FeedbackListener) -> None:
+        """Call ``listener(feedback, monotonic_time)`` from the reader thread for every valid frame."""
+        with self._lock:
+            self._listeners.append(listener)
+
+    def latest(self) -> codec.Feedback:
+        with self._lock:
+            return codec.Feedback(**self._feedback)
+
+    def stats(self) -> dict:
+        with self._lock:
+            return self._stats_locked()
+
+    def _queue(self, sub: bytes) -> None:
+        self._check_open()
+        with self._lock:
+            self._outbox.append(sub)
+
+    def _stats_locked(self) -> dict:
+        now = time.monotonic()
+        while self._frame_times and now - self._frame_times[0] > 1.0:
+            self._frame_times.popleft()
+        age = now - self._last_frame_time if self._last_frame_time is not None else float("inf")
+        d = self._decoder
+        out = {
+            "link_up": 1 if (self._port is not None and age < self.config.link_timeout_s) else 0,
+            "frames": d.frames, "frames_per_s": float(len(self._frame_times)),
+            "feedback_age_s": age, "rejected_total": d.rejected_total, "bytes_skipped": d.bytes_skipped,
+            "reconnects": self.reconnects, "disconnects": self.disconnects,
+            "dead_man_stops": self.dead_man_stops, "write_timeouts": self.write_timeouts,
+            "odometry_reinits": self._odom.reinits,
+        }
+        for reason, count in d.rejected.items():
+            out[f"rejected_{reason}"] = count
+        basic: codec.BasicSensors | None = self._feedback.get("basic")
+        if basic is not None:
+            out.update(battery_v=basic.battery_v, charger=basic.charger, charging=int(basic.charging),
+                       charged=int(basic.charged), adapter=int(basic.adapter), buttons=basic.buttons,
+                       over_current=basic.over_current, bumper_bits=basic.bumper, cliff_bits=basic.cliff,
+                       wheel_drop_bits=basic.wheel_drop)
+        if self.fw_version is not None:
+            out.update(firmware_major=self.fw_version.major, firmware_minor=self.fw_version.minor,
+                       firmware_patch=self.fw_version.patch)
+        return out
+
+    # -- the reader thread ------------------------------------------------------------------
+
+    def _raise_if_thread_failed(self) -> None:
+        if self._thread_error is not None:
+            err = self._thread_error
+            raise DeviceIOError(f"the Kobuki reader thread failed: {err}") from err
+
+    def _run(self) -> None:
+        try:
+            while not self._stop_event.is_set():
+                if self._port is None:
+                    self._try_reconnect()
+                    continue
+                try:
+                    self._poll_once()
+                except self._serial.SerialTimeoutException:
+                    self.write_timeouts += 1
+                except (self._serial.SerialException, OSError) as err:
+                    self._lost(err)
+        except BaseException as err:  # a bug must not leave the wheels turning silently
+            self._thread_error = err
+            log.exception("Kobuki reader thread failed")
+
+    def _poll_once(self) -> None:
+        port = self._port
+        data = port.read(max(1, min(4096, port.in_waiting)))
+        now = time.monotonic()
+        lockstep = False
+        if data:
+            for frame in self._decoder.feed(data):
+                lockstep |= self._handle(frame, now)
+        cfg = self.config
+        with self._lock:
+            up = self._last_frame_time is not None and now - self._last_frame_time < cfg.link_timeout_s
+            if self._link_was_up and not up:
+                log.warning("Kobuki link quiet: no valid frame for %.0f ms", 1000 * cfg.link_timeout_s)
+                self._want_version = True  # the base may have been power-cycled
+            self._link_was_up = up
+        if lockstep or now - self._last_sent_time >= 1.0 / cfg.command_rate_hz or self._dead_man_due(now):
+            self._send_command(now)
+
+    def _dead_man_due(self, now: float) -> bool:
+        with self._lock:
+            expired = self._target_time is None or now - self._target_time > self.config.dead_man_s
+            return expired and self._sent != (0, 0)
+
+    def _handle(self, frame, now: float) -> bool:
+        fb = codec.parse_feedback(frame.subpayloads)
+        with self._lock:
+            for name in ("basic", "docking_ir", "inertial", "cliff_adc", "current", "raw_gyro", "gp_input"):
+                value = getattr(fb, name)
+                if value is not None:
+                    self._feedback[name] = value
+            if fb.hw_version is not None:
+                self.hw_version = fb.hw_version
+            if fb.udid is not None:
+                self.udid = fb.udid.udid
+            if fb.controller_info is not None:
+                self.controller_info = fb.controller_info
+            if fb.fw_version is not None:
+                self.fw_version = fb.fw_version
+                self._want_version = False
+                self._version_event.set()
+            if fb.basic is not None:
+                self._odom.update(fb.basic, fb.inertial)
+            self._last_frame_time = now
+            self._frame_times.append(now)
+            listeners = list(self._listeners)
+        for listener in listeners:
+            try:
+                listener(fb, now)
+            except Exception:
+                log.exception("a Kobuki feedback listener failed")
+        return fb.basic is not None
+
+    def _send_command(self, now: float) -> None:
+        with self._lock:
+            sr = self._target
+            if self._target_time is None or now - self._target_time > self.config.dead_man_s:
+                if sr != (0, 0) and self._sent != (0, 0):
+                    self.dead_man_stops += 1
+                sr = (0, 0)
+            subs = [codec.base_control(*sr)] + self._outbox
+            self._outbox = []
+            if self._want_version and now - self._last_version_request >= _VERSION_REQUEST_PERIOD_S:
+                self._last_version_request = now
+                subs += [codec.request_extra(codec.REQUEST_HW_VERSION | codec.REQUEST_FW_VERSION
+                                             | codec.REQUEST_UDID), codec.get_controller_gain()]
+        self._port.write(codec.frame(*subs))
+        self._sent = sr
+        self._last_sent_time = now
+
+    def _lost(self, err: BaseException) -> None:
+        log.warning("Kobuki port %s lost (%s); wheels commanded to zero, reconnecting", self.config.port, err)
+        self._close_port_quietly()
+        now = time.monotonic()
+        with self._lock:
+            self.disconnects += 1
+            # Nothing stale may resume after the return: zero until the host commands again.
+            self._target, self._target_time, self._sent = (0, 0), None, (0, 0)
+            self._decoder.reset()
+            self._odom.reinit()
+            self._want_version = True
+            self._backoff_s = self.config.reconnect_min_s
+            self._next_attempt = now + self._backoff_s
+
+    def _try_reconnect(self) -> None:
+        now = time.monotonic()
+        if now < self._next_attempt:
+            self._stop_event.wait(min(0.05, self._next_attempt - now))
+            return
+        try:
+            port = open_port(self.config.port, self._serial)
+        except (DeviceStartError, ConfigError) as err:
+            self._backoff_s = min(self.config.reconnect_max_s, self._backoff_s * 2.0)
+            self._next_attempt = time.monotonic() + self._backoff_s
+            log.debug("Kobuki reconnect failed (%s); next try in %.1f s", err, self._backoff_s)
+            return
+        with self._lock:
+            self._port = port
+            self.reconnects += 1
+            self._odom.reinit()
+        log.warning("Kobuki port %s is back (reconnect %d)", self.config.port, self.reconnects)
+
+    def _close_port_quietly(self) -> None:
+        port, self._port = self._port, None
+        if port is not None:
+            try:
+                port.close()
+            except Exception:  # closing a vanished device can fail in many ways; it is gone anyway
+                pass
+
+    def _shutdown(self) -> None:
+        """Stop the thread, send a stop frame, close the port."""
+        self._stop_event.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        port = self._port
+        if port is None:
+            log.warning("Kobuki port %s is not connected: could not send the stop frame", self.config.port)
+            return
+        try:
+            port.write(codec.frame(codec.base_control(0, 0)))
+            port.flush()
+        except (self._serial.SerialException, OSError) as err:
+            log.warning("could not send the stop frame to the Kobuki: %s", err)
+        finally:
+            self._close_port_quietly()
