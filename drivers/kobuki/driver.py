@@ -359,6 +359,7 @@ class KobukiBase(Base):
             self._decoder.reset()
             self._odom.reinit()
             self._want_version = True
+            self._link_was_up = False
             self._backoff_s = self.config.reconnect_min_s
             self._next_attempt = now + self._backoff_s
 

@@ -1,0 +1,242 @@
+"""``robot-runtime kobuki ...``: decode and encode Kobuki frames, watch a live base, run the emulator.
+
+- ``kobuki decode HEX... | --file capture.bin [--commands]``: JSON of every frame found plus the
+  decoder's rejection counts (``--commands`` decodes host-to-base traffic);
+- ``kobuki encode KIND ARGS``: one command frame as spaced upper-case hex on one line;
+- ``kobuki monitor PORT``: live sensors, pose and link statistics;
+- ``kobuki emulate``: start the firmware emulator, print its port, run until interrupted.
+
+``serial`` is imported only inside ``monitor`` (through the driver).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+
+
+def register(sub) -> None:
+    parser = sub.add_parser("kobuki", help="Kobuki base tools: decode, encode, monitor, emulate",
+                            description="Tools for the TurtleBot2 Kobuki base and its serial protocol.")
+    kob = parser.add_subparsers(dest="kobuki_command", metavar="SUBCOMMAND", required=True)
+
+    p = kob.add_parser("decode", help="decode frames from hex or a capture file, as JSON")
+    p.add_argument("hex", nargs="*", help="bytes as hex, e.g. AA 55 03 04 01 03 05 (spaces optional)")
+    p.add_argument("--file", help="a binary capture (e.g. from a spy:// URL or a serial logger)")
+    p.add_argument("--commands", action="store_true", help="decode host-to-base commands, not feedback")
+    p.set_defaults(func=_decode)
+
+    p = kob.add_parser("encode", help="print one command frame as hex")
+    enc = p.add_subparsers(dest="kind", metavar="KIND", required=True)
+    e = enc.add_parser("base-control", help="SPEED [mm/s] RADIUS [mm] (0 straight, 1 spin)")
+    e.add_argument("speed", type=int)
+    e.add_argument("radius", type=int)
+    e = enc.add_parser("twist", help="V [m/s] W [rad/s], converted to speed and radius")
+    e.add_argument("v", type=float)
+    e.add_argument("w", type=float)
+    e = enc.add_parser("sound", help="FREQ_HZ DURATION_MS (with --note, the first value is the raw note)")
+    e.add_argument("frequency", type=float)
+    e.add_argument("duration_ms", type=int)
+    e.add_argument("--note", action="store_true", help="the first value is the firmware's note number")
+    e = enc.add_parser("sequence", help="N: 0 on, 1 off, 2 recharge, 3 button, 4 error, 5/6 cleaning")
+    e.add_argument("number")
+    e = enc.add_parser("request-extra", help="FLAGS: 0x01 hardware, 0x02 firmware, 0x08 unique id")
+    e.add_argument("flags")
+    e = enc.add_parser("gp-output", help="BITS: the whole general-purpose output word (e.g. 0x00F0)")
+    e.add_argument("bits")
+    enc.add_parser("get-gain", help="ask for the wheel controller gains")
+    e = enc.add_parser("set-gain", help="TYPE (0 factory, 1 user) P I D (x1000)")
+    for name in ("type", "p", "i", "d"):
+        e.add_argument(name)
+    p.set_defaults(func=_encode)
+
+    p = kob.add_parser("monitor", help="show live sensors and link statistics of a base")
+    p.add_argument("port", help="device or pyserial URL, e.g. /dev/kobuki")
+    p.add_argument("--interval", type=float, default=0.5, help="seconds between refreshes (default 0.5)")
+    p.add_argument("--count", type=int, default=0, help="stop after this many refreshes (0: until Ctrl-C)")
+    p.set_defaults(func=_monitor)
+
+    p = kob.add_parser("emulate", help="run the firmware emulator on a pseudo-terminal")
+    p.add_argument("--link", help="also make this symlink to the pty (what a udev rule does for a real base)")
+    p.add_argument("--firmware", default="1.2.0", help="firmware version to report (default 1.2.0)")
+    p.add_argument("--fault-rate", type=float, default=0.0, help="fraction of frames given a random fault")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: never)")
+    p.set_defaults(func=_emulate)
+
+
+def _fail(message: str) -> int:
+    print(f"robot-runtime kobuki: {message}", file=sys.stderr)
+    return 2
+
+
+def _int(text: str, name: str) -> int:
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise ValueError(f"{name} must be an integer (decimal or 0x hex), got {text!r}") from None
+
+
+def _plain(value):
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _decode(args) -> int:
+    from drivers.kobuki import codec
+    from drivers.kobuki.decoder import FrameDecoder
+
+    if args.file and args.hex:
+        return _fail("give either hex bytes or --file, not both")
+    try:
+        if args.file:
+            with open(args.file, "rb") as fh:
+                data = fh.read()
+        elif args.hex:
+            data = codec.parse_hex(" ".join(args.hex))
+        else:
+            return _fail("nothing to decode: give hex bytes (AA 55 ...) or --file capture.bin")
+    except OSError as err:
+        return _fail(f"cannot read {args.file}: {err.strerror}")
+    except ValueError as err:
+        return _fail(f"{err}; write bytes as hex pairs, e.g. AA 55 03 04 01 03 05")
+    decoder = FrameDecoder.for_commands() if args.commands else FrameDecoder()
+    frames = []
+    for frame in decoder.feed(data):
+        entry = {"offset": frame.offset, "hex": codec.hex_string(frame.raw)}
+        if args.commands:
+            commands = codec.parse_commands(frame.subpayloads)
+            entry["commands"] = [{"name": c.name, **c.values} for c in commands]
+        else:
+            fb = codec.parse_feedback(frame.subpayloads)
+            for f in dataclasses.fields(fb):
+                value = getattr(fb, f.name)
+                if value is not None and value != ():
+                    entry[f.name] = _plain(value)
+        frames.append(entry)
+    out = {"frames": frames, "frame_count": len(frames), "rejected": dict(decoder.rejected),
+           "bytes_in": decoder.bytes_in, "bytes_skipped": decoder.bytes_skipped,
+           "incomplete_bytes": decoder.pending}
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+def _encode(args) -> int:
+    from drivers.kobuki import codec
+
+    try:
+        kind = args.kind
+        if kind == "base-control":
+            sub = codec.base_control(args.speed, args.radius)
+        elif kind == "twist":
+            sub = codec.base_control(*codec.twist_to_speed_radius(args.v, args.w))
+        elif kind == "sound":
+            if args.note:
+                if not args.frequency.is_integer():
+                    raise ValueError(f"a note number is an integer, got {args.frequency}")
+                note = int(args.frequency)
+            else:
+                note = codec.note_for_frequency(args.frequency)
+            sub = codec.sound(note, args.duration_ms)
+        elif kind == "sequence":
+            name = args.number.lower()
+            number = codec.SOUND_SEQUENCES[name] if name in codec.SOUND_SEQUENCES else _int(name, "N")
+            sub = codec.sound_sequence(number)
+        elif kind == "request-extra":
+            sub = codec.request_extra(_int(args.flags, "FLAGS"))
+        elif kind == "gp-output":
+            sub = codec.gp_output(_int(args.bits, "BITS"))
+        elif kind == "get-gain":
+            sub = codec.get_controller_gain()
+        else:  # set-gain
+            sub = codec.set_controller_gain(_int(args.type, "TYPE"), _int(args.p, "P"), _int(args.i, "I"),
+                                            _int(args.d, "D"))
+    except ValueError as err:
+        return _fail(f"encode {args.kind}: {err}")
+    print(codec.hex_string(codec.frame(sub)))
+    return 0
+
+
+_CHARGER = {0: "discharging", 2: "docked, charged", 6: "docked, charging", 0x12: "adapter, charged",
+            0x16: "adapter, charging"}
+
+
+def _monitor_line(base, t0: float) -> str:
+    s = base.stats()
+    fb = base.latest()
+    state = base.state()
+    pose = state.pose
+    parts = [f"{time.monotonic() - t0:6.1f}s", "link UP" if s["link_up"] else "link DOWN",
+             f"{s['frames_per_s']:4.0f} fr/s", f"frames {s['frames']}",
+             "rejected " + " ".join(f"{k[9:]}={s[k]}" for k in sorted(s) if k.startswith("rejected_")
+                                     and k != "rejected_total"),
+             f"reconnects {s['reconnects']}"]
+    if fb.basic is not None:
+        b = fb.basic
+        parts += [f"battery {b.battery_v:.1f} V", _CHARGER.get(b.charger, f"charger 0x{b.charger:02X}"),
+                  f"bumper {b.bumper:03b} cliff {b.cliff:03b} drop {b.wheel_drop:02b}",
+                  f"buttons {b.buttons:03b}", f"enc {b.left_encoder}/{b.right_encoder}"]
+    if fb.inertial is not None:
+        parts.append(f"gyro {fb.inertial.angle_cdeg / 100:.2f} deg")
+    parts.append(f"pose {pose.x_m:+.3f} {pose.y_m:+.3f} m {math.degrees(pose.heading_rad):+.1f} deg")
+    return " | ".join(parts)
+
+
+def _monitor(args) -> int:
+    from drivers.kobuki.config import KobukiConfig
+    from drivers.kobuki.driver import KobukiBase
+
+    if not (args.interval > 0 and math.isfinite(args.interval)):
+        return _fail(f"--interval must be a positive number of seconds, got {args.interval}")
+    base = KobukiBase(KobukiConfig(port=args.port))
+    t0 = time.monotonic()
+    try:
+        hw, fw = base.hw_version, base.fw_version
+        print(f"Kobuki on {args.port}: hardware {hw}, firmware {fw}, udid {base.udid}, "
+              f"gains {base.controller_info}", flush=True)
+        n = 0
+        while args.count <= 0 or n < args.count:
+            time.sleep(args.interval)
+            print(_monitor_line(base, t0), flush=True)
+            n += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        base.close()
+    return 0
+
+
+def _emulate(args) -> int:
+    from drivers.kobuki.emulator import KobukiEmulator
+
+    try:
+        firmware = tuple(int(x) for x in args.firmware.split("."))
+        if len(firmware) != 3:
+            raise ValueError
+    except ValueError:
+        return _fail(f"--firmware must look like 1.2.0, got {args.firmware!r}")
+    if not 0.0 <= args.fault_rate <= 1.0:
+        return _fail(f"--fault-rate must be in [0, 1], got {args.fault_rate}")
+    emu = KobukiEmulator(link=args.link, firmware=firmware, seed=args.seed)
+    try:
+        emu.start()
+        emu.set_fault_rate(args.fault_rate)
+        print(emu.port, flush=True)
+        print(f"Kobuki emulator (firmware {args.firmware}) on {emu.pty_path}; "
+              f"try: robot-runtime kobuki monitor {emu.port}   (Ctrl-C stops)", file=sys.stderr, flush=True)
+        deadline = time.monotonic() + args.duration if args.duration > 0 else math.inf
+        while time.monotonic() < deadline:
+            time.sleep(min(0.2, max(0.0, deadline - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.close()
+    return 0

@@ -1,0 +1,272 @@
+"""End-to-end tests of the Kobuki driver over the real pyserial stack on the emulator's pty.
+
+The fault-storm test runs for ``KOBUKI_FAULT_SECONDS`` seconds (default 5; the acceptance run
+uses 30: ``KOBUKI_FAULT_SECONDS=30 python -m pytest tests/test_kobuki_driver.py -k faults``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+
+import pytest
+
+from drivers.kobuki import codec
+from drivers.kobuki.config import KobukiConfig
+from drivers.kobuki.driver import KobukiBase
+from drivers.kobuki.emulator import FAULT_KINDS, KobukiEmulator
+from drivers.roles import BaseState
+from robot_runtime.errors import ConfigError, DeviceStartError, DeviceTimeoutError
+
+FAULT_SECONDS = float(os.environ.get("KOBUKI_FAULT_SECONDS", "5"))
+
+
+@pytest.fixture
+def emulator(tmp_path):
+    emu = KobukiEmulator(link=str(tmp_path / "kobuki"), seed=3)
+    emu.start()
+    yield emu
+    emu.close()
+
+
+def make_base(emu: KobukiEmulator, **overrides) -> KobukiBase:
+    settings = {"port": emu.port, "start_timeout_s": 5.0, "reconnect_min_s": 0.1, "reconnect_max_s": 0.4}
+    settings.update(overrides)
+    return KobukiBase(KobukiConfig(**settings))
+
+
+@pytest.fixture
+def base(emulator):
+    b = make_base(emulator)
+    yield b
+    b.close()
+
+
+def drive_until(base: KobukiBase, v: float, w: float, done, timeout_s: float,
+                period_s: float = 0.05) -> BaseState:
+    """Command (v, w) at 20 Hz like the control loop does, until ``done(state)`` or the timeout."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        state = base.state()
+        if done(state):
+            break
+        base.command(v, w)
+        time.sleep(period_s)
+    base.command(0.0, 0.0)
+    return state
+
+
+def settle(emu: KobukiEmulator, base: KobukiBase) -> None:
+    assert emu.wait_until(lambda: emu.command == (0, 0), 2.0)
+    time.sleep(0.15)  # a few more frames so the odometry has seen the final ticks
+    base.state()
+
+
+def test_starts_with_version_check_and_reports_link_and_battery(emulator, base):
+    assert str(base.fw_version) == "1.2.0" and str(base.hw_version) == "1.0.4"
+    assert base.udid == emulator.udid and base.controller_info.p == 100000
+    emulator.set_sensors(battery_v=15.1, charger=0x16)
+    assert emulator.wait_until(lambda: base.state().extra.get("battery_v") == pytest.approx(15.1), 2.0)
+    extra = base.state().extra
+    assert extra["charging"] == 1 and extra["adapter"] == 1 and extra["link_up"] == 1
+    assert emulator.wait_until(lambda: base.stats()["frames_per_s"] >= 35.0, 3.0)  # 50 Hz streaming
+    assert base.stats()["frames_per_s"] <= 60.0
+    assert all(isinstance(v, (int, float)) for v in extra.values())
+    assert emulator.commands["request_extra"] >= 1 and emulator.commands["get_controller_gain"] >= 1
+
+
+def test_drive_one_metre_odometry_within_one_percent(emulator, base):
+    x0 = base.state().pose.x_m
+    start = time.monotonic()
+    drive_until(base, 0.2, 0.0, lambda s: s.pose.x_m - x0 >= 1.0, timeout_s=15.0)
+    elapsed = time.monotonic() - start
+    settle(emulator, base)
+    odo = base.state().pose.x_m - x0
+    true_x = emulator.pose()[0]
+    assert 4.5 < elapsed < 8.0  # it really drove at 0.2 m/s
+    assert true_x == pytest.approx(1.0, abs=0.05)
+    assert odo == pytest.approx(true_x, rel=0.01)
+    assert abs(base.state().pose.y_m) < 0.005
+    # The left encoder started at 65300, so this drive crossed its 16-bit wrap.
+    assert base.latest().basic.left_encoder < 65300
+
+
+def test_ninety_degree_turn_gyro_heading_within_one_degree(emulator, base):
+    target = math.pi / 2
+    drive_until(base, 0.0, 1.0, lambda s: s.pose.heading_rad >= target - 0.02, timeout_s=10.0, period_s=0.02)
+    settle(emulator, base)
+    heading = base.state().pose.heading_rad
+    true_heading = emulator.pose()[2]
+    assert true_heading == pytest.approx(target, abs=math.radians(6))
+    assert math.degrees(abs(heading - true_heading)) < 1.0
+    # The emulator's gyro has a 37.5 deg offset at power-on: the driver subtracted it.
+    assert abs(base.latest().inertial.angle_cdeg / 100 - math.degrees(true_heading) - 37.5) < 0.1
+
+
+def test_dead_man_zeroes_the_wheels_within_0_7_s(emulator, base):
+    for _ in range(6):
+        base.command(0.2, 0.0)
+        time.sleep(0.05)
+    base.command(0.2, 0.0)
+    last = time.monotonic()
+    assert emulator.wait_until(lambda: emulator.command == (200, 0), 1.0)
+    assert emulator.wait_until(lambda: emulator.command == (0, 0), 2.0)
+    stop_at = next(t for t, s, r in emulator.base_control_log if t > last and (s, r) == (0, 0))
+    assert 0.5 < stop_at - last <= 0.7
+    assert base.stats()["dead_man_stops"] == 1
+
+
+def test_faults_at_a_high_rate_lose_no_valid_frame(emulator, base):
+    received = []
+    lock = threading.Lock()
+
+    def listener(fb, _t):
+        if fb.basic is not None:
+            with lock:
+                received.append(fb.basic.timestamp_ms)
+
+    base.subscribe(listener)
+    emulator.set_fault_rate(0.5, FAULT_KINDS)
+    deadline = time.monotonic() + FAULT_SECONDS
+    while time.monotonic() < deadline:
+        base.command(0.1, 0.3)
+        base.state()
+        time.sleep(0.05)
+    emulator.set_fault_rate(0.0)
+    time.sleep(0.3)
+    with lock:
+        got = list(received)
+    sent_intact = list(emulator.intact_timestamps)
+    window = [t for t in sent_intact if got[0] <= t <= got[-1]]
+    assert set(window) <= set(got), f"lost {len(set(window) - set(got))} valid frames"
+    assert set(got) <= set(sent_intact), "a corrupted frame was accepted"
+    stats = base.stats()
+    for kind in ("garbage", "bit_flip", "truncate", "fake_header", "wrong_length", "header_in_data"):
+        assert emulator.faults_injected[kind] > 0, kind
+    assert stats["rejected_checksum"] > 0 and stats["rejected_sub_length"] > 0
+    assert stats["rejected_total"] >= emulator.faults_injected["wrong_length"]
+    assert stats["reconnects"] == 0 and stats["link_up"] == 1
+    # Still driving after the storm.
+    base.command(0.0, 0.5)
+    assert emulator.wait_until(lambda: emulator.command == codec.twist_to_speed_radius(0.0, 0.5), 1.0)
+
+
+def test_stall_marks_the_link_down_then_recovers(emulator, base):
+    emulator.stall(0.6)
+    assert emulator.wait_until(lambda: base.stats()["link_up"] == 0, 1.0)
+    assert emulator.wait_until(lambda: base.stats()["link_up"] == 1, 2.0)
+    assert base.stats()["reconnects"] == 0
+
+
+def test_disconnect_and_return_reconnects_by_itself(emulator, base):
+    drive_until(base, 0.2, 0.0, lambda s: False, timeout_s=0.3)
+    base.command(0.2, 0.0)
+    assert emulator.wait_until(lambda: emulator.command == (200, 0), 1.0)
+    before = base.state().pose
+    emulator.disconnect(down_s=0.6)
+    assert emulator.wait_until(lambda: base.stats()["disconnects"] == 1, 2.0)
+    # The base kept its last command while unplugged (like the firmware); on return the driver zeroes it.
+    assert emulator.wait_until(lambda: base.stats()["reconnects"] == 1 and base.stats()["link_up"] == 1, 10.0)
+    assert emulator.wait_until(lambda: emulator.command == (0, 0), 1.0)
+    assert base.stats()["odometry_reinits"] >= 1
+    # It rolled on while unplugged, but the counters after a reconnect cannot be trusted (the base
+    # may have been power-cycled), so odometry re-initialises: no jump, the pose carries on.
+    after = base.state().pose
+    true_moved = emulator.pose()[0] - before.x_m
+    assert true_moved > 0.1
+    assert math.hypot(after.x_m - before.x_m, after.y_m - before.y_m) < 0.05
+    base.command(0.0, -0.5)
+    assert emulator.wait_until(lambda: emulator.command == codec.twist_to_speed_radius(0.0, -0.5), 1.0)
+
+
+def test_close_sends_a_stop_and_leaves_the_wheels_at_zero(emulator):
+    base = make_base(emulator)
+    base.command(0.3, 0.5)
+    assert emulator.wait_until(lambda: emulator.command == (357, 600), 1.0)
+    base.close()
+    closed_at = time.monotonic()
+    assert emulator.wait_until(lambda: emulator.command == (0, 0), 0.3)
+    last_t = emulator.base_control_log[-1][0]
+    time.sleep(0.2)
+    assert emulator.base_control_log[-1][0] == last_t  # nothing more after close
+    assert last_t - closed_at < 0.3
+    base.close()  # idempotent
+
+
+def test_cliff_and_wheel_drop_refuse_forward_bumper_reported(emulator, base):
+    emulator.set_sensors(cliff=0x02)
+    assert emulator.wait_until(lambda: base.state().cliff, 1.0)
+    assert base.command(0.2, 0.0) == (0.0, 0.0)
+    assert emulator.wait_until(lambda: emulator.command == (0, 0), 0.5)
+    assert base.command(0.0, 1.0) == (0.0, 1.0)  # turning away stays allowed
+    assert emulator.wait_until(lambda: emulator.command == (115, 1), 0.5)
+    emulator.set_sensors(cliff=0, wheel_drop=0x01)
+    assert emulator.wait_until(lambda: base.state().wheel_drop and not base.state().cliff, 1.0)
+    assert base.command(0.2, 0.0)[0] == 0.0
+    emulator.set_sensors(wheel_drop=0, bumper=0x04)
+    assert emulator.wait_until(lambda: base.state().bumper and not base.state().must_not_advance, 1.0)
+    assert base.command(0.2, 0.0) == (0.2, 0.0)
+
+
+def test_scripted_world_bumper(emulator, base):
+    emulator.world = lambda t, x, y, h: {"bumper": 0x02 if x > 0.05 else 0}
+    state = drive_until(base, 0.3, 0.0, lambda s: s.bumper, timeout_s=3.0)
+    assert state.bumper and 0.04 < emulator.pose()[0] < 0.2
+
+
+def test_gp_output_shadow_sound_and_gains(emulator, base):
+    assert base.gp_output == 0x00F0
+    assert base.set_gp_output(codec.GP_LED1_GREEN, mask=0x0300) == 0x02F0
+    assert emulator.wait_until(lambda: emulator.gp_output == 0x02F0, 1.0)
+    assert base.set_gp_output(0, mask=0x0040) == 0x02B0  # one rail off, the LED stays
+    assert emulator.wait_until(lambda: emulator.gp_output == 0x02B0, 1.0)
+    base.play_tone(440.0, 100)
+    assert emulator.wait_until(lambda: any(c.values.get("note") == 826 for c in emulator.sounds), 1.0)
+    base.set_controller_gain(1, 90000, 200, 1000)
+    assert emulator.wait_until(lambda: emulator.gain == (1, 90000, 200, 1000), 1.0)
+
+
+def test_firmware_major_mismatch_is_refused(tmp_path):
+    with KobukiEmulator(link=str(tmp_path / "k"), firmware=(2, 0, 0)) as emu:
+        with pytest.raises(DeviceStartError, match="major"):
+            make_base(emu)
+
+
+def test_old_firmware_warns(tmp_path, caplog):
+    with KobukiEmulator(link=str(tmp_path / "k"), firmware=(1, 1, 1), old_version_format=True) as emu:
+        with caplog.at_level(logging.WARNING, logger="drivers.kobuki"):
+            b = make_base(emu)
+        b.close()
+    assert str(b.fw_version) == "1.1.1"
+    assert any("recommended" in r.getMessage() for r in caplog.records)
+
+
+def test_no_answer_to_version_request_times_out(tmp_path):
+    with KobukiEmulator(link=str(tmp_path / "k"), answer_requests=False) as emu:
+        start = time.monotonic()
+        with pytest.raises(DeviceTimeoutError, match="did not answer the version request"):
+            make_base(emu, start_timeout_s=0.5)
+        assert time.monotonic() - start < 3.0
+
+
+def test_port_errors_are_translated(tmp_path):
+    with pytest.raises(DeviceStartError, match="udev rule"):
+        KobukiBase(KobukiConfig(port=str(tmp_path / "missing")))
+    with pytest.raises(ConfigError, match="pyserial URL"):
+        KobukiBase(KobukiConfig(port="nosuchscheme://x"))
+    # loop:// opens (URLs work) but our own commands are no feedback: a clear timeout.
+    with pytest.raises(DeviceTimeoutError, match="no feedback"):
+        KobukiBase(KobukiConfig(port="loop://", start_timeout_s=0.3))
+
+
+def test_spy_url_records_the_traffic(emulator, tmp_path):
+    log_file = tmp_path / "spy.txt"
+    b = KobukiBase(KobukiConfig(port=f"spy://{emulator.port}?file={log_file}", start_timeout_s=5.0))
+    b.command(0.1, 0.0)
+    time.sleep(0.2)
+    b.close()
+    text = log_file.read_text()
+    assert "AA 55" in text.upper() or "aa 55" in text
