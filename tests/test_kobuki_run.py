@@ -1,0 +1,80 @@
+"""``robot-runtime run`` with the Kobuki backend on the emulator's pty and the simulated microphone.
+
+The whole hardware path except audio: YAML config -> registry -> KobukiBase over pyserial ->
+emulator firmware; the emulator's odometry, placed at the simulated world's start pose, feeds
+the simulated sound field (``context.pose_provider``), and the chemotaxis loop runs in real time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from drivers.kobuki.emulator import KobukiEmulator
+from drivers.roles import Pose
+from robot_runtime import config as config_mod
+from robot_runtime.clock import SimClock
+from robot_runtime.runtime import make_context
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "kobuki-emulator.yaml"
+DURATION_S = 5.0
+
+
+def _world_pose(start: Pose, x: float, y: float, h: float) -> Pose:
+    c, s = math.cos(start.heading_rad), math.sin(start.heading_rad)
+    return Pose(start.x_m + c * x - s * y, start.y_m + s * x + c * y, start.heading_rad + h)
+
+
+def test_chemotaxis_run_on_the_emulator(tmp_path):
+    link = str(tmp_path / "kobuki")
+    log = tmp_path / "run.csv"
+    with KobukiEmulator(link=link, seed=1) as emu:
+        res = subprocess.run(
+            [sys.executable, "-m", "robot_runtime", "run", "--config", str(CONFIG), "--set",
+             f"backends.base.port={link}", "--duration", str(DURATION_S), "--seed", "4", "--log", str(log),
+             "--json"], cwd=ROOT, capture_output=True, text=True, timeout=90)
+        assert res.returncode == 0, res.stderr
+        # The loop closed the base: the emulator's wheels were left at zero.
+        assert emu.wait_until(lambda: emu.command == (0, 0), 1.0)
+        truth = emu.pose()
+        controls = emu.commands["base_control"]
+    summary = json.loads(res.stdout)
+    assert summary["steps"] >= 0.8 * DURATION_S * 40
+    assert summary["base"]["link_up"] == 1 and summary["base"]["frames"] >= 0.8 * DURATION_S * 50
+    assert summary["base"]["firmware_major"] == 1
+    assert controls >= 0.8 * DURATION_S * 50  # lockstep with the 50 Hz feedback
+    rows = list(csv.DictReader(log.open()))
+    last = rows[-1]
+    x, y, h = float(last["x_m"]), float(last["y_m"]), float(last["heading_rad"])
+    # The loop saw the emulator's motion through odometry, and it moved at the configured speed.
+    assert math.hypot(truth[0], truth[1]) > 1.0
+    assert math.hypot(x - truth[0], y - truth[1]) < 0.05
+    assert abs(math.remainder(h - truth[2], 2 * math.pi)) < math.radians(2)
+
+    # The sound field followed the emulator's pose placed at the world's start pose.
+    cfg = config_mod.load(CONFIG, [f"backends.base.port={link}", "run.seed=4"])
+    start = make_context(cfg, SimClock()).world.start_pose
+    nx, ny = cfg.nest.start_xy_m
+    model = cfg.sound_model
+
+    def residual(frame_pose) -> float:
+        errs = []
+        for r in rows:
+            if r["sample"] in ("", "nan"):
+                continue
+            p = frame_pose(float(r["x_m"]), float(r["y_m"]), float(r["heading_rad"]))
+            expected = float(model.level(math.hypot(p.x_m - nx, p.y_m - ny)))
+            errs.append(abs(float(r["sample"]) / expected - 1.0))
+        errs.sort()
+        return errs[len(errs) // 2]
+
+    in_world = residual(lambda x, y, h: _world_pose(start, x, y, h))
+    in_odometry_frame = residual(lambda x, y, h: Pose(x, y, h))
+    print(f"median residual: world frame {in_world:.4f}, odometry frame {in_odometry_frame:.4f}")
+    assert in_world < 2 * model.sigma  # median |e| of N(0, sigma) is 0.67 sigma
+    assert in_odometry_frame > 1.5 * in_world  # the wrong frame would not fit the field
