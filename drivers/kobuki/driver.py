@@ -233,10 +233,12 @@ class KobukiBase(Base):
         now = time.monotonic()
         while self._frame_times and now - self._frame_times[0] > 1.0:
             self._frame_times.popleft()
-        age = now - self._last_frame_time if self._last_frame_time is not None else float("inf")
+        # -1 until the first frame: plain finite numbers keep the JSON summaries valid.
+        age = now - self._last_frame_time if self._last_frame_time is not None else -1.0
         d = self._decoder
+        up = self._port is not None and 0.0 <= age < self.config.link_timeout_s
         out = {
-            "link_up": 1 if (self._port is not None and age < self.config.link_timeout_s) else 0,
+            "link_up": 1 if up else 0,
             "frames": d.frames, "frames_per_s": float(len(self._frame_times)),
             "feedback_age_s": age, "rejected_total": d.rejected_total, "bytes_skipped": d.bytes_skipped,
             "reconnects": self.reconnects, "disconnects": self.disconnects,
