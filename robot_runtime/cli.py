@@ -19,6 +19,7 @@ from robot_runtime.errors import ConfigError, MissingDependencyError, RobotRunti
 COMMAND_MODULES = [
     "robot_runtime.cli_run",
     "calibration.cli",
+    "drivers.kobuki.cli",
 ]
 
 EPILOG = """\
