@@ -18,6 +18,8 @@ from robot_runtime.errors import ConfigError, MissingDependencyError, RobotRunti
 
 COMMAND_MODULES = [
     "robot_runtime.cli_run",
+    "calibration.cli",
+    "drivers.kobuki.cli",
     "robot_runtime.swarm.cli",
 ]
 
