@@ -50,9 +50,6 @@ def register(sub) -> None:
                    help="override a dotted key, e.g. control.multiplier_m=6 (repeatable)")
     p.add_argument("--reps", type=int, default=30, help="repetitions (default 30)")
     p.add_argument("--out", default=None, help="also write swarm.json here")
-    p.add_argument("--telemetry-record", default=None, metavar="FILE.rrd",
-                   help="record one run's trajectory to a rerun file")
-    p.add_argument("--telemetry-run", type=int, default=0, metavar="I", help="which repetition to record")
     _add_scale_out(p)
     p.set_defaults(func=cmd_swarm)
 
@@ -193,23 +190,7 @@ def cmd_swarm(args) -> int:
     if args.out:
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "swarm.json").write_text(json.dumps(out, indent=1))
-    if args.telemetry_record:
-        _record_telemetry(cfg, args)
     return 0
-
-
-def _record_telemetry(cfg, args) -> None:
-    from robot_runtime.errors import MissingDependencyError
-    from robot_runtime.swarm import world
-
-    try:
-        from robot_runtime.telemetry.swarm import log_swarm_run
-    except ImportError as err:
-        raise MissingDependencyError(f"--telemetry-record needs robot_runtime.telemetry.swarm: {err}") \
-            from err
-    rec = world.record_run(cfg, args.seed, 0, args.telemetry_run, every_n_steps=4)
-    log_swarm_run(args.telemetry_record, **rec.as_kwargs())
-    print(f"recorded run {args.telemetry_run} to {args.telemetry_record}")
 
 
 def cmd_design(args) -> int:
