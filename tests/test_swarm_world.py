@@ -155,3 +155,19 @@ def test_bad_values_are_config_errors():
         world.load_config({"duration_s": 10, "robots": {"count": 0}})
     with pytest.raises(ConfigError, match="duration_s"):
         world.load_config({})
+
+
+def test_plain_path_steps_every_robot_of_every_run_through_one_controller(monkeypatch):
+    from robot_runtime.controller import ChemotaxisController
+
+    made = []
+
+    class Counting(ChemotaxisController):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            made.append(self)
+
+    monkeypatch.setattr(world, "ChemotaxisController", Counting)
+    cfg = small(engine="plain", duration_s=5)
+    world.simulate(cfg, 1, 0, range(3))
+    assert len(made) == 1 and made[0].n == 3 * cfg.robots.count and made[0].steps == cfg.n_steps

@@ -52,7 +52,7 @@ class Experiment:
     window_s: float = spec(100.0, gt=0, doc="distance: length of the first and last windows")
     paper: dict = spec(default_factory=dict, doc="the paper's values, for comparison")
     snapshot_cell: int = spec(0, ge=0, doc="index of the configuration whose run 0 the snapshots show")
-    source: str | None = field(default=None, compare=False)
+    source: str | None = field(default=None, compare=False, init=False)
 
     def validate(self) -> None:
         for axis in self.axes:
@@ -91,7 +91,7 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML: {err}") from err
     exp = build(Experiment, data, source=str(path))
-    exp = Experiment(**{**exp.__dict__, "source": str(path)})
+    object.__setattr__(exp, "source", str(path))
     cells(exp)  # validate every configuration of the sweep now, with the file named in errors
     return exp
 

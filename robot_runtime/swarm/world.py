@@ -110,8 +110,9 @@ class SwarmConfig:
     def validate(self) -> None:
         if self.robots.start_max_m < self.robots.start_min_m:
             raise ConfigError("robots.start_max_m must be >= robots.start_min_m")
-        if self.duration_s is None and not self.nest_moving:
-            raise ConfigError("duration_s is required unless the nest moves along a path")
+        if self.duration_s is None and (not self.nest_moving or self.nest.path == "sweep"):
+            raise ConfigError("duration_s is required unless the nest moves along a straight line "
+                              "(a sweep repeats until the run ends)")
         if self.duration_s is not None and self.duration_s <= 0:
             raise ConfigError(f"duration_s must be > 0, got {self.duration_s}")
         if list(self.distances_m) != sorted(self.distances_m) or not self.distances_m:
