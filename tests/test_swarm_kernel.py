@@ -80,3 +80,23 @@ def test_geometric_turn_times_have_the_bernoulli_rate(p):
     draws = np.array([kernel._geometric(state, 0, p) for _ in range(20000)])
     assert draws.min() >= 1
     assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p ** 2 / len(draws))
+
+
+def test_kernel_cache_is_stamped_with_every_file_it_is_compiled_from():
+    # Numba stamps a cache with the function's own file; an edit of the rules must invalidate the kernel.
+    import hashlib
+    from pathlib import Path
+
+    from numba.core import caching
+
+    from robot_runtime import walls
+
+    assert kernel.CACHE
+    for module in (chemotaxis_rules, walls, world, kernel):
+        assert Path(module.__file__).resolve() in kernel._SOURCES
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    ours = [c for c in impl._locator_classes if c.__name__.startswith("RobotRuntime")]
+    locator = next(filter(None, (c.from_function(kernel._run_one.py_func, kernel.__file__) for c in ours)))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in kernel._SOURCES)).hexdigest()
+    assert digest in locator.get_source_stamp()
+    assert all(c.from_function(np.mean, np.__file__) is None for c in ours)  # other files untouched

@@ -19,14 +19,60 @@ path. ``tests/test_swarm_kernel.py`` checks this path against the plain controll
 
 from __future__ import annotations
 
+import hashlib
 import math
 import types
+from pathlib import Path
 
 import numba as nb
 import numpy as np
 
 from robot_runtime import chemotaxis_rules, walls
 from robot_runtime.swarm import world
+
+_SOURCES = tuple(Path(m.__file__).resolve() for m in (chemotaxis_rules, walls, world)) + (Path(__file__).resolve(),)
+
+
+def _install_dependency_stamp() -> bool:
+    """Make Numba's on-disk cache of these functions depend on every file they are compiled from.
+
+    Numba stamps a cached function with its own file only, but the kernel (kernel.py) has the
+    rules, walls and world functions compiled into it: an edit of ``chemotaxis_rules.py`` would
+    otherwise leave a stale kernel in the cache. The locators below add a hash of all those files to
+    the stamp, for functions of those files only. If this Numba has no such hook, caching is off.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:
+        return False
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()
+
+    def locator(base):
+        class Locator(base):
+            def get_source_stamp(self):
+                return (super().get_source_stamp(), digest)
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if Path(py_file).resolve() not in _SOURCES:
+                    return None
+                return super().from_function(py_func, py_file)
+
+        Locator.__name__ = f"RobotRuntime{base.__name__}"
+        return Locator
+
+    try:
+        bases = (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+        classes = impl._locator_classes
+    except AttributeError:
+        return False
+    if not any(c.__name__.startswith("RobotRuntime") for c in classes):
+        classes[:0] = [locator(b) for b in bases]
+    return True
+
+
+CACHE = _install_dependency_stamp()
 
 
 def compile_shared(module, names):
@@ -43,7 +89,7 @@ def compile_shared(module, names):
         g = types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__)
         g.__qualname__ = f.__qualname__
         g.__module__ = f.__module__
-        out[name] = scope[name] = nb.njit(cache=True)(g)
+        out[name] = scope[name] = nb.njit(cache=CACHE)(g)
     return out
 
 
@@ -71,7 +117,7 @@ _S30, _S27, _S31, _S11, _ONE = np.uint64(30), np.uint64(27), np.uint64(31), np.u
 _NEVER = 1 << 60
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=CACHE, inline="always")
 def _next_u64(state, i):
     s = state[i] + _GOLDEN
     state[i] = s
@@ -80,18 +126,18 @@ def _next_u64(state, i):
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=CACHE, inline="always")
 def _uniform(state, i):
     """Uniform on (0, 1] from stream ``i``."""
     return ((_next_u64(state, i) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=CACHE)
 def _normal(state, i):
     return math.sqrt(-2.0 * math.log(_uniform(state, i))) * math.cos(2.0 * math.pi * _uniform(state, i))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=CACHE)
 def _geometric(state, i, p):
     """Trials up to and including the first success, success probability ``p`` per trial."""
     if p >= 1.0:
@@ -102,7 +148,7 @@ def _geometric(state, i, p):
     return _NEVER if g >= _NEVER else int(g) + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=CACHE)
 def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
     """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and one run's robots.
 
@@ -116,7 +162,7 @@ def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
     return False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=CACHE, inline="always")
 def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, radius, step_len, dt):
     """Mark targets within one robot radius of robot ``i`` found (so removed); return safe steps.
 
@@ -155,7 +201,7 @@ def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx
     return int(min(safe, 1e9)) if safe > 0.0 else 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=CACHE)
 def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid,
              within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
     n = x0.shape[0]
@@ -293,7 +339,7 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
     nest_end[1] = track[nk, 1]
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=CACHE, parallel=True)
 def _run_batch(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid,
                within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
     for r in nb.prange(x0.shape[0]):

@@ -231,9 +231,12 @@ def nest_track(cfg: SwarmConfig) -> np.ndarray:
 def separate_robots(x, y, contact, min_gap_m):
     """Robot-robot contact for one run: push overlapping pairs apart and flag both as in contact.
 
-    Plain loops over 1-D arrays, so the compiled kernel compiles this very function.
+    Pairs are pushed a hair (1e-9 relative) beyond touching, so a pair that was separated and then
+    only turns in place is not found "in contact" again by rounding, which would make it turn at
+    every step. Plain loops over 1-D arrays, so the compiled kernel compiles this very function.
     """
     n = x.shape[0]
+    target = min_gap_m * (1.0 + 1e-9)
     for i in range(n):
         for j in range(i + 1, n):
             dx = x[j] - x[i]
@@ -243,7 +246,7 @@ def separate_robots(x, y, contact, min_gap_m):
                 d = math.sqrt(d2)
                 if d < 1e-12:
                     dx, dy, d = 1.0, 0.0, 1.0
-                push = 0.5 * (min_gap_m - d) / d
+                push = 0.5 * (target - d) / d
                 x[i] -= dx * push
                 y[i] -= dy * push
                 x[j] += dx * push
