@@ -72,7 +72,7 @@ def _progress(total: int, desc: str):
 
 def cmd_reproduce(args) -> int:
     from robot_runtime.errors import ConfigError
-    from robot_runtime.swarm import distributed, experiments, reporting, world
+    from robot_runtime.swarm import distributed, experiments
 
     names = list(experiments.EXPERIMENT_NAMES) if args.name == "all" else [args.name]
     loaded = [experiments.load_experiment(n) for n in names]
@@ -89,25 +89,31 @@ def cmd_reproduce(args) -> int:
     start_all = time.perf_counter()
     bar = _progress(sum(p[3] for p in plans), "reproduce")
     try:
-        for exp, cl, reps, _ in plans:
-            bar.set_description(exp.name)
-            t0 = time.perf_counter()
-            results = distributed.run_sweep([c.config for c in cl], args.seed, reps, workers=args.workers,
-                                            scheduler=args.scheduler, chunk_reps=args.chunk_reps,
-                                            progress=bar.update)
-            elapsed = time.perf_counter() - t0
-            summary = experiments.summarise(exp, results, cl)
-            snap = cl[min(exp.snapshot_cell, len(cl) - 1)]
-            recording = world.record_run(snap.config, args.seed, snap.index, 0, every_n_steps=40)
-            paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed)
-            bar.write(f"{exp.name}: {len(cl)} configurations x {reps} runs in {elapsed:.1f} s -> "
-                      f"{', '.join(str(p) for p in paths[:2])}")
-            for line in headline(summary):
-                bar.write("  " + line)
+        with distributed.Runner(args.workers, args.scheduler) as runner:
+            for exp, cl, reps, _ in plans:
+                _reproduce_one(exp, cl, reps, args, runner, out, bar)
     finally:
         bar.close()
     print(f"total {time.perf_counter() - start_all:.1f} s")
     return 0
+
+
+def _reproduce_one(exp, cl, reps, args, runner, out, bar) -> None:
+    from robot_runtime.swarm import distributed, experiments, reporting, world
+
+    bar.set_description(exp.name)
+    t0 = time.perf_counter()
+    results = distributed.run_sweep([c.config for c in cl], args.seed, reps, runner=runner,
+                                    chunk_reps=args.chunk_reps, progress=bar.update)
+    elapsed = time.perf_counter() - t0
+    summary = experiments.summarise(exp, results, cl)
+    snap = cl[min(exp.snapshot_cell, len(cl) - 1)]
+    recording = world.record_run(snap.config, args.seed, snap.index, 0, every_n_steps=40)
+    paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed)
+    bar.write(f"{exp.name}: {len(cl)} configurations x {reps} runs in {elapsed:.1f} s -> "
+              f"{', '.join(str(p) for p in paths[:2])}")
+    for line in headline(summary):
+        bar.write("  " + line)
 
 
 def headline(summary: dict) -> list[str]:

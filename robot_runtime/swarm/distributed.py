@@ -37,44 +37,58 @@ def make_chunks(configs: Sequence[world.SwarmConfig], seed: int, reps: int,
     return chunks
 
 
-def run_sweep(configs: Sequence[world.SwarmConfig], seed: int, reps: int, *, workers: int = 0,
-              scheduler: str | None = None, chunk_reps: int = 30,
-              progress: Callable[[int], None] | None = None) -> list[world.RunResults]:
-    """Results per configuration (repetitions in order), however the chunks were run."""
-    chunks = make_chunks(configs, seed, reps, chunk_reps)
-    if scheduler or workers:
-        outputs = _run_dask(chunks, workers, scheduler, progress)
-    else:
-        outputs = []
-        for chunk in chunks:
-            outputs.append(run_chunk(chunk))
-            if progress:
-                progress(1)
-    per_config: list[list[world.RunResults]] = [[] for _ in configs]
-    for chunk, out in zip(chunks, outputs):
-        per_config[chunk.config_index].append(out)
-    return [world.RunResults.concat(parts) for parts in per_config]
+class Runner:
+    """Where chunks run: in-process (default), a local Dask cluster (``workers``) or a scheduler.
 
+    A context manager, so one cluster serves every sweep of a command (``reproduce all``).
+    """
 
-def _run_dask(chunks, workers, scheduler, progress):
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError as err:
-        raise MissingDependencyError("Dask scale-out needs dask[distributed]: "
-                                     "pip install 'dask[distributed]'") from err
-    cluster = None
-    try:
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-    except (OSError, TimeoutError) as err:
-        raise RobotRuntimeError(f"cannot reach the Dask scheduler {scheduler or '(local cluster)'}: {err}") \
-            from err
-    try:
-        futures = client.map(run_chunk, chunks, pure=False)
+    def __init__(self, workers: int = 0, scheduler: str | None = None) -> None:
+        self.workers = int(workers or 0)
+        self.scheduler = scheduler
+        self._client = None
+        self._cluster = None
+
+    def __enter__(self) -> Runner:
+        if not (self.scheduler or self.workers):
+            return self
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as err:
+            raise MissingDependencyError("Dask scale-out needs dask[distributed]: "
+                                         "pip install 'dask[distributed]'") from err
+        try:
+            if self.scheduler:
+                self._client = Client(self.scheduler, timeout=30)
+            else:
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None)
+                self._client = Client(self._cluster)
+        except (OSError, TimeoutError) as err:
+            self.__exit__(None, None, None)
+            where = self.scheduler or "(local cluster)"
+            raise RobotRuntimeError(f"cannot reach the Dask scheduler {where}: {err}") from err
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def run(self, chunks: list[Chunk], progress: Callable[[int], None] | None = None) -> list:
+        if self._client is None:
+            outputs = []
+            for chunk in chunks:
+                outputs.append(run_chunk(chunk))
+                if progress:
+                    progress(1)
+            return outputs
+        from dask.distributed import as_completed
+
+        futures = self._client.map(run_chunk, chunks, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         outputs: list = [None] * len(chunks)
         for future in as_completed(futures):
@@ -82,10 +96,23 @@ def _run_dask(chunks, workers, scheduler, progress):
             if progress:
                 progress(1)
         return outputs
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+
+
+def run_sweep(configs: Sequence[world.SwarmConfig], seed: int, reps: int, *, workers: int = 0,
+              scheduler: str | None = None, chunk_reps: int = 30,
+              progress: Callable[[int], None] | None = None, runner: Runner | None = None
+              ) -> list[world.RunResults]:
+    """Results per configuration (repetitions in order), however and wherever the chunks ran."""
+    chunks = make_chunks(configs, seed, reps, chunk_reps)
+    if runner is None:
+        with Runner(workers, scheduler) as own:
+            outputs = own.run(chunks, progress)
+    else:
+        outputs = runner.run(chunks, progress)
+    per_config: list[list[world.RunResults]] = [[] for _ in configs]
+    for chunk, out in zip(chunks, outputs):
+        per_config[chunk.config_index].append(out)
+    return [world.RunResults.concat(parts) for parts in per_config]
 
 
 def results_equal(a: list[world.RunResults], b: list[world.RunResults]) -> bool:

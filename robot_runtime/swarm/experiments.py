@@ -212,8 +212,9 @@ def recommend(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, dura
     """Find d_c, M and D keeping ``fraction`` of the robots within ``dw`` (time average), by simulation.
 
     For each (M, D) candidate, d_c is scanned down from d_w - 0.5 m in 0.5 m steps and the first
-    (largest) d_c whose mean fraction within d_w reaches the goal is kept; the recommendation is
-    the largest such d_c over all (M, D). The paper's rule d_c = d_w - 4 is simulated beside it.
+    (largest) d_c whose fraction within d_w reaches the goal with 95 % confidence (the lower end of
+    the interval) is kept; the recommendation is the largest such d_c over all (M, D). The paper's
+    rule d_c = d_w - 4 is simulated beside it.
     """
     from robot_runtime.swarm import distributed
 
@@ -221,31 +222,35 @@ def recommend(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, dura
     base: dict = {"distances_m": [dw], "duration_s": None if moving else duration_s,
                   "nest": {"path": "line", "speed_fraction": vn, "line_length_m": 100.0} if moving else {}}
 
-    def evaluate(dc: float, m: float, d: float) -> tuple[float, float]:
+    def config(dc: float, m: float, d: float) -> world.SwarmConfig:
         data = copy.deepcopy(base)
         data["control"] = {"work_area_radius_m": dc, "multiplier_m": m, "divisor_d": d}
-        cfg = world.load_config(data, source="design")
-        (res,) = distributed.run_sweep([cfg], seed, reps, workers=workers, scheduler=scheduler)
-        mean, half = mean_ci(res.within[:, 0] / cfg.robots.count)
-        return float(mean), float(half)
+        return world.load_config(data, source="design")
 
+    def evaluate(runner, candidates) -> list[tuple[float, float]]:
+        cfgs = [config(*c) for c in candidates]
+        results = distributed.run_sweep(cfgs, seed, reps, runner=runner)
+        return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.robots.count)) for r, c in zip(results, cfgs)]
+
+    paper_m = 6.0 if moving else 10.0
+    rule_dc = dw - 4.0
     grid_m = (2.0, 4.0, 6.0, 10.0) if moving else (4.0, 6.0, 10.0)
     grid_d = (100.0, 1000.0)
     found = []
-    for m in grid_m:
-        for d in grid_d:
-            dc = dw - 0.5
-            while dc >= 0.5:
-                mean, half = evaluate(dc, m, d)
-                if mean >= fraction:
+    # Scan d_c downwards, all (M, D) still without a passing d_c evaluated together (one sweep).
+    searching = [(m, d) for m in grid_m for d in grid_d]
+    with distributed.Runner(workers, scheduler) as runner:
+        dc = dw - 0.5
+        while searching and dc >= 0.5:
+            for (m, d), (mean, half) in zip(list(searching), evaluate(runner, [(dc, m, d) for m, d in searching])):
+                if mean - half >= fraction:  # the goal is met with 95 % confidence
                     found.append((dc, mean, half, m, d))
-                    break
-                dc -= 0.5
-    paper_m = 6.0 if moving else 10.0
-    rule_dc = dw - 4.0
+                    searching.remove((m, d))
+            dc -= 0.5
+        rule = evaluate(runner, [(rule_dc, paper_m, 1000.0)])[0] if rule_dc > 0 else None
     nest = f"a nest moving at v_n = {vn:g}" if moving else "a stationary nest"
     lines = [f"goal: >= {fraction:.0%} of the robots within d_w = {dw:g} m of {nest} "
-             f"({reps} runs per candidate, time average)"]
+             f"({reps} runs per candidate, time average, met with 95 % confidence)"]
     if found:
         dc, mean, half, m, d = max(found, key=lambda f: (f[0], f[1]))
         lines.append(f"recommended: d_c = {dc:g} m, M = {m:g}, D = {d:g} -> {mean:.1%} ± {half:.1%} "
@@ -254,9 +259,9 @@ def recommend(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, dura
             lines.append(f"  candidate d_c = {f[0]:g} m, M = {f[3]:g}, D = {f[4]:g}: {f[1]:.1%} ± {f[2]:.1%}")
     else:
         lines.append("no candidate reached the goal: use a larger d_w, or a slower nest")
-    if rule_dc > 0:
-        mean, half = evaluate(rule_dc, paper_m, 1000.0)
-        verdict = "meets" if mean >= fraction else "misses"
+    if rule is not None:
+        mean, half = rule
+        verdict = "meets" if mean - half >= fraction else "misses"
         lines.append(f"paper's rule d_c = d_w - 4 = {rule_dc:g} m (M = {paper_m:g}, D = 1000): {mean:.1%} ± "
                      f"{half:.1%} within d_w, {verdict} the goal")
     else:
