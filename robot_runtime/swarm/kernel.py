@@ -10,8 +10,13 @@ staying exact in distribution:
 - within a block the turn probability P is constant, so the next turn step is drawn from the
   geometric distribution instead of one uniform per step (the Bernoulli process of the
   controller's ``u < P`` draws, sampled by its gaps); a new block redraws it (memoryless);
-- one SplitMix64 stream per run, seeded from the run's ``SeedSequence``, so a run gives the same
-  numbers alone or in any batch, on any thread or Dask worker.
+- exp(-alpha d) is advanced by its Taylor series in the step's change of distance (truncation
+  below 1e-12 relative, re-anchored with a true exp every block and on any jump);
+- a target check is skipped for as many steps as the robot needs to come within reach of the
+  nearest remaining target (results identical to checking every step; tested);
+- one SplitMix64 stream per robot, seeded from its run's ``SeedSequence``, so a run gives the same
+  numbers alone or in any batch, on any thread or Dask worker, and robots that do not interact can
+  be stepped robot by robot (a block at a time) with the same numbers as step by step.
 
 Only instant turns are compiled (the paper's reproduction setting); rotate mode runs on the plain
 path. ``tests/test_swarm_kernel.py`` checks this path against the plain controller path.
