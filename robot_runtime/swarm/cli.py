@@ -109,7 +109,7 @@ def _reproduce_one(exp, cl, reps, args, runner, out, bar) -> None:
     summary = experiments.summarise(exp, results, cl)
     snap = cl[min(exp.snapshot_cell, len(cl) - 1)]
     recording = world.record_run(snap.config, args.seed, snap.index, 0, every_n_steps=40)
-    paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed)
+    paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed, wall=snap.config.wall.wall())
     bar.write(f"{exp.name}: {len(cl)} configurations x {reps} runs in {elapsed:.1f} s -> "
               f"{', '.join(str(p) for p in paths[:2])}")
     for line in headline(summary):

@@ -99,7 +99,7 @@ def distance_markdown(summary: dict, paper: dict) -> list[str]:
 
 
 def write_report(exp, summary: dict, out_dir: Path, recording: world.Recording | None = None,
-                 timing_s: float | None = None) -> list[Path]:
+                 timing_s: float | None = None, wall=None) -> list[Path]:
     """Write NAME.json, NAME.md and the figures; return the paths written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -115,7 +115,7 @@ def write_report(exp, summary: dict, out_dir: Path, recording: world.Recording |
     if kind == "search":
         figures.append(plot_search(summary, out_dir / f"{exp.name}-found.png"))
     if recording is not None:
-        figures.append(plot_snapshots(recording, out_dir / f"{exp.name}-snapshots.png"))
+        figures.append(plot_snapshots(recording, out_dir / f"{exp.name}-snapshots.png", wall))
     if timing_s is not None:
         summary["wall_time_s"] = round(timing_s, 3)
     if exp.paper:
@@ -185,12 +185,14 @@ def plot_search(summary: dict, path: Path) -> Path:
     return path
 
 
-def plot_snapshots(rec: world.Recording, path: Path) -> Path:
+def plot_snapshots(rec: world.Recording, path: Path, wall=None) -> Path:
+    """Four frames of one run; ``wall`` (a ``walls.Wall``) is drawn when given."""
     plt = _pyplot()
     frames = len(rec.times_s)
     picks = np.unique(np.linspace(0, frames - 1, 4).round().astype(int))
     fig, axes = plt.subplots(1, len(picks), figsize=(4.0 * len(picks), 4.0), squeeze=False)
-    span = np.concatenate([rec.robots_xy.reshape(-1, 2), rec.nest_xy])
+    span = np.concatenate([rec.robots_xy.reshape(-1, 2), rec.nest_xy,
+                           (rec.nest_xy[:1] - rec.work_area_radius_m), (rec.nest_xy[:1] + rec.work_area_radius_m)])
     if rec.targets_xy is not None:
         span = np.concatenate([span, rec.targets_xy])
     lo, hi = span.min(axis=0) - 1.0, span.max(axis=0) + 1.0
@@ -206,6 +208,11 @@ def plot_snapshots(rec: world.Recording, path: Path) -> Path:
         ax.scatter(*rec.robots_xy[f].T, s=12, c="tab:blue", label="robots")
         ax.scatter(*rec.nest_xy[f], s=50, c="tab:red", marker="*", label="nest")
         ax.add_patch(plt.Circle(rec.nest_xy[f], rec.work_area_radius_m, fill=False, ls="--", color="tab:red"))
+        if wall is not None and wall.kind == "circle":
+            ax.add_patch(plt.Circle(wall.center, wall.radius_m, fill=False, color="k", lw=1.5))
+        elif wall is not None and wall.kind == "rectangle":
+            (x0, y0), (x1, y1) = wall.min_xy, wall.max_xy
+            ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="k", lw=1.5))
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
