@@ -59,7 +59,7 @@ class Runner:
                                          "pip install 'dask[distributed]'") from err
         try:
             if self.scheduler:
-                self._client = Client(self.scheduler, timeout=30)
+                self._client = Client(self.scheduler, timeout=10)
             else:
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                              dashboard_address=None)
