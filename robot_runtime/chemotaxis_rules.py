@@ -56,3 +56,17 @@ def block_decision(new_mean, previous_mean, threshold_level, p_base, multiplier_
     """
     gradient = block_gradient(new_mean, previous_mean)
     return gradient, turn_probability(new_mean, threshold_level, gradient, p_base, multiplier_m, divisor_d)
+
+
+def rotation_step(rotation_left_rad, turn_rate_rad_s, dt_s):
+    """One step of an in-place rotation: (turn rate this step, rotation still left after it).
+
+    The robot rotates at ``turn_rate_rad_s`` towards the remaining angle; the last step turns
+    exactly what is left (rate = left / dt). Nothing left gives rate 0.
+    """
+    step = turn_rate_rad_s * dt_s
+    last = abs(rotation_left_rad) <= step
+    sign = (rotation_left_rad > 0) * 1.0 - (rotation_left_rad < 0) * 1.0
+    rate = last * (rotation_left_rad / dt_s) + (1 - last) * (sign * turn_rate_rad_s)
+    left = (1 - last) * (rotation_left_rad - sign * step)
+    return rate, left

@@ -147,11 +147,7 @@ class ChemotaxisController:
             rate = np.where(new_turn, angle / p.dt_s, 0.0)
         else:
             self.rotation_left = np.where(new_turn, angle, self.rotation_left)
-            step = p.turn_rate_rad_s * p.dt_s
-            left = self.rotation_left
-            last = np.abs(left) <= step
-            rate = np.where(last, left / p.dt_s, np.sign(left) * p.turn_rate_rad_s)
-            self.rotation_left = np.where(last, 0.0, left - np.sign(left) * step)
+            rate, self.rotation_left = rules.rotation_step(self.rotation_left, p.turn_rate_rad_s, p.dt_s)
         turning = rate != 0.0
         action = np.where(turning | new_turn, TURNING, FORWARD).astype(np.int8)
         self.steps += 1

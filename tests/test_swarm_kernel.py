@@ -66,9 +66,16 @@ def test_robot_contact_in_a_crowded_arena_agrees():
                  "mean distance with robot contact")
 
 
+def test_rotate_turns_agree():
+    plain, fast = both({"duration_s": 300, "distances_m": [1, 2, 3, 4, 6],
+                        "control": {"work_area_radius_m": 2.0, "turn_mode": "rotate", "turn_rate_rad_s": 1.5},
+                        "wall": {"kind": "rectangle", "min_xy": [-5, -5], "max_xy": [5, 5]}})
+    assert_agree(plain.within, fast.within, "robots within d_r with rotate turns")
+
+
 def test_kernel_compiles_the_shared_rules_themselves():
     # The compiled functions are built from the rule module's own code objects.
-    for name in ("block_decision", "turn_angle", "wrap_angle"):
+    for name in ("block_decision", "turn_angle", "wrap_angle", "rotation_step"):
         assert getattr(kernel, name).py_func.__code__ is getattr(chemotaxis_rules, name).__code__
     g, p = kernel.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)
     assert (g, p) == chemotaxis_rules.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)

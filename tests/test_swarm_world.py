@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -141,13 +139,15 @@ def test_moving_nest_ends_its_line_and_duration_is_automatic():
     assert np.all(res.nest_end[:, 0] <= 10.0 + 1e-9) and np.all(res.nest_end[:, 0] > 8.0)
 
 
-def test_rotate_turns_run_on_the_plain_path_only():
-    cfg = small(control__turn_mode="rotate", control__turn_rate_rad_s=math.pi)
-    assert not cfg.use_kernel
-    res = world.simulate(cfg, 1, 0, range(2))
-    assert res.within.shape == (2, 3)
-    with pytest.raises(ConfigError, match="instant"):
-        small(control__turn_mode="rotate", engine="compiled")
+@pytest.mark.parametrize("engine", ["compiled", "plain"])
+def test_rotate_turns_turn_in_place_at_the_turn_rate(engine):
+    cfg = small(engine=engine, control__turn_mode="rotate", control__turn_rate_rad_s=1.5,
+                wall__kind="circle", wall__radius_m=3.0)
+    rec = world.record_run(cfg, 1, 0, 0, every_n_steps=1)
+    dh = np.abs(np.diff(rec.robots_heading, axis=0))
+    moved = np.hypot(*np.diff(rec.robots_xy, axis=0).transpose(2, 0, 1)) > 1e-12
+    assert dh.max() <= 1.5 * 0.025 + 1e-9 and (dh > 1e-9).sum() > 50
+    assert not np.any(moved & (dh > 1e-9))  # no driving while rotating
 
 
 def test_bad_values_are_config_errors():

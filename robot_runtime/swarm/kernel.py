@@ -18,8 +18,9 @@ staying exact in distribution:
   numbers alone or in any batch, on any thread or Dask worker, and robots that do not interact can
   be stepped robot by robot (a block at a time) with the same numbers as step by step.
 
-Only instant turns are compiled (the paper's reproduction setting); rotate mode runs on the plain
-path. ``tests/test_swarm_kernel.py`` checks this path against the plain controller path.
+Both turn modes are compiled: ``instant`` (the paper's reproduction setting) and ``rotate``
+(``chemotaxis_rules.rotation_step``, shared with the controller). ``tests/test_swarm_kernel.py``
+checks this path against the plain controller path.
 """
 
 from __future__ import annotations
@@ -99,7 +100,8 @@ def compile_shared(module, names):
 
 
 _rules = compile_shared(chemotaxis_rules, ["block_gradient", "turn_probability", "block_decision",
-                                           "turn_angle", "wrap_angle"])
+                                           "turn_angle", "wrap_angle", "rotation_step"])
+rotation_step = _rules["rotation_step"]
 block_decision = _rules["block_decision"]
 turn_angle = _rules["turn_angle"]
 wrap_angle = _rules["wrap_angle"]
@@ -110,9 +112,9 @@ separate_robots = compile_shared(world, ["separate_robots"])["separate_robots"]
 
 # Float parameters (fp) and integer parameters (ip) of one configuration, by index.
 (DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
- WX0, WY0, WX1, WY1, NEST_R, PAUSE) = range(22)
-N_FP = 22
-N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP = range(7)
+ WX0, WY0, WX1, WY1, NEST_R, PAUSE, TURN_RATE) = range(23)
+N_FP = 23
+N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP, ROTATE = range(8)
 WALL_KINDS = {"none": 0, "circle": 1, "rectangle": 2}
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -222,6 +224,8 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
     coupled = nest_moves or robot_contact or ip[STEP_MAJOR]
     no_skip = ip[NO_SKIP]  # tests: check targets every step
     nest_r, pause = fp[NEST_R], fp[PAUSE]
+    rotate, turn_rate = ip[ROTATE], fp[TURN_RATE]
+    rot_left = np.zeros(n)
     state = seeds.copy()
     x = x0.copy()
     y = y0.copy()
@@ -301,8 +305,22 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
                 scheduled = next_turn[i] == step
                 if scheduled:
                     next_turn[i] = step + _geometric(state, i, p[i])
-                # Move: an instant turn (speed 0 this step) or one step straight on; then the wall.
-                if scheduled or contact[i]:
+                # Move: a turn (instant: heading jumps within the step; rotate: in place at the turn
+                # rate, no new turn until it ends), speed 0 meanwhile; or one step straight on.
+                if rotate:
+                    rotating = rot_left[i] != 0.0
+                    if not rotating and (scheduled or contact[i]):
+                        rot_left[i] = wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
+                        rotating = True
+                    if rotating:
+                        rate, rot_left[i] = rotation_step(rot_left[i], turn_rate, dt)
+                        h[i] += rate * dt
+                        c[i] = math.cos(h[i])
+                        s[i] = math.sin(h[i])
+                    else:
+                        x[i] += step_len * c[i]
+                        y[i] += step_len * s[i]
+                elif scheduled or contact[i]:
                     h[i] += wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
                     c[i] = math.cos(h[i])
                     s[i] = math.sin(h[i])
@@ -361,9 +379,9 @@ def _params(cfg: world.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
     params = cfg.controller_params()
     fp[[TURN_MEAN, TURN_STD]] = params.turn_mean_rad, params.turn_std_rad
     fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center, w.radius_m, *w.min_xy, *w.max_xy)
-    fp[[NEST_R, PAUSE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m
+    fp[[NEST_R, PAUSE, TURN_RATE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m, c.turn_rate_rad_s
     ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving), 0,
-                   0],
+                   0, int(c.turn_mode == "rotate")],
                   dtype=np.int64)
     return fp, ip
 
@@ -388,8 +406,6 @@ def target_grid(targets: np.ndarray, cell_m: float = 2.0):
 
 
 def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=False):
-    if cfg.control.turn_mode != "instant":
-        raise world.ConfigError("the compiled engine supports instant turns only")
     reps = np.asarray(reps, np.int64)
     R, N, K = len(reps), cfg.robots.count, cfg.targets.count
     init = world.initial_state(cfg, seed, config_index, reps)

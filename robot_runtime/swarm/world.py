@@ -97,7 +97,7 @@ class SwarmConfig:
 
     duration_s: float | None = spec(None, doc="simulated time; empty: until a moving nest ends its path")
     engine: str = spec("auto", choices=("auto", "compiled", "plain"),
-                       doc="compiled kernel, plain controller steps, or auto (compiled for instant turns)")
+                       doc="compiled kernel, plain controller steps, or auto (compiled)")
     distances_m: tuple[float, ...] = spec((6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0),
                                           doc="d_r values of the containment statistic")
     robots: RobotsConfig = field(default_factory=RobotsConfig)
@@ -117,8 +117,6 @@ class SwarmConfig:
             raise ConfigError(f"duration_s must be > 0, got {self.duration_s}")
         if list(self.distances_m) != sorted(self.distances_m) or not self.distances_m:
             raise ConfigError("distances_m must be a non-empty increasing list")
-        if self.engine == "compiled" and self.control.turn_mode != "instant":
-            raise ConfigError("the compiled engine supports instant turns only; use engine: plain for rotate")
 
     @property
     def nest_moving(self) -> bool:
@@ -152,7 +150,7 @@ class SwarmConfig:
 
     @property
     def use_kernel(self) -> bool:
-        return self.engine == "compiled" or (self.engine == "auto" and self.control.turn_mode == "instant")
+        return self.engine != "plain"
 
     def controller_params(self) -> ControllerParams:
         c = self.control
