@@ -1,0 +1,160 @@
+"""Command-line options of the rerun telemetry, shared by ``run``, ``nest`` and the simulators.
+
+``add_arguments(parser)`` adds ``--telemetry {none,spawn,connect}``, ``--telemetry-url``,
+``--record FILE.rrd``, ``--recording-id`` and ``--robot-name``; ``observer_from_args(args)``
+turns them into a ``RunObserver`` for the control loop, or ``None`` when telemetry is off.
+
+This module never imports rerun: a run without telemetry must not pay for (or depend on) it.
+The values are checked here, before the robot moves, so a typo in a URL is a one-line
+configuration error instead of a silent run without a viewer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from robot_runtime.errors import ConfigError
+
+MODES = ("none", "spawn", "connect")
+DEFAULT_PORT = 9876
+DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
+APPLICATION_ID = "robot-runtime"
+_NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+_URL_SCHEMES = ("rerun+http", "rerun+https", "rerun")
+
+
+@dataclass(frozen=True)
+class TelemetryOptions:
+    """Where the telemetry goes. ``mode`` none + no ``record_path`` means telemetry is off."""
+
+    mode: str = "none"  # "none", "spawn" (start a local viewer) or "connect" (stream to url)
+    url: str = DEFAULT_URL  # viewer address for connect; its port is the spawned viewer's port
+    record_path: str | None = None  # also save everything to this .rrd file
+    recording_id: str | None = None  # shared id so several robots land in one recording
+    robot_name: str | None = None  # entity prefix robots/NAME; None: the config's robot name
+    application_id: str = APPLICATION_ID
+
+    @property
+    def enabled(self) -> bool:
+        return self.mode != "none" or self.record_path is not None
+
+    @property
+    def streams(self) -> bool:
+        """True when data should go to a live viewer (spawned or remote)."""
+        return self.mode in ("spawn", "connect")
+
+    def host_port(self) -> tuple[str, int]:
+        return parse_url(self.url)[1:]
+
+
+def parse_url(url: str) -> tuple[str, str, int]:
+    """Normalise a viewer address into (url, host, port); ``HOST:PORT`` alone is accepted."""
+    text = url.strip()
+    if "://" not in text:
+        text = f"rerun+http://{text}"
+    parts = urlsplit(text)
+    hint = f"expected rerun+http://HOST:{DEFAULT_PORT}/proxy (or HOST:PORT)"
+    if parts.scheme not in _URL_SCHEMES:
+        raise ConfigError(f"unsupported scheme {parts.scheme!r} in {url!r}; {hint}", key="--telemetry-url")
+    try:
+        port = parts.port or DEFAULT_PORT
+    except ValueError as err:
+        raise ConfigError(f"bad port in {url!r}; {hint}", key="--telemetry-url") from err
+    host = parts.hostname
+    if not host:
+        raise ConfigError(f"no host in {url!r}; {hint}", key="--telemetry-url")
+    if parts.path not in ("", "/", "/proxy"):
+        raise ConfigError(f"path {parts.path!r} in {url!r} is not /proxy; {hint}", key="--telemetry-url")
+    scheme = "rerun+http" if parts.scheme == "rerun" else parts.scheme
+    shown_host = f"[{host}]" if ":" in host else host
+    return f"{scheme}://{shown_host}:{port}/proxy", host, port
+
+
+def check_name(name: str, key: str) -> str:
+    if not _NAME_RE.match(name):
+        raise ConfigError(f"{name!r} may only contain letters, digits, '_' and '-' "
+                          "(it becomes part of the rerun entity path robots/NAME)", key=key)
+    return name
+
+
+def entity_name(name: str) -> str:
+    """A config robot name made safe for an entity path (spaces and slashes become '_')."""
+    cleaned = re.sub(r"[^A-Za-z0-9_-]+", "_", name.strip()).strip("_")
+    return cleaned or "robot"
+
+
+def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str | Path | None = None,
+                 recording_id: str | None = None, robot_name: str | None = None) -> TelemetryOptions:
+    """Validated ``TelemetryOptions`` (raises ``ConfigError`` with the offending option named)."""
+    if mode not in MODES:
+        raise ConfigError(f"{mode!r} is not one of {', '.join(MODES)}", key="--telemetry")
+    norm_url = parse_url(url)[0]
+    record = None
+    if record_path is not None:
+        path = Path(record_path)
+        if path.suffix != ".rrd":
+            raise ConfigError(f"{str(path)!r} should end in .rrd", key="--record")
+        if not path.parent.exists():
+            raise ConfigError(f"folder {str(path.parent)!r} does not exist", key="--record")
+        if path.is_dir():
+            raise ConfigError(f"{str(path)!r} is a folder, give a file name", key="--record")
+        record = str(path)
+    if recording_id is not None and not recording_id.strip():
+        raise ConfigError("the recording id is empty", key="--recording-id")
+    if robot_name is not None:
+        check_name(robot_name, "--robot-name")
+    return TelemetryOptions(mode=mode, url=norm_url, record_path=record,
+                            recording_id=recording_id.strip() if recording_id else None,
+                            robot_name=robot_name)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the telemetry options to a subcommand's parser (as their own help group)."""
+    group = parser.add_argument_group(
+        "telemetry (rerun viewer)",
+        "watch the run live in the rerun viewer and/or save it for scrubbing through later")
+    group.add_argument("--telemetry", choices=MODES, default="none",
+                       help="none (default); spawn: start a viewer on this machine; connect: stream to "
+                            "the viewer at --telemetry-url (e.g. on the operator's laptop)")
+    group.add_argument("--telemetry-url", default=DEFAULT_URL, metavar="URL",
+                       help=f"viewer address for --telemetry connect (default {DEFAULT_URL}); "
+                            "on the viewer machine run: rerun --bind 0.0.0.0")
+    group.add_argument("--record", default=None, metavar="FILE.rrd",
+                       help="also save the telemetry to FILE.rrd (works with any --telemetry mode); "
+                            "open it later with: rerun FILE.rrd")
+    group.add_argument("--recording-id", default=None, metavar="ID",
+                       help="recording id shared by several robots so they appear in one recording "
+                            "(default: a fresh id per run)")
+    group.add_argument("--robot-name", default=None, metavar="NAME",
+                       help="entity prefix robots/NAME in the viewer (default: robot.name of the config)")
+
+
+def options_from_args(args: argparse.Namespace) -> TelemetryOptions:
+    return make_options(mode=getattr(args, "telemetry", "none") or "none",
+                        url=getattr(args, "telemetry_url", DEFAULT_URL) or DEFAULT_URL,
+                        record_path=getattr(args, "record", None),
+                        recording_id=getattr(args, "recording_id", None),
+                        robot_name=getattr(args, "robot_name", None))
+
+
+def observer_from_args(args: argparse.Namespace):
+    """The telemetry observer asked for on the command line, or ``None`` when telemetry is off.
+
+    Returns a ``robot_runtime.records.RunObserver``. rerun is not imported here; the observer
+    imports it on its own thread once the run starts.
+    """
+    options = options_from_args(args)
+    if not options.enabled:
+        return None
+    from robot_runtime.telemetry.rerun_sink import RerunObserver
+
+    return RerunObserver(options)
+
+
+def new_recording_id() -> str:
+    return str(uuid.uuid4())
