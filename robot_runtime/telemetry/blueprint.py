@@ -29,6 +29,7 @@ def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots"):
         rrb.TextLogView(name="events", origin="/", contents=paths("events")),
         rrb.TimeSeriesView(name="gradient sign and action", origin="/",
                            contents=paths("gradient") + paths("action")),
+        rrb.TimeSeriesView(name="safety flags", origin="/", contents=paths("safety")),
         rrb.TimeSeriesView(name="loop timing", origin="/", contents=paths("loop/**")),
         rrb.TimeSeriesView(name="base (battery, link)", origin="/", contents=paths("base/**")),
     )

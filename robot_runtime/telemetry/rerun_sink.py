@@ -13,7 +13,8 @@ Entity layout (``NAME`` is the robot name; several runtimes can share one record
     robots/NAME/command/{speed_m_s,turn_rate_rad_s} Scalars          (every step)
     robots/NAME/loop/{lateness_ms,overruns}         Scalars          (every step)
     robots/NAME/base/KEY             Scalars from StepRecord.extra (battery, link statistics)
-    robots/NAME/events               TextLog: the loop's events, bumper / cliff / wheel-drop edges
+    robots/NAME/safety               Scalars [bumper, cliff, wheel_drop, stale] as 0/1 (every step)
+    robots/NAME/events               TextLog: the loop's events (bumper, safety stops, resumes)
 
 Timelines: ``control_time`` (duration, the loop's time) and ``step`` (sequence).
 
@@ -60,10 +61,7 @@ _COLORS = {
     "nest": (255, 150, 0), "inner": (60, 200, 90), "outer": (230, 60, 60),
     "sample": (150, 150, 150), "filtered": (40, 120, 255), "threshold": (230, 60, 60),
 }
-_EDGE_FLAGS = (("bumper", "bumper pressed", "bumper released"),
-               ("cliff", "cliff detected", "cliff cleared"),
-               ("wheel_drop", "wheel drop", "wheels back on the ground"),
-               ("stale", "sensor data stale", "sensor data fresh again"))
+SAFETY_FLAGS = ("bumper", "cliff", "wheel_drop", "stale")
 _WARN_WORDS = ("bump", "cliff", "drop", "stop", "safety", "stale", "error", "overrun", "lost")
 
 
@@ -126,13 +124,21 @@ def live_target(options: TelemetryOptions, warn) -> tuple[str | None, str | None
 def open_stream(options: TelemetryOptions, *, blueprint=None, warn=None):
     """A rerun ``RecordingStream`` with the sinks the options ask for, or None if none is usable.
 
-    rerun is imported only when there is something to send to.
+    ``blueprint`` is a rerun blueprint or a function returning one (called only once rerun is
+    needed). rerun is imported only when there is something to send to.
     """
     warn = warn or log.warning
     url, exe = live_target(options, warn)
     if url is None and options.record_path is None:
         return None
     import rerun as rr
+
+    if callable(blueprint):
+        try:
+            blueprint = blueprint()
+        except Exception as err:  # a layout problem must not cost the data
+            warn(f"default viewer layout unavailable: {err}")
+            blueprint = None
 
     rec = rr.RecordingStream(options.application_id,
                              recording_id=options.recording_id or new_recording_id())
@@ -225,7 +231,6 @@ class StepLogger:
         self.info = info
         self.trail = Trail()
         self._nest: tuple[float, float] | None = None
-        self._flags: dict[str, bool] = {}
         self._extra_keys: set[str] = set()
         self._last_step: tuple[int, float] = (0, 0.0)
 
@@ -243,6 +248,7 @@ class StepLogger:
                   "loop/overruns": ("overruns (total)", _COLORS["outer"])}
         for path, (label, color) in styles.items():
             rec.log(f"{root}/{path}", rr.SeriesLines(names=[label], colors=[color]), static=True)
+        rec.log(f"{root}/safety", rr.SeriesLines(names=[f"{f} (0/1)" for f in SAFETY_FLAGS]), static=True)
         rec.log(f"{root}/pose", rr.Points2D.from_fields(radii=[0.17], colors=[_COLORS["robot"]],
                                                           show_labels=True), static=True)
         rec.log(f"{root}/heading", rr.Arrows2D.from_fields(colors=[_COLORS["heading"]]), static=True)
@@ -285,6 +291,8 @@ class StepLogger:
         }
         for path, values in scalars.items():
             send(path, rr.Scalars.columns(scalars=values))
+        flags = np.array([[float(getattr(r, f)) for f in SAFETY_FLAGS] for r in records], dtype=np.float64)
+        send("safety", rr.Scalars.columns(scalars=flags.ravel()).partition([len(SAFETY_FLAGS)] * n))
 
         trail: dict[int, tuple[list[int], list]] = {}
         for i, r in enumerate(records):
@@ -314,13 +322,6 @@ class StepLogger:
                 texts[0].append(i)
                 texts[1].append(text)
                 texts[2].append("WARN" if any(w in text.lower() for w in _WARN_WORDS) else "INFO")
-            for flag, on_text, off_text in _EDGE_FLAGS:
-                now = bool(getattr(r, flag))
-                if now != self._flags.get(flag, False):
-                    texts[0].append(i)
-                    texts[1].append(on_text if now else off_text)
-                    texts[2].append("WARN" if now else "INFO")
-                self._flags[flag] = now
         for key, (rows, values) in extra.items():
             send(f"base/{key}", rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)), rows)
         if texts[0]:
@@ -481,13 +482,7 @@ class RerunObserver(RunObserver):
         try:
             from robot_runtime.telemetry.blueprint import robot_blueprint
 
-            blueprint = None
-            if self.options.enabled:
-                try:
-                    blueprint = robot_blueprint([name])
-                except Exception as err:  # a layout problem must not cost the data
-                    self._warn(f"default viewer layout unavailable: {err}")
-            rec = open_stream(self.options, blueprint=blueprint, warn=self._warn)
+            rec = open_stream(self.options, blueprint=lambda: robot_blueprint([name]), warn=self._warn)
         except Exception as err:
             self._warn(f"could not start telemetry: {err}")
             rec = None
