@@ -34,8 +34,7 @@ def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots"):
         rrb.TimeSeriesView(name="base (battery, link)", origin="/", contents=paths("base/**")),
     )
     right = rrb.Vertical(level, probability, details, row_shares=[2, 2, 2])
-    return rrb.Blueprint(rrb.Horizontal(_map_view(), right, column_shares=[3, 2]),
-                         collapse_panels=False)
+    return rrb.Blueprint(rrb.Horizontal(_map_view(), right, column_shares=[3, 2]), *_panels())
 
 
 def swarm_blueprint(*, prefix: str = "robots"):
@@ -43,10 +42,18 @@ def swarm_blueprint(*, prefix: str = "robots"):
     import rerun.blueprint as rrb
 
     found = rrb.TimeSeriesView(name="targets found", origin="/", contents=["+ /targets/found_count"])
-    return rrb.Blueprint(rrb.Horizontal(_map_view(), found, column_shares=[3, 1]), collapse_panels=False)
+    return rrb.Blueprint(rrb.Horizontal(_map_view(), found, column_shares=[3, 1]), *_panels())
 
 
 def _map_view():
     import rerun.blueprint as rrb
 
     return rrb.Spatial2DView(name="map (x, y in metres)", origin="/", contents=["+ /**"])
+
+
+def _panels():
+    """Side panels folded away; the time panel open and following the newest data (live view)."""
+    import rerun.blueprint as rrb
+
+    return (rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+            rrb.TimePanel(state="expanded", timeline="control_time", play_state="following"))
