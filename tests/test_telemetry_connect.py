@@ -129,3 +129,22 @@ def test_a_viewer_that_vanishes_mid_run_gives_one_warning(server, tmp_path, capl
     assert len([r for r in caplog.records if r.name == "robot_runtime.telemetry"]) == 1
     assert obs.dropped == 0
     assert read_rrd(record)[0]["robots/explorer_1/pose"]["step"] == list(range(300))  # file unaffected
+
+
+def test_a_viewer_that_accepts_but_never_answers_cannot_hold_the_run(tmp_path):
+    """A hung peer (connection accepted, nothing read): rerun alone would wait forever at exit."""
+    with socket.socket() as hung:
+        hung.bind(("127.0.0.1", 0))
+        hung.listen(16)  # the kernel completes the handshakes; nobody ever reads
+        port = hung.getsockname()[1]
+        record = tmp_path / "kept.rrd"
+        t = time.perf_counter()
+        out = run_cli("run", "--duration", "20", "--telemetry", "connect", "--telemetry-url", f"127.0.0.1:{port}",
+                      "--record", str(record), timeout=60)
+        took = time.perf_counter() - t
+    print(f"run against a hung viewer: {took:.2f} s")
+    assert out.returncode == 0, out.stderr
+    ours = [line for line in out.stderr.splitlines() if line.startswith("telemetry:")]
+    assert len(ours) == 1, out.stderr
+    assert took < 15.0
+    assert read_rrd(record)[0]["robots/explorer/pose"]["step"] == list(range(800))

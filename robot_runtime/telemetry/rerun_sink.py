@@ -161,16 +161,43 @@ def open_stream(options: TelemetryOptions, *, blueprint=None, warn=None):
 
 
 def close_stream(rec, *, timeout_s: float, warn, what: str) -> None:
-    """Flush within ``timeout_s`` and close every sink (so the .rrd footer is written)."""
+    """Flush within ``timeout_s`` and close every sink (so the .rrd footer is written).
+
+    A viewer that accepts the connection but stops reading (hung, or a dead link without a
+    reset) makes rerun's ``disconnect`` and its exit handler wait forever. The disconnect runs on
+    a helper thread; if it does not finish in time, rerun's exit-time flush is switched off so the
+    process can still end (what was already written to a file is kept).
+    """
+    flushed = True
     try:
         rec.flush(timeout_sec=timeout_s)
     except Exception as err:  # rerun raises RuntimeError when the viewer went away
+        flushed = False
         warn(f"the rerun viewer {what} stopped taking data ({err}); "
              "the live view is incomplete, any --record file is not affected")
+    closer = threading.Thread(target=_disconnect, args=(rec, warn), name="rerun-close", daemon=True)
+    closer.start()
+    closer.join(timeout=timeout_s if flushed else min(timeout_s, 0.3))
+    if closer.is_alive():
+        warn(f"the rerun viewer {what} does not let go of the connection; abandoning it")
+        release_exit_handler()
+
+
+def _disconnect(rec, warn) -> None:
     try:
         rec.disconnect()
     except Exception as err:
         warn(f"closing the rerun stream failed: {err}")
+
+
+def release_exit_handler() -> None:
+    """Stop rerun from flushing (and possibly waiting forever) when the process exits."""
+    rr = sys.modules.get("rerun")
+    if rr is not None:
+        try:
+            rr.unregister_shutdown()
+        except Exception:  # best effort: never turn a telemetry problem into a crash
+            pass
 
 
 # ---------------------------------------------------------------------------------------------
@@ -453,6 +480,7 @@ class RerunObserver(RunObserver):
         if self._thread.is_alive():
             self._warn(f"telemetry made no progress for {self.close_timeout_s:g} s while closing; "
                        "the end of the run may be missing from the viewer or file")
+            release_exit_handler()
 
     def __enter__(self):
         return self
