@@ -18,6 +18,7 @@ from robot_runtime.errors import ConfigError, MissingDependencyError, RobotRunti
 
 COMMAND_MODULES = [
     "robot_runtime.cli_run",
+    "drivers.audio.cli",
 ]
 
 EPILOG = """\

@@ -1,0 +1,132 @@
+"""The sounddevice microphone backend: one level sample per control step from a real input stream.
+
+Config keys (``drivers.audio.config.MicrophoneConfig``): ``device`` (name part or index, empty =
+system default), ``sample_rate_hz`` (48000), ``channel`` (0), ``gain`` (level per RMS unit),
+``control_rate_hz`` (40), ``highpass_hz`` (off), ``latency`` ('high').
+
+The input stream runs with a fixed block of ``sample_rate_hz / control_rate_hz`` frames (1200 at
+48 kHz and 40 Hz, i.e. 25 ms), so each PortAudio callback is one control step's audio. The
+callback computes that block's level (``gain * RMS``) into preallocated work buffers, writes the
+level and the block's capture time into a preallocated ring and bumps a counter: no I/O, no
+locks, no growing containers. The control loop's ``read()`` takes the newest entry.
+
+Timestamps. PortAudio stamps each block with ``inputBufferAdcTime`` (when its first frame was
+captured) on the stream's own clock, the one ``Stream.time`` reads. The callback stores the time
+of the block's *last* frame (ADC time + frames / rate): the level describes the block that has
+just ended. ``read()``, which runs on the control loop's thread, converts it to the loop's clock
+by the offset ``clock.now() - stream.time`` measured right then (two cheap calls made back to
+back), so ``Sample.timestamp_s`` is directly comparable with ``context.clock.now()`` and the
+loop's staleness rule works. The offset is only refreshed while the stream clock advances: if
+the stream dies (sound server gone) its clock may stop or read 0, and then the last good offset
+keeps old samples looking old instead of fresh.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.audio.config import MicrophoneConfig
+from drivers.audio.devices import find_device, import_sounddevice, open_stream
+from drivers.audio.levels import LevelMeter
+from drivers.roles import Microphone, Sample
+from robot_runtime.clock import Clock, WallClock
+from robot_runtime.errors import DeviceStartError
+
+
+class SoundDeviceMicrophone(Microphone):
+    """Levels from a PortAudio input stream; see the module docstring for timing."""
+
+    RING = 256  # > 6 s of samples at 40 Hz: the loop reads far more often than that
+
+    def __init__(self, config: MicrophoneConfig, clock: Clock | None = None) -> None:
+        super().__init__()
+        self.config = config
+        self.clock = clock or WallClock()
+        sd = import_sounddevice()
+        self.device = find_device(sd, config.device, "input")
+        if config.channel >= self.device.max_input_channels:
+            raise DeviceStartError(
+                f"microphone channel {config.channel} does not exist: input device {self.device.label()} "
+                f"has {self.device.max_input_channels} channel(s) (channel counts from 0)")
+        self.block_frames = config.block_frames
+        self.sample_rate_hz = config.sample_rate_hz
+        self._block_s = self.block_frames / config.sample_rate_hz
+        self._meter = LevelMeter(gain=config.gain, channel=config.channel, max_frames=self.block_frames,
+                                 highpass_hz=config.highpass_hz, sample_rate_hz=config.sample_rate_hz)
+        self._levels = np.zeros(self.RING)
+        self._times = np.zeros(self.RING)
+        self._count = 0  # blocks published; written only by the callback thread
+        self._drained = 0
+        self._overflows = 0
+        self._underflows = 0
+        self._offset_s: float | None = None
+        self._last_stream_time = 0.0
+        self._stream = open_stream(sd, "input", self.device, sample_rate_hz=config.sample_rate_hz,
+                                   channels=config.channel + 1, blocksize=self.block_frames,
+                                   callback=self._callback, latency=config.latency)
+        try:
+            self._stream.start()
+        except sd.PortAudioError as err:
+            self._stream.close(ignore_errors=True)
+            raise DeviceStartError(f"cannot start the input stream of {self.device.label()}: {err}") from err
+
+    @classmethod
+    def from_config(cls, config: MicrophoneConfig, context) -> SoundDeviceMicrophone:
+        return cls(config, clock=context.clock)
+
+    # Runs on PortAudio's thread, once per block.
+    def _callback(self, indata, frames, time, status) -> None:
+        if status:
+            if status.input_overflow:
+                self._overflows += 1
+            if status.input_underflow:
+                self._underflows += 1
+        # Some host APIs leave the ADC time at 0; the callback time is the next best estimate.
+        adc = time.inputBufferAdcTime or (time.currentTime - frames / self.sample_rate_hz)
+        i = self._count % self.RING
+        self._levels[i] = self._meter.level(indata)
+        self._times[i] = adc + frames / self.sample_rate_hz
+        self._count += 1  # publish last, so a reader never sees a half-written slot
+
+    def _offset(self) -> float | None:
+        now = self.clock.now()
+        stream_time = self._stream.time
+        if stream_time > self._last_stream_time:
+            self._last_stream_time = stream_time
+            self._offset_s = now - stream_time
+        return self._offset_s
+
+    def _sample(self, k: int, offset: float, now: float) -> Sample:
+        i = k % self.RING
+        # Never in the future: the stream clock and the loop clock are read a few microseconds apart.
+        return Sample(level=float(self._levels[i]), timestamp_s=min(float(self._times[i]) + offset, now))
+
+    def _read(self) -> Sample | None:
+        count = self._count
+        offset = self._offset()
+        if count == 0 or offset is None:
+            return None
+        return self._sample(count - 1, offset, self.clock.now())
+
+    def drain(self) -> list[Sample]:
+        """Every sample published since the previous ``drain()`` (at most the ring's size)."""
+        self._check_open()
+        count = self._count
+        offset = self._offset()
+        if offset is None:
+            return []
+        first = max(self._drained, count - self.RING)
+        self._drained = count
+        now = self.clock.now()
+        return [self._sample(k, offset, now) for k in range(first, count)]
+
+    def stats(self) -> dict:
+        return {"samples": self._count, "overflows": self._overflows, "underflows": self._underflows,
+                "block_frames": self.block_frames, "sample_rate_hz": self.sample_rate_hz,
+                "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
+                "device": self.device.label()}
+
+    def _close(self) -> None:
+        # abort(): no need to wait for pending input; close() frees the device for others.
+        self._stream.abort(ignore_errors=True)
+        self._stream.close(ignore_errors=True)
