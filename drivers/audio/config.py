@@ -19,6 +19,7 @@ from robot_runtime.schema import spec
 DEVICE_DOC = ("PortAudio device: a case-insensitive part of its name (see `robot-runtime audio devices`) "
               "or its index; empty = the system's default device")
 LATENCIES = ("low", "high")
+DEFAULT_CONTROL_RATE_HZ = 40.0
 
 
 def block_frames(sample_rate_hz: int, control_rate_hz: float) -> int:
@@ -36,8 +37,9 @@ class MicrophoneConfig:
     gain: float = spec(1000.0, gt=0,
                        doc="linear level per RMS unit of the float samples (the sound model is fitted "
                            "on this scale, so keep it fixed once calibrated)")
-    control_rate_hz: float = spec(40.0, gt=0, le=1000,
-                                  doc="level samples per second (block = sample rate / this)")
+    control_rate_hz: float | None = spec(None, gt=0, le=1000,
+                                         doc="level samples per second (block = sample rate / this); "
+                                             "empty = the control loop's control.rate_hz (40)")
     highpass_hz: float | None = spec(None, gt=0,
                                      doc="corner of a 2nd-order Butterworth high-pass that cuts motor "
                                          "rumble before the RMS; empty = off")
@@ -45,15 +47,20 @@ class MicrophoneConfig:
                         doc="PortAudio latency class: 'high' is robust, 'low' reacts faster")
 
     @property
+    def rate_hz(self) -> float:
+        """The level rate in force: the configured one, else the default control rate."""
+        return self.control_rate_hz if self.control_rate_hz is not None else DEFAULT_CONTROL_RATE_HZ
+
+    @property
     def block_frames(self) -> int:
-        return block_frames(self.sample_rate_hz, self.control_rate_hz)
+        return block_frames(self.sample_rate_hz, self.rate_hz)
 
     def validate(self) -> None:
         if self.highpass_hz is not None and self.highpass_hz >= self.sample_rate_hz / 2:
             raise ConfigError(f"highpass_hz {self.highpass_hz} must be below half the sample rate "
                               f"({self.sample_rate_hz / 2:g} Hz)", key="highpass_hz")
         if self.block_frames < 16:
-            raise ConfigError(f"control_rate_hz {self.control_rate_hz} leaves only {self.block_frames} "
+            raise ConfigError(f"control_rate_hz {self.rate_hz:g} leaves only {self.block_frames} "
                               f"frames per block at {self.sample_rate_hz} Hz; lower it or raise the rate",
                               key="control_rate_hz")
 

@@ -2,7 +2,8 @@
 
 Config keys (``drivers.audio.config.MicrophoneConfig``): ``device`` (name part or index, empty =
 system default), ``sample_rate_hz`` (48000), ``channel`` (0), ``gain`` (level per RMS unit),
-``control_rate_hz`` (40), ``highpass_hz`` (off), ``latency`` ('high').
+``control_rate_hz`` (empty = the loop's ``control.rate_hz``), ``highpass_hz`` (off),
+``latency`` ('high').
 
 The input stream runs with a fixed block of ``sample_rate_hz / control_rate_hz`` frames (1200 at
 48 kHz and 40 Hz, i.e. 25 ms), so each PortAudio callback is one control step's audio. The
@@ -22,6 +23,8 @@ keeps old samples looking old instead of fresh.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -72,6 +75,10 @@ class SoundDeviceMicrophone(Microphone):
 
     @classmethod
     def from_config(cls, config: MicrophoneConfig, context) -> SoundDeviceMicrophone:
+        runtime = getattr(context, "runtime_config", None)
+        if config.control_rate_hz is None and runtime is not None:
+            # One level per control step: follow the loop's rate unless told otherwise.
+            config = replace(config, control_rate_hz=float(runtime.control.rate_hz))
         return cls(config, clock=context.clock)
 
     # Runs on PortAudio's thread, once per block.

@@ -79,11 +79,17 @@ class SoundDeviceSpeaker(Speaker):
         ramp = self._source.ramp
         ramp.target = 0.0
         # Let the fade-out reach the stream, then stop(), which plays what is already buffered.
-        deadline = time.monotonic() + self.config.fade_s + 2 * float(self._stream.latency) + 0.2
+        # A stream that is not pulling blocks (a sound server still starting up, a stalled
+        # device) would never finish the fade: after the deadline it is aborted instead.
+        deadline = time.monotonic() + self.config.fade_s + 2 * float(self._stream.latency) + 0.5
         while ramp.current > 0.0 and self._stream.active and time.monotonic() < deadline:
             time.sleep(0.005)
         try:
-            self._stream.stop()
+            if ramp.current > 0.0:
+                self._stream.abort()
+                ramp.current = 0.0
+            else:
+                self._stream.stop()
         except self._sd.PortAudioError as err:
             raise DeviceIOError(f"the output stream of {self.device.label()} failed to stop: {err}") from err
 
