@@ -9,7 +9,14 @@ The input stream runs with a fixed block of ``sample_rate_hz / control_rate_hz``
 48 kHz and 40 Hz, i.e. 25 ms), so each PortAudio callback is one control step's audio. The
 callback computes that block's level (``gain * RMS``) into preallocated work buffers, writes the
 level and the block's capture time into a preallocated ring and bumps a counter: no I/O, no
-locks, no growing containers. The control loop's ``read()`` takes the newest entry.
+locks, no growing containers.
+
+Hand-off. The loop and the audio run at the same nominal rate on different clocks, so "the
+newest sample" would, with a little jitter, give the loop the same block twice and skip the next
+one (about 40 % of steps in a 10 s test-bed run). ``read()`` therefore hands out blocks in order,
+one per call, and only skips ahead when it has fallen more than ``MAX_LAG`` (2) blocks behind the
+newest, so each step gets its own block and is at most ~50 ms late. When no new block has arrived
+it returns the previous one again; ``stats()`` counts both (``repeated``, ``skipped``).
 
 Timestamps. PortAudio stamps each block with ``inputBufferAdcTime`` (when its first frame was
 captured) on the stream's own clock, the one ``Stream.time`` reads. The callback stores the time
@@ -40,6 +47,7 @@ class SoundDeviceMicrophone(Microphone):
     """Levels from a PortAudio input stream; see the module docstring for timing."""
 
     RING = 256  # > 6 s of samples at 40 Hz: the loop reads far more often than that
+    MAX_LAG = 2  # read() hands out samples in order, but never more than this many blocks behind
 
     def __init__(self, config: MicrophoneConfig, clock: Clock | None = None) -> None:
         super().__init__()
@@ -60,6 +68,9 @@ class SoundDeviceMicrophone(Microphone):
         self._times = np.zeros(self.RING)
         self._count = 0  # blocks published; written only by the callback thread
         self._drained = 0
+        self._next = 0  # next block read() hands out
+        self._repeated = 0
+        self._skipped = 0
         self._overflows = 0
         self._underflows = 0
         self._offset_s: float | None = None
@@ -113,7 +124,16 @@ class SoundDeviceMicrophone(Microphone):
         offset = self._offset()
         if count == 0 or offset is None:
             return None
-        return self._sample(count - 1, offset, self.clock.now())
+        if self._next < count - self.MAX_LAG:
+            self._skipped += count - self.MAX_LAG - self._next
+            self._next = count - self.MAX_LAG
+        if self._next < count:
+            k = self._next
+            self._next += 1
+        else:  # no new block yet: the same sample again (its timestamp lets the loop judge its age)
+            k = count - 1
+            self._repeated += 1
+        return self._sample(k, offset, self.clock.now())
 
     def drain(self) -> list[Sample]:
         """Every sample published since the previous ``drain()`` (at most the ring's size)."""
@@ -129,6 +149,7 @@ class SoundDeviceMicrophone(Microphone):
 
     def stats(self) -> dict:
         return {"samples": self._count, "overflows": self._overflows, "underflows": self._underflows,
+                "repeated": self._repeated, "skipped": self._skipped,
                 "block_frames": self.block_frames, "sample_rate_hz": self.sample_rate_hz,
                 "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
                 "device": self.device.label()}
