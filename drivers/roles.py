@@ -100,10 +100,11 @@ class Microphone(Device):
     role = "microphone"
 
     def read(self) -> Sample | None:
-        """Return the newest sample, or ``None`` if none has arrived yet.
+        """Return the next sample of the stream, or ``None`` if none has arrived yet.
 
-        The control loop judges staleness from ``Sample.timestamp_s``; a microphone that stops
-        delivering simply keeps returning its last sample (or ``None``).
+        Samples are handed out in order, one per call; a backend that falls behind skips ahead
+        to stay near the newest. The control loop judges staleness from ``Sample.timestamp_s``:
+        a microphone that stops delivering keeps returning its last sample (or ``None``).
         """
         self._check_open()
         return self._read()
