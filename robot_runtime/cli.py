@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "robot_runtime.cli_run",
     "calibration.cli",
     "drivers.kobuki.cli",
+    "drivers.audio.cli",
     "robot_runtime.swarm.cli",
 ]
 
