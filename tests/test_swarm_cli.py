@@ -119,3 +119,18 @@ def test_design_recommends_and_compares_with_the_paper_rule():
     assert res.returncode == 0, res.stderr
     assert "recommended: d_c =" in res.stdout or "no candidate" in res.stdout
     assert "d_c = d_w - 4 = 1 m" in res.stdout
+
+
+def test_swarm_records_one_run_for_the_viewer(tmp_path):
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "run.rrd"
+    res = run_cli("swarm", "--reps", "3", "--set", "duration_s=20", "--set", "targets.count=15",
+                  "--set", "targets.radius_m=3", "--telemetry-record", str(path), "--telemetry-run", "2")
+    assert res.returncode == 0, res.stderr
+    entities = {c.entity_path.lstrip("/") for c in RrdReader(str(path)).stream().to_chunks()}
+    assert {"robots/robot_0/pose", "robots/robot_9/pose", "nest"} <= entities
+    assert any(e.startswith("targets") for e in entities)
+    bad = run_cli("swarm", "--reps", "3", "--telemetry-record", str(tmp_path / "x.rrd"), "--telemetry-run", "3")
+    assert bad.returncode == 2 and "--telemetry-run" in bad.stderr

@@ -50,6 +50,10 @@ def register(sub) -> None:
                    help="override a dotted key, e.g. control.multiplier_m=6 (repeatable)")
     p.add_argument("--reps", type=int, default=30, help="repetitions (default 30)")
     p.add_argument("--out", default=None, help="also write swarm.json here")
+    p.add_argument("--telemetry-record", default=None, metavar="FILE.rrd",
+                   help="replay one run and save its trajectory as a rerun recording")
+    p.add_argument("--telemetry-run", type=int, default=0, metavar="I",
+                   help="which repetition --telemetry-record replays (default 0)")
     _add_scale_out(p)
     p.set_defaults(func=cmd_swarm)
 
@@ -170,6 +174,14 @@ def cmd_swarm(args) -> int:
     from robot_runtime.swarm import distributed, experiments
 
     cfg = load_swarm_config(args.config, args.set)
+    telemetry = None
+    if args.telemetry_record:
+        from robot_runtime.errors import ConfigError
+        from robot_runtime.telemetry.options import make_options
+
+        if not 0 <= args.telemetry_run < args.reps:
+            raise ConfigError(f"--telemetry-run must be between 0 and {args.reps - 1}, got {args.telemetry_run}")
+        telemetry = make_options(record_path=args.telemetry_record)  # checked before the runs
     t0 = time.perf_counter()
     bar = _progress(len(distributed.make_chunks([cfg], args.seed, args.reps, args.chunk_reps)), "swarm")
     try:
@@ -196,6 +208,14 @@ def cmd_swarm(args) -> int:
     if args.out:
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "swarm.json").write_text(json.dumps(out, indent=1))
+    if telemetry is not None:
+        from robot_runtime.swarm import world
+        from robot_runtime.telemetry.swarm import log_swarm_run
+
+        # The replay is that very run of the batch (same seeds); every 4th step is 10 frames/s.
+        rec = world.record_run(cfg, args.seed, 0, args.telemetry_run, every_n_steps=4)
+        log_swarm_run(telemetry, **rec.as_kwargs())
+        print(f"run {args.telemetry_run} recorded to {args.telemetry_record}")
     return 0
 
 
