@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 
 from robot_runtime import config as config_mod
 
@@ -129,6 +130,8 @@ def cmd_nest(args) -> int:
     from robot_runtime.nest_runner import run_nest
 
     cfg = load_config(args)
+    if cfg.robot.name == "explorer":  # the default name: a nest must not share an explorer's telemetry path
+        cfg = replace(cfg, robot=replace(cfg.robot, name="nest"))
     tel = _telemetry_observer(args)
     summary = run_nest(cfg, [tel] if tel is not None else [])
     _print_summary(f"nest {cfg.robot.name!r}: {cfg.nest.motion}, v_n = {cfg.nest.speed_fraction:g}",

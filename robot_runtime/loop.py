@@ -14,7 +14,6 @@ Observer failures are reported once and the observer is dropped; they never stop
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -24,9 +23,7 @@ import numpy as np
 from drivers.roles import Base, Microphone
 from robot_runtime.clock import Clock
 from robot_runtime.controller import ACTION_NAMES, STOPPED, ChemotaxisController
-from robot_runtime.records import RunInfo, RunObserver, StepRecord
-
-log = logging.getLogger(__name__)
+from robot_runtime.records import Observers, RunInfo, RunObserver, StepRecord
 
 
 class ControlLoop:
@@ -41,7 +38,7 @@ class ControlLoop:
         self.clock = clock
         self.dt_s = dt_s
         self.stale_sample_s = stale_sample_s
-        self.observers = list(observers)
+        self._observers = Observers(observers)
         self.nest_position = nest_position
         self.stop_requested = False
         self.steps = 0
@@ -51,14 +48,12 @@ class ControlLoop:
         """Ask the loop to finish after the current step (safe from a signal handler)."""
         self.stop_requested = True
 
+    def add_observer(self, observer: RunObserver) -> None:
+        """Attach one more observer (before ``run``), e.g. one that calls ``request_stop``."""
+        self._observers.active.append(observer)
+
     def _notify(self, method: str, *args) -> None:
-        for obs in list(self.observers):
-            try:
-                getattr(obs, method)(*args)
-            except Exception as err:  # an observer must never stop the robot
-                log.warning("%s failed in %s (%s); it is switched off for the rest of the run",
-                            type(obs).__name__, method, err)
-                self.observers.remove(obs)
+        self._observers.notify(method, *args)
 
     def run(self, duration_s: float, info: RunInfo) -> dict:
         n_steps = int(round(duration_s / self.dt_s))

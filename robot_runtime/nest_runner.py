@@ -9,7 +9,6 @@ before the base moves and stopped when the run ends, however it ends.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from collections.abc import Sequence
@@ -20,7 +19,7 @@ from drivers.sim.world import nest_path_from_config
 from robot_runtime.chemotaxis_rules import wrap_angle
 from robot_runtime.config import RuntimeConfig
 from robot_runtime.nest import NestMotion, NestPath
-from robot_runtime.records import RunObserver, StepRecord
+from robot_runtime.records import Observers, RunObserver, StepRecord
 from robot_runtime.runtime import _compose, open_robot, run_info, stop_on_signals
 
 
@@ -54,8 +53,8 @@ def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = ()) -> dict:
     wall0 = time.perf_counter()
     with open_robot(cfg, ("base", "speaker")) as robot:
         info = run_info(cfg, "nest", robot)
-        for obs in observers:
-            obs.on_start(info)
+        fanout = Observers(observers)
+        fanout.notify("on_start", info)
         clock, dt = robot.clock, cfg.control.dt_s
         robot.speaker.set_volume(cfg.nest.volume)
         robot.speaker.start()
@@ -80,16 +79,16 @@ def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = ()) -> dict:
                                         nest_x_m=pose.x_m, nest_y_m=pose.y_m,
                                         events=("paused: front blocked",) if blocked else (),
                                         extra=state.extra)
-                    for obs in observers:
-                        obs.on_step(record)
+                    fanout.notify("on_step", record)
                     steps = k + 1
                     clock.sleep_until(t0 + (k + 1) * dt)
         finally:
             robot.base.stop()
             robot.speaker.stop()
-            for obs in observers:
-                with contextlib.suppress(Exception):
-                    obs.close()
-    return {"steps": steps, "sim_time_s": steps * dt, "wall_time_s": time.perf_counter() - wall0,
-            "nest_travelled_m": motion.travelled_m, "nest_paused_s": motion.paused_s,
-            "overruns": robot.clock.overruns, "interrupted": interrupted["flag"]}
+            summary = {"steps": steps, "sim_time_s": steps * dt, "wall_time_s": time.perf_counter() - wall0,
+                       "nest_travelled_m": motion.travelled_m, "nest_paused_s": motion.paused_s,
+                       "overruns": robot.clock.overruns, "interrupted": interrupted["flag"],
+                       "final_command": list(robot.base.last_command)}
+            fanout.notify("on_finish", summary)
+            fanout.close()
+    return summary

@@ -7,8 +7,12 @@ cannot change what the robot does (the loop catches and reports observer errors)
 
 from __future__ import annotations
 
+import logging
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+
+log = logging.getLogger(__name__)
 
 #: Columns of the per-step CSV log, in order (``StepRecord`` attribute names).
 CSV_COLUMNS = ("time_s", "x_m", "y_m", "heading_rad", "sample", "filtered", "gradient",
@@ -70,3 +74,29 @@ class RunObserver:
 
     def close(self) -> None:
         pass
+
+
+class Observers:
+    """Fan-out to several observers; one that raises is reported once and switched off.
+
+    Shared by every loop (explorer, nest) so no observer can ever stop a robot.
+    """
+
+    def __init__(self, observers: Iterable[RunObserver] = ()) -> None:
+        self.active = list(observers)
+
+    def notify(self, method: str, *args) -> None:
+        for obs in list(self.active):
+            try:
+                getattr(obs, method)(*args)
+            except Exception as err:  # an observer must never stop the robot
+                log.warning("%s failed in %s (%s); it is switched off for the rest of the run",
+                            type(obs).__name__, method, err)
+                self.active.remove(obs)
+
+    def close(self) -> None:
+        for obs in self.active:
+            try:
+                obs.close()
+            except Exception as err:
+                log.warning("%s failed to close (%s)", type(obs).__name__, err)

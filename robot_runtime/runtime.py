@@ -26,7 +26,7 @@ from robot_runtime.controller import ChemotaxisController
 from robot_runtime.errors import SafetyStop
 from robot_runtime.loop import ControlLoop
 from robot_runtime.observers import RunStats
-from robot_runtime.records import RunInfo, RunObserver
+from robot_runtime.records import Observers, RunInfo, RunObserver
 
 
 def make_clock(cfg: RuntimeConfig) -> Clock:
@@ -147,9 +147,7 @@ def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),
             with stop_on_signals(loop.request_stop):
                 summary = loop.run(cfg.run.duration_s, info)
         finally:
-            for obs in observers:
-                with contextlib.suppress(Exception):
-                    obs.close()
+            Observers(observers).close()
         summary.update(stats.summary())
         summary["microphone"] = robot.microphone.stats()
         summary["base"] = robot.base.stats()

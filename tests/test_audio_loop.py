@@ -125,7 +125,7 @@ def test_sound_in_the_loop_brings_the_robot_back_inside_dc(audio_testbed):
         loop = ControlLoop(controller, robot.microphone, robot.base, robot.clock, dt_s=cfg.control.dt_s,
                            stale_sample_s=cfg.control.stale_sample_s, nest_position=robot.nest_position)
         follow = FollowDistance(robot.speaker, model, loop.request_stop)
-        loop.observers.append(follow)
+        loop.add_observer(follow)
         robot.speaker.set_volume(float(model.level(6.0) / model.level(0.0)))
         robot.speaker.start()
         summary = loop.run(60.0, run_info(cfg, "explorer", robot))
