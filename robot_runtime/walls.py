@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+CONTACT_TOLERANCE_M = 1e-9
+
 
 def confine_circle(x, y, cx, cy, radius_m, body_radius_m):
     """Keep a body of ``body_radius_m`` inside the circle; returns (x, y, contact)."""
@@ -19,7 +21,9 @@ def confine_circle(x, y, cx, cy, radius_m, body_radius_m):
     dy = y - cy
     dist = np.sqrt(dx * dx + dy * dy)
     limit = radius_m - body_radius_m
-    over = dist > limit
+    # A body pushed back onto the circle can read a hair beyond it next step through rounding;
+    # the tolerance (1 nm, far below one step's travel) keeps that from counting as a new contact.
+    over = dist > limit + CONTACT_TOLERANCE_M
     scale = over * (limit / np.maximum(dist, 1e-12)) + (1 - over) * 1.0
     return cx + dx * scale, cy + dy * scale, over
 

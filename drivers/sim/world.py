@@ -99,7 +99,7 @@ class SimWorld:
             dx, dy = self.x - nx, self.y - ny
             dist = math.hypot(dx, dy)
             limit = self.robot_radius + self.cfg.nest.radius_m
-            if dist < limit:
+            if dist < limit - 1e-9:  # tolerance: a body pushed onto the nest's edge is not a new contact
                 scale = limit / max(dist, 1e-9)
                 self.x, self.y = nx + dx * scale, ny + dy * scale
                 hit = True
