@@ -149,28 +149,70 @@ class RuntimeConfig:
 
     @property
     def threshold_level(self) -> float:
-        if self.control.threshold_level is not None:
-            return self.control.threshold_level
-        return self.sound_model.threshold(self.control.work_area_radius_m)
+        return threshold_level(self.control, self.sound_model)
 
     @property
     def work_area_radius_m(self) -> float:
-        if self.control.work_area_radius_m is not None:
-            return self.control.work_area_radius_m
-        return float(self.sound_model.distance(self.control.threshold_level))
+        return work_area_radius_m(self.control, self.sound_model)
 
     @property
     def nest_speed_m_s(self) -> float:
         return self.nest.speed_fraction * self.robot.speed_m_s
 
     def controller_params(self) -> ControllerParams:
-        c = self.control
-        return ControllerParams(
-            speed_m_s=self.robot.speed_m_s, threshold_level=self.threshold_level, dt_s=c.dt_s,
-            block_size=c.block_size, p_base=c.base_turn_probability, multiplier_m=c.multiplier_M,
-            divisor_d=c.divisor_D, turn_mode=c.turn_mode, turn_rate_rad_s=c.turn_rate_rad_s,
-            turn_mean_rad=math.radians(c.turn_angle_mean_deg),
-            turn_std_rad=math.radians(c.turn_angle_std_deg))
+        return controller_params(self.robot, self.control, self.sound_model)
+
+
+# The derived quantities below are shared with the swarm simulator, which reuses the sections.
+
+def threshold_level(control: ControlConfig, sound_model: SoundModel) -> float:
+    """A_th: given directly, or the level at d_c."""
+    if control.threshold_level is not None:
+        return control.threshold_level
+    return sound_model.threshold(control.work_area_radius_m)
+
+
+def work_area_radius_m(control: ControlConfig, sound_model: SoundModel) -> float:
+    """d_c: given directly, or the distance at which the mean level falls to A_th."""
+    if control.work_area_radius_m is not None:
+        return control.work_area_radius_m
+    return float(sound_model.distance(control.threshold_level))
+
+
+def controller_params(robot: RobotConfig, control: ControlConfig, sound_model: SoundModel) -> ControllerParams:
+    c = control
+    return ControllerParams(
+        speed_m_s=robot.speed_m_s, threshold_level=threshold_level(c, sound_model), dt_s=c.dt_s,
+        block_size=c.block_size, p_base=c.base_turn_probability, multiplier_m=c.multiplier_M,
+        divisor_d=c.divisor_D, turn_mode=c.turn_mode, turn_rate_rad_s=c.turn_rate_rad_s,
+        turn_mean_rad=math.radians(c.turn_angle_mean_deg),
+        turn_std_rad=math.radians(c.turn_angle_std_deg))
+
+
+def with_default_work_area(control: Any) -> Any:
+    """The raw ``control`` section, given d_c = 10 m (the paper's simulated value) if it has no d_c or A_th."""
+    if control is None or (isinstance(control, dict) and "work_area_radius_m" not in control
+                           and "threshold_level" not in control):
+        return {**(control or {}), "work_area_radius_m": 10.0}
+    return control
+
+
+def check_threshold(control: ControlConfig, sound_model: SoundModel, source: str | None) -> None:
+    """A_th must lie above the ambient level, or no robot could ever be inside the work area."""
+    if control.threshold_level is not None and control.threshold_level <= sound_model.Ae:
+        raise ConfigError(f"{control.threshold_level!r} is at or below the ambient level Ae = "
+                          f"{sound_model.Ae}: the robot could never be inside the work area",
+                          source=source, key="control.threshold_level")
+
+
+def read_sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
+    """The ``sound_model`` section (inline keys and/or ``include: FILE``), validated."""
+    return _sound_model(data, source, base_dir)
+
+
+def read_yaml(path: Path, what: str = "configuration file") -> Any:
+    """A YAML file's data, or one ``ConfigError`` line saying why it cannot be read."""
+    return _read_yaml(path, what)
 
 
 _SECTIONS = {"robot": RobotConfig, "control": ControlConfig, "sound_model": SoundModel,
@@ -293,11 +335,7 @@ def from_mapping(data: Any, *, source: str = "<config>", base_dir: Path | None =
             close = difflib.get_close_matches(str(key), known, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; sections are {', '.join(known)}"
             raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
-    control = data.get("control")
-    if control is None or (isinstance(control, dict) and "work_area_radius_m" not in control
-                           and "threshold_level" not in control):
-        # Neither d_c nor A_th given: the paper's simulated d_c of 10 m.
-        data = {**data, "control": {**(control or {}), "work_area_radius_m": 10.0}}
+    data = {**data, "control": with_default_work_area(data.get("control"))}
     parts = {name: build(cls, data.get(name), source=source, prefix=name)
              for name, cls in _SECTIONS.items() if name != "sound_model"}
     cfg = RuntimeConfig(sound_model=_sound_model(data.get("sound_model"), source, base_dir),
@@ -311,10 +349,7 @@ def _check_consistency(cfg: RuntimeConfig) -> None:
     if cfg.control.turn_mode == "instant" and cfg.backends.base.name != "sim":
         raise ConfigError("turn_mode 'instant' is only possible in simulation; a real base must use "
                           "'rotate'", source=src, key="control.turn_mode")
-    if cfg.control.threshold_level is not None and cfg.control.threshold_level <= cfg.sound_model.Ae:
-        raise ConfigError(f"{cfg.control.threshold_level!r} is at or below the ambient level Ae = "
-                          f"{cfg.sound_model.Ae}: the robot could never be inside the work area",
-                          source=src, key="control.threshold_level")
+    check_threshold(cfg.control, cfg.sound_model, src)
 
 
 def load(path: str | Path | None = None, overrides: list[str] | None = None) -> RuntimeConfig:

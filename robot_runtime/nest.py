@@ -5,6 +5,11 @@ by distance travelled; ``position(s)`` works on arrays so a batch of nests that 
 different times can be evaluated at once. ``NestMotion`` advances one nest along its path at
 ``v_n * v_r`` and holds still while ``front_blocked`` says something is in front of it.
 
+``nest_path`` builds the path from the ``nest`` configuration section; the single-robot world,
+the nest robot and the swarm simulator all call it. ``in_front`` is the pause rule for one body,
+plain arithmetic the compiled swarm kernel compiles as it is; ``front_blocked`` applies it to a
+batch.
+
 The sweep follows PAPER.md's defaults: a vertical boustrophedon (lawn-mower) over the area, then
 the same pattern transposed (horizontal lanes), repeated; lanes ``2 d_c`` apart, inset ``d_c``
 from the border, starting at the lower-left inset corner. Each new pass starts from the corner
@@ -120,22 +125,47 @@ class NestPath:
         return x, y, heading
 
 
-def front_blocked(nest_xy, nest_heading, others_xy, nest_radius_m: float, other_radius_m: float,
-                  pause_distance_m: float):
-    """True where something is within ``pause_distance_m`` of the nest's front.
+def nest_path(nest, work_area_radius_m: float, robot_speed_m_s: float, duration_s: float | None) -> NestPath:
+    """The path of a ``NestConfig`` (``nest`` section).
+
+    A nest that does not move (``stationary``, or speed fraction 0) stays at ``start_xy_m``. A sweep
+    is long enough for ``duration_s`` at the nest's speed (v_n * v_r); its lanes are ``2 d_c``
+    apart.
+    """
+    if nest.motion == "stationary" or nest.speed_fraction == 0:
+        return NestPath.stationary(nest.start_xy_m)
+    if nest.motion == "line":
+        return NestPath.line(nest.start_xy_m, math.radians(nest.heading_deg), nest.line_length_m)
+    length = nest.speed_fraction * robot_speed_m_s * (duration_s or 0.0) + 1.0
+    return NestPath.sweep(nest.sweep_min_xy_m, nest.sweep_max_xy_m, work_area_radius_m, length)
+
+
+def in_front(nest_x, nest_y, cos_heading, sin_heading, x, y, nest_radius_m, other_radius_m, pause_distance_m):
+    """True where a body at (x, y) is within ``pause_distance_m`` of the nest's front.
 
     "Front" is the half-plane ahead of the nest's centre; a body is in the way when the gap between
-    its edge and the nest's edge is below the pause distance. Works on a batch: ``nest_xy`` (..., 2),
-    ``nest_heading`` (...), ``others_xy`` (..., N, 2) -> (...) booleans.
+    its edge and the nest's edge is below the pause distance. Plain arithmetic: works elementwise on
+    NumPy arrays and on floats in compiled code.
+    """
+    rx = x - nest_x
+    ry = y - nest_y
+    return (rx * cos_heading + ry * sin_heading > 0.0) & (
+        np.hypot(rx, ry) - nest_radius_m - other_radius_m < pause_distance_m)
+
+
+def front_blocked(nest_xy, nest_heading, others_xy, nest_radius_m: float, other_radius_m: float,
+                  pause_distance_m: float):
+    """True where any of the bodies ``others_xy`` is ``in_front`` of the nest.
+
+    Works on a batch: ``nest_xy`` (..., 2), ``nest_heading`` (...), ``others_xy`` (..., N, 2) -> (...)
+    booleans.
     """
     nest_xy = np.asarray(nest_xy, float)
     others = np.asarray(others_xy, float)
-    rel = others - nest_xy[..., None, :]
-    cos_h = np.cos(nest_heading)[..., None]
-    sin_h = np.sin(nest_heading)[..., None]
-    ahead = rel[..., 0] * cos_h + rel[..., 1] * sin_h
-    gap = np.hypot(rel[..., 0], rel[..., 1]) - nest_radius_m - other_radius_m
-    return np.any((ahead > 0.0) & (gap < pause_distance_m), axis=-1)
+    heading = np.asarray(nest_heading, float)[..., None]
+    hit = in_front(nest_xy[..., None, 0], nest_xy[..., None, 1], np.cos(heading), np.sin(heading),
+                   others[..., 0], others[..., 1], nest_radius_m, other_radius_m, pause_distance_m)
+    return np.any(hit, axis=-1)
 
 
 class NestMotion:

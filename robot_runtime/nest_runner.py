@@ -15,10 +15,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from drivers.roles import Pose
-from drivers.sim.world import nest_path_from_config
 from robot_runtime.chemotaxis_rules import wrap_angle
 from robot_runtime.config import RuntimeConfig
-from robot_runtime.nest import NestMotion, NestPath
+from robot_runtime.nest import NestMotion, NestPath, nest_path
 from robot_runtime.records import Observers, RunObserver, StepRecord
 from robot_runtime.runtime import _compose, open_robot, run_info, stop_on_signals
 
@@ -40,7 +39,7 @@ def follow_path(pose: Pose, path: NestPath, travelled_m: float, speed_m_s: float
 
 
 def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = ()) -> dict:
-    path = nest_path_from_config(cfg)
+    path = nest_path(cfg.nest, cfg.work_area_radius_m, cfg.robot.speed_m_s, cfg.run.duration_s)
     _, _, heading0 = path.position(0.0)
     x0, y0, _ = path.position(0.0)
     start = Pose(float(x0), float(y0), float(heading0))

@@ -3,6 +3,11 @@
 Units: a linear microphone level (the RMS of the samples on the robot's own scale), not dB.
 All functions accept scalars or NumPy arrays. The speaker volume scales the source term only;
 ambient noise Ae is there whether the nest plays or not.
+
+The mean level is written once, as plain functions of numbers (``mean_level`` and the two parts it
+is made of), so the compiled swarm kernel compiles the very same code that ``SoundModel.level``
+runs; the kernel advances ``attenuation`` incrementally between steps and adds the rest with
+``level_from_attenuation``.
 """
 
 from __future__ import annotations
@@ -16,6 +21,21 @@ from robot_runtime.errors import ConfigError
 from robot_runtime.schema import spec
 
 
+def attenuation(distance_m, alpha_per_m):
+    """exp(-alpha d): the fraction of the source level left at ``distance_m``."""
+    return np.exp(-alpha_per_m * distance_m)
+
+
+def level_from_attenuation(attenuation_factor, A0, Ae, volume):
+    """volume A0 exp(-alpha d) + Ae, given exp(-alpha d)."""
+    return volume * A0 * attenuation_factor + Ae
+
+
+def mean_level(distance_m, A0, alpha_per_m, Ae, volume):
+    """A(d) = volume A0 exp(-alpha d) + Ae (NumPy arrays, or plain floats in compiled code)."""
+    return level_from_attenuation(attenuation(distance_m, alpha_per_m), A0, Ae, volume)
+
+
 @dataclass(frozen=True)
 class SoundModel:
     """Parameters of the fitted sound model (defaults: the paper's TurtleBot2 fit)."""
@@ -27,7 +47,7 @@ class SoundModel:
 
     def level(self, distance_m, volume=1.0):
         """Mean level at ``distance_m`` metres with the speaker at ``volume`` (0..1)."""
-        return volume * self.A0 * np.exp(-self.alpha_per_m * np.asarray(distance_m, float)) + self.Ae
+        return mean_level(np.asarray(distance_m, float), self.A0, self.alpha_per_m, self.Ae, volume)
 
     def distance(self, level):
         """Inverse of ``level``: d = -ln((A - Ae) / A0) / alpha.

@@ -18,18 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from drivers.roles import Pose
-from robot_runtime.nest import NestMotion, NestPath, front_blocked
-
-
-def nest_path_from_config(cfg) -> NestPath:
-    """The nest's path for a ``RuntimeConfig`` (shared with the nest robot's own runtime)."""
-    n = cfg.nest
-    if n.motion == "stationary" or n.speed_fraction == 0:
-        return NestPath.stationary(n.start_xy_m)
-    if n.motion == "line":
-        return NestPath.line(n.start_xy_m, math.radians(n.heading_deg), n.line_length_m)
-    length = cfg.nest_speed_m_s * cfg.run.duration_s + 1.0
-    return NestPath.sweep(n.sweep_min_xy_m, n.sweep_max_xy_m, cfg.work_area_radius_m, length)
+from robot_runtime.nest import NestMotion, front_blocked, nest_path
 
 
 class SimWorld:
@@ -39,7 +28,8 @@ class SimWorld:
         self.model = cfg.sound_model
         self.wall = cfg.world.walls.wall()
         self.robot_radius = cfg.robot.radius_m
-        self.nest = NestMotion(nest_path_from_config(cfg), cfg.nest_speed_m_s)
+        self.nest = NestMotion(nest_path(cfg.nest, cfg.work_area_radius_m, cfg.robot.speed_m_s, cfg.run.duration_s),
+                               cfg.nest_speed_m_s)
         self.volume = cfg.nest.volume
         self.noise_rng = np.random.default_rng(rng.integers(2**63))
         self.time_s = 0.0
