@@ -5,9 +5,8 @@ title: Containment around a stationary nest (M = 10, D = 1000, 1500 s)
 report: containment
 reps: 30
 base:
-  duration_s: 1500
-  distances_m: [6, 8, 10, 12, 14, 16, 18, 20, 22]
-  control: {multiplier_m: 10, divisor_d: 1000}
+  swarm: {duration_s: 1500, distances_m: [6, 8, 10, 12, 14, 16, 18, 20, 22]}
+  control: {multiplier_M: 10, divisor_D: 1000}
 axes:
   - name: dc
     key: control.work_area_radius_m

@@ -9,18 +9,18 @@ reps: 30
 snapshot_cell: 1   # the run shown in the snapshots: the moving corridor
 window_s: 100
 base:
-  duration_s: 600
-  distances_m: [0.5, 1.0, 1.5, 2.0, 3.0]
-  robots: {count: 1, speed_m_s: 0.1, start_min_m: 0.5, start_max_m: 1.2}
-  control: {multiplier_m: 6, divisor_d: 1000, threshold_level: 180, work_area_radius_m: 0.54}
-  wall: {kind: rectangle, min_xy: [-1.5, -3.2], max_xy: [1.5, 3.2]}
+  swarm: {robots: 1, duration_s: 600, distances_m: [0.5, 1.0, 1.5, 2.0, 3.0]}
+  robot: {speed_m_s: 0.1}
+  control: {multiplier_M: 6, divisor_D: 1000, threshold_level: 180}
+  world:
+    start_distance_m: [0.5, 1.2]
+    walls: {kind: rectangle, min_xy_m: [-1.5, -3.2], max_xy_m: [1.5, 3.2]}
 axes:
   - name: case
     values:
       - {value: stationary, set: {}}
-      - {value: moving corridor, set: {duration_s: null, nest.path: line, nest.position: [0, -2],
-                                       nest.line_heading_deg: 90, nest.line_length_m: 10,
-                                       nest.speed_fraction: 0.125, wall.min_xy: [-1.5, -3.2],
-                                       wall.max_xy: [1.5, 60]}}
+      - {value: moving corridor, set: {swarm.duration_s: null, nest.motion: line, nest.start_xy_m: [0, -2],
+                                       nest.heading_deg: 90, nest.line_length_m: 10,
+                                       nest.speed_fraction: 0.125, world.walls.max_xy_m: [1.5, 60]}}
 paper:
   stationary: [0.9, 1.2]

@@ -7,19 +7,18 @@ report: heatmap
 reps: 30
 snapshot_cell: 47  # the run shown in the snapshots: v_n = 0.125, M = 6, D = 1000
 base:
-  duration_s: 1500
-  distances_m: [10, 16]
+  swarm: {duration_s: 1500, distances_m: [10, 16]}
   control: {work_area_radius_m: 10}
-  nest: {line_length_m: 100, line_heading_deg: 0}
+  nest: {line_length_m: 100, heading_deg: 0}
 axes:
   - name: vn
     values:
-      - {value: 0, set: {nest.path: stationary}}
-      - {value: 0.125, set: {nest.path: line, nest.speed_fraction: 0.125, duration_s: null}}
-      - {value: 0.25, set: {nest.path: line, nest.speed_fraction: 0.25, duration_s: null}}
+      - {value: 0, set: {nest.motion: stationary}}
+      - {value: 0.125, set: {nest.motion: line, nest.speed_fraction: 0.125, swarm.duration_s: null}}
+      - {value: 0.25, set: {nest.motion: line, nest.speed_fraction: 0.25, swarm.duration_s: null}}
   - name: M
-    key: control.multiplier_m
+    key: control.multiplier_M
     values: [1, 2, 4, 6, 8, 10, 20, 50]
   - name: D
-    key: control.divisor_d
+    key: control.divisor_D
     values: [1, 10, 100, 1000]

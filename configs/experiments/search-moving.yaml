@@ -8,19 +8,20 @@ reps: 30
 snapshot_cell: 3   # the run shown in the snapshots: v_n = 0.125
 times_s: [2000, 4000, 6000, 8000, 10000]
 base:
-  duration_s: 10000
-  distances_m: [12]
-  control: {work_area_radius_m: 12, multiplier_m: 6, divisor_d: 1000}
-  nest: {path: sweep, area_min: [0, 0], area_max: [100, 100]}
-  targets: {count: 100, area: rectangle, min_xy: [0, 0], max_xy: [100, 100]}
+  swarm:
+    duration_s: 10000
+    distances_m: [12]
+    targets: {count: 100, area: rectangle, min_xy_m: [0, 0], max_xy_m: [100, 100]}
+  control: {work_area_radius_m: 12, multiplier_M: 6, divisor_D: 1000}
+  nest: {motion: sweep, sweep_min_xy_m: [0, 0], sweep_max_xy_m: [100, 100]}
 axes:
   - name: case
     values:
-      - {value: Bounded, set: {nest.path: stationary, nest.position: [50, 50], wall.kind: rectangle,
-                               wall.min_xy: [0, 0], wall.max_xy: [100, 100], control.multiplier_m: 1,
-                               control.divisor_d: 1}}
-      - {value: Unbounded, set: {nest.path: stationary, nest.position: [50, 50], control.multiplier_m: 1,
-                                 control.divisor_d: 1}}
+      - {value: Bounded, set: {nest.motion: stationary, nest.start_xy_m: [50, 50], world.walls.kind: rectangle,
+                               world.walls.min_xy_m: [0, 0], world.walls.max_xy_m: [100, 100],
+                               control.multiplier_M: 1, control.divisor_D: 1}}
+      - {value: Unbounded, set: {nest.motion: stationary, nest.start_xy_m: [50, 50], control.multiplier_M: 1,
+                                 control.divisor_D: 1}}
       - {value: "v_n = 0.1", set: {nest.speed_fraction: 0.1}}
       - {value: "v_n = 0.125", set: {nest.speed_fraction: 0.125}}
       - {value: "v_n = 0.167", set: {nest.speed_fraction: 0.167}}

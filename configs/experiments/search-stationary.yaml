@@ -7,16 +7,17 @@ reps: 30
 snapshot_cell: 3   # the run shown in the snapshots: d_c = 12
 times_s: [200, 400, 600, 800, 1000]
 base:
-  duration_s: 1000
-  distances_m: [14]
-  control: {multiplier_m: 10, divisor_d: 1000}
-  targets: {count: 100, area: circle, center: [0, 0], radius_m: 14}
+  swarm:
+    duration_s: 1000
+    distances_m: [14]
+    targets: {count: 100, area: circle, center_xy_m: [0, 0], radius_m: 14}
+  control: {multiplier_M: 10, divisor_D: 1000}
 axes:
   - name: case
     values:
-      - {value: Bounded, set: {wall.kind: circle, wall.radius_m: 14, control.multiplier_m: 1,
-                               control.divisor_d: 1}}
-      - {value: Unbounded, set: {control.multiplier_m: 1, control.divisor_d: 1}}
+      - {value: Bounded, set: {world.walls.kind: circle, world.walls.radius_m: 14, control.multiplier_M: 1,
+                               control.divisor_D: 1}}
+      - {value: Unbounded, set: {control.multiplier_M: 1, control.divisor_D: 1}}
       - {value: "d_c = 10", set: {control.work_area_radius_m: 10}}
       - {value: "d_c = 12", set: {control.work_area_radius_m: 12}}
       - {value: "d_c = 14", set: {control.work_area_radius_m: 14}}

@@ -2,7 +2,10 @@
 
 - ``reproduce NAME|all``: run the paper's experiments (``configs/experiments``) and write JSON,
   markdown and figures per experiment into ``--out``.
-- ``swarm --config FILE [--set key=value ...]``: one ad-hoc configuration, printed as a table.
+- ``swarm --config FILE [--set key=value ...]``: one ad-hoc configuration, printed as a table. FILE
+  is a swarm file or a robot runtime config (``configs/sim.yaml``): the same sections and keys, plus
+  ``swarm`` (robot count, contact, engine, d_r values, duration, targets); ``backends`` is ignored,
+  ``run.duration_s`` and ``run.seed`` are used when ``swarm.duration_s`` / ``--seed`` are not given.
 - ``design --dw METRES [--vn SPEED]``: the d_c, M and D that keep >= 95 % of the robots within
   d_w, found by simulation, beside the paper's rule d_c = d_w - 4.
 
@@ -20,13 +23,13 @@ EXAMPLES = """\
 examples:
   robot-runtime reproduce containment --reps 30 --out results
   robot-runtime reproduce all --workers 2
-  robot-runtime swarm --config configs/experiments/swarm-example.yaml --set control.multiplier_m=6
+  robot-runtime swarm --config configs/sim.yaml --set control.multiplier_M=6 --set swarm.robots=20
   robot-runtime design --dw 14 --vn 0.125
 """
 
 
-def _add_scale_out(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=1, help="master seed (default 1)")
+def _add_scale_out(p: argparse.ArgumentParser, seed_help: str = "master seed (default 1)") -> None:
+    p.add_argument("--seed", type=int, default=None, help=seed_help)
     p.add_argument("--workers", type=int, default=0, help="run on a local Dask cluster of N worker processes")
     p.add_argument("--scheduler", default=None, help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     p.add_argument("--chunk-reps", type=int, default=30, help="repetitions per Dask task (default 30)")
@@ -45,16 +48,17 @@ def register(sub) -> None:
 
     p = sub.add_parser("swarm", help="simulate one swarm configuration", epilog=EXAMPLES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", default=None, help="swarm configuration YAML (default: built-in defaults)")
+    p.add_argument("--config", default=None, help="swarm or robot runtime configuration YAML "
+                                                   "(default: built-in defaults, 1500 s)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a dotted key, e.g. control.multiplier_m=6 (repeatable)")
+                   help="override a dotted key, e.g. control.multiplier_M=6 or swarm.robots=20 (repeatable)")
     p.add_argument("--reps", type=int, default=30, help="repetitions (default 30)")
     p.add_argument("--out", default=None, help="also write swarm.json here")
     p.add_argument("--telemetry-record", default=None, metavar="FILE.rrd",
                    help="replay one run and save its trajectory as a rerun recording")
     p.add_argument("--telemetry-run", type=int, default=0, metavar="I",
                    help="which repetition --telemetry-record replays (default 0)")
-    _add_scale_out(p)
+    _add_scale_out(p, "master seed (default: the file's run.seed, else 1)")
     p.set_defaults(func=cmd_swarm)
 
     p = sub.add_parser("design", help="recommend d_c, M and D for a wanted containment radius d_w",
@@ -78,6 +82,7 @@ def cmd_reproduce(args) -> int:
     from robot_runtime.errors import ConfigError
     from robot_runtime.swarm import distributed, experiments
 
+    args.seed = 1 if args.seed is None else args.seed
     names = list(experiments.EXPERIMENT_NAMES) if args.name == "all" else [args.name]
     loaded = [experiments.load_experiment(n) for n in names]
     if args.reps is not None and args.reps < 2:
@@ -113,7 +118,7 @@ def _reproduce_one(exp, cl, reps, args, runner, out, bar) -> None:
     summary = experiments.summarise(exp, results, cl)
     snap = cl[min(exp.snapshot_cell, len(cl) - 1)]
     recording = world.record_run(snap.config, args.seed, snap.index, 0, every_n_steps=40)
-    paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed, wall=snap.config.wall.wall())
+    paths = reporting.write_report(exp, summary, out, recording, timing_s=elapsed, wall=snap.config.world.walls.wall())
     bar.write(f"{exp.name}: {len(cl)} configurations x {reps} runs in {elapsed:.1f} s -> "
               f"{', '.join(str(p) for p in paths[:2])}")
     for line in headline(summary):
@@ -130,40 +135,23 @@ def headline(summary: dict) -> list[str]:
     return lines
 
 
-def _parse_sets(pairs: list[str]) -> list[tuple[str, object]]:
-    import yaml
-
-    from robot_runtime.errors import ConfigError
-
-    out = []
-    for pair in pairs:
-        if "=" not in pair:
-            raise ConfigError(f"--set expects KEY=VALUE, got {pair!r}")
-        key, value = pair.split("=", 1)
-        out.append((key.strip(), yaml.safe_load(value)))
-    return out
-
-
 def load_swarm_config(path: str | None, sets: list[str]):
-    import yaml
-
-    from robot_runtime.errors import ConfigError
-    from robot_runtime.swarm import experiments, world
+    """(config, seed from ``run.seed`` or None) of a swarm or runtime config file, ``--set`` applied."""
+    from robot_runtime import config as runtime_config
+    from robot_runtime.swarm import world
 
     data: dict = {}
     if path:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"no such configuration file: {path}")
-        try:
-            data = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as err:
-            raise ConfigError(f"{path}: not valid YAML: {err}") from err
+        data = runtime_config.read_yaml(Path(path)) or {}
     else:
-        data = {"duration_s": 1500}
-    for key, value in _parse_sets(sets):
-        experiments.set_dotted(data, key, value)
-    return world.load_config(data, source=path or "(defaults)")
+        data = {"swarm": {"duration_s": 1500}}
+    if not isinstance(data, dict):
+        from robot_runtime.errors import ConfigError
+
+        raise ConfigError("the file must hold a mapping of sections", source=path)
+    data = runtime_config.apply_overrides(data, sets)  # the runtime's own --set
+    base_dir = Path(path).resolve().parent if path else None
+    return world.load_config(data, source=path or "(defaults)", base_dir=base_dir), world.seed_of(data)
 
 
 def cmd_swarm(args) -> int:
@@ -173,7 +161,9 @@ def cmd_swarm(args) -> int:
 
     from robot_runtime.swarm import distributed, experiments
 
-    cfg = load_swarm_config(args.config, args.set)
+    cfg, file_seed = load_swarm_config(args.config, args.set)
+    if args.seed is None:
+        args.seed = 1 if file_seed is None else file_seed
     telemetry = None
     if args.telemetry_record:
         from robot_runtime.errors import ConfigError
@@ -192,14 +182,14 @@ def cmd_swarm(args) -> int:
         bar.close()
     elapsed = time.perf_counter() - t0
     mean, ci = experiments.mean_ci(res.within)
-    print(f"{args.reps} runs of {cfg.robots.count} robots, {cfg.n_steps * cfg.control.dt_s:g} s, "
+    print(f"{args.reps} runs of {cfg.swarm.robots} robots, {cfg.n_steps * cfg.dt_s:g} s, "
           f"in {elapsed:.2f} s")
     print("robots within d_r of the nest (time average):")
-    for dr, m, h in zip(cfg.distances_m, mean, ci):
+    for dr, m, h in zip(cfg.swarm.distances_m, mean, ci):
         print(f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}")
-    out = {"within": {"dr": list(cfg.distances_m), "mean": experiments._r(mean), "ci95": experiments._r(ci)}}
-    if cfg.targets.count:
-        times = np.linspace(0, cfg.n_steps * cfg.control.dt_s, 6)[1:]
+    out = {"within": {"dr": list(cfg.swarm.distances_m), "mean": experiments._r(mean), "ci95": experiments._r(ci)}}
+    if cfg.swarm.targets.count:
+        times = np.linspace(0, cfg.n_steps * cfg.dt_s, 6)[1:]
         fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
         print("targets found:")
         for t, m, h in zip(times, fm, fh):
@@ -223,6 +213,7 @@ def cmd_design(args) -> int:
     from robot_runtime.errors import ConfigError
     from robot_runtime.swarm import experiments as design
 
+    args.seed = 1 if args.seed is None else args.seed
     if args.dw <= 1.0:
         raise ConfigError(f"--dw must be more than 1 m, got {args.dw}")
     if not 0 < args.fraction < 1:

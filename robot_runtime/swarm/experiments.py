@@ -2,7 +2,7 @@
 
 An experiment file (``configs/experiments/*.yaml``) has a ``base`` swarm configuration and a list
 of ``axes``; the sweep is their Cartesian product. An axis value is either a number applied to
-the axis ``key`` (a dotted key of the swarm configuration) or a mapping
+the axis ``key`` (a dotted key of the swarm configuration, e.g. ``control.multiplier_M``) or a mapping
 ``{value: LABEL, set: {dotted.key: value, ...}}`` for a case that changes several keys. The
 ``report`` kind says which statistic is tabulated:
 
@@ -46,7 +46,8 @@ class Experiment:
     report: str = spec(choices=("containment", "heatmap", "search", "distance"), doc="kind of statistic")
     title: str = spec("", doc="one-line description")
     reps: int = spec(30, ge=2, doc="repetitions per configuration")
-    base: dict = spec(default_factory=dict, doc="the swarm configuration every cell starts from")
+    base: dict = spec(default_factory=dict, doc="the swarm configuration every cell starts from "
+                                                "(sections robot, control, sound_model, nest, world, swarm)")
     axes: tuple[Axis, ...] = spec(default_factory=tuple, doc="the sweep")
     times_s: tuple[float, ...] = spec(default_factory=tuple, doc="search: times of the table")
     window_s: float = spec(100.0, gt=0, doc="distance: length of the first and last windows")
@@ -123,7 +124,8 @@ def cells(exp: Experiment) -> list[Cell]:
                 set_dotted(data, axis.key, v)
         key = ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, labels))
         try:
-            cfg = world.load_config(data, source=exp.source)
+            cfg = world.load_config(data, source=exp.source,
+                                    base_dir=Path(exp.source).parent if exp.source else None)
         except ConfigError as err:
             raise ConfigError(f"{err} (in the cell {key})") from None
         out.append(Cell(index, tuple(labels), cfg))
@@ -162,8 +164,8 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
     reps = int(results[0].within.shape[0]) if results else 0
     out: dict = {"experiment": exp.name, "title": exp.title, "reps": reps}
     if kind == "containment":
-        dr = list(cell_list[0].config.distances_m)
-        dc = [c.config.control.work_area_radius_m for c in cell_list]
+        dr = list(cell_list[0].config.swarm.distances_m)
+        dc = [c.config.work_area_radius_m for c in cell_list]
         mean = np.full((len(dr), len(dc)), np.nan)
         ci = np.full_like(mean, np.nan)
         for j, res in enumerate(results):
@@ -173,7 +175,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
         out.update(dc=dc, dr=dr, mean=_r(mean), ci95=_r(ci))
     elif kind == "heatmap":
         axes_values = [list(dict.fromkeys(c.labels[i] for c in cell_list)) for i in range(len(names))]
-        dr = list(cell_list[0].config.distances_m)
+        dr = list(cell_list[0].config.swarm.distances_m)
         shape = [len(v) for v in axes_values]
         mean = np.full([shape[0], len(dr), *shape[1:]], np.nan)
         ci = np.full_like(mean, np.nan)
@@ -190,7 +192,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
         case = [c.labels[0] for c in cell_list]
         stats = [mean_ci(found_by(res.found_time_s, times)) for res in results]
         out.update(case=case, t_s=times, mean=_r([s[0] for s in stats]), ci95=_r([s[1] for s in stats]))
-        grid = np.linspace(0.0, max(c.config.n_steps * c.config.control.dt_s for c in cell_list), 101)
+        grid = np.linspace(0.0, max(c.config.n_steps * c.config.dt_s for c in cell_list), 101)
         curves = [mean_ci(found_by(res.found_time_s, grid)) for res in results]
         out["curve"] = {"t_s": _r(grid), "mean": _r([c[0] for c in curves]),
                         "ci95": _r([c[1] for c in curves])}
@@ -198,7 +200,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
         case = [c.labels[0] for c in cell_list]
         rows = []
         for c, res in zip(cell_list, results):
-            block_s = c.config.control.block_size * c.config.control.dt_s
+            block_s = c.config.control.block_size * c.config.dt_s
             w = max(1, int(round(exp.window_s / block_s)))
             first, last = res.mean_distance[:, :w].mean(axis=1), res.mean_distance[:, -w:].mean(axis=1)
             rows.append([mean_ci(first), mean_ci(last)])
@@ -219,18 +221,18 @@ def recommend(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, dura
     from robot_runtime.swarm import distributed
 
     moving = vn > 0
-    base: dict = {"distances_m": [dw], "duration_s": None if moving else duration_s,
-                  "nest": {"path": "line", "speed_fraction": vn, "line_length_m": 100.0} if moving else {}}
+    base: dict = {"swarm": {"distances_m": [dw], "duration_s": None if moving else duration_s},
+                  "nest": {"motion": "line", "speed_fraction": vn, "line_length_m": 100.0} if moving else {}}
 
     def config(dc: float, m: float, d: float) -> world.SwarmConfig:
         data = copy.deepcopy(base)
-        data["control"] = {"work_area_radius_m": dc, "multiplier_m": m, "divisor_d": d}
+        data["control"] = {"work_area_radius_m": dc, "multiplier_M": m, "divisor_D": d}
         return world.load_config(data, source="design")
 
     def evaluate(runner, candidates) -> list[tuple[float, float]]:
         cfgs = [config(*c) for c in candidates]
         results = distributed.run_sweep(cfgs, seed, reps, runner=runner)
-        return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.robots.count)) for r, c in zip(results, cfgs)]
+        return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.swarm.robots)) for r, c in zip(results, cfgs)]
 
     paper_m = 6.0 if moving else 10.0
     rule_dc = dw - 4.0

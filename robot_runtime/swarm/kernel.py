@@ -1,8 +1,9 @@
 """The compiled swarm path: the same rules as the controller, compiled with Numba, parallel over runs.
 
-The decision rules are not written here: ``chemotaxis_rules`` (block decision, turn angle, wrap)
-and ``walls`` (confine circle / rectangle) and ``world.separate_robots`` are compiled from their
-own source with ``compile_shared``. What this module adds is only what makes the loop fast while
+The decision rules are not written here: ``chemotaxis_rules`` (block decision, turn angle, wrap),
+``walls`` (confine circle / rectangle), ``sound_model`` (the mean level), ``nest.in_front`` (the
+nest's pause rule) and ``world.separate_robots`` are compiled from their own source with
+``compile_shared``. What this module adds is only what makes the loop fast while
 staying exact in distribution:
 
 - the block mean of 40 samples A_i (1 - e_i), e_i ~ N(0, sigma), is drawn as one Gaussian:
@@ -10,8 +11,9 @@ staying exact in distribution:
 - within a block the turn probability P is constant, so the next turn step is drawn from the
   geometric distribution instead of one uniform per step (the Bernoulli process of the
   controller's ``u < P`` draws, sampled by its gaps); a new block redraws it (memoryless);
-- exp(-alpha d) is advanced by its Taylor series in the step's change of distance (truncation
-  below 1e-12 relative, re-anchored with a true exp every block and on any jump);
+- exp(-alpha d) (``sound_model.attenuation``) is advanced by its Taylor series in the step's change
+  of distance (truncation below 1e-12 relative, re-anchored with a true exp every block and on any
+  jump); the level is then ``sound_model.level_from_attenuation``, the second half of ``mean_level``;
 - a target check is skipped for as many steps as the robot needs to come within reach of the
   nearest remaining target (results identical to checking every step; tested);
 - one SplitMix64 stream per robot, seeded from its run's ``SeedSequence``, so a run gives the same
@@ -33,17 +35,19 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from robot_runtime import chemotaxis_rules, walls
+from robot_runtime import chemotaxis_rules, nest, sound_model, walls
 from robot_runtime.swarm import world
 
-_SOURCES = tuple(Path(m.__file__).resolve() for m in (chemotaxis_rules, walls, world)) + (Path(__file__).resolve(),)
+# Every file a function compiled into the kernel comes from (the cache stamp hashes them all).
+_SOURCES = tuple(Path(m.__file__).resolve() for m in (chemotaxis_rules, walls, sound_model, nest, world)) + (
+    Path(__file__).resolve(),)
 
 
 def _install_dependency_stamp() -> bool:
     """Make Numba's on-disk cache of these functions depend on every file they are compiled from.
 
     Numba stamps a cached function with its own file only, but the kernel (kernel.py) has the
-    rules, walls and world functions compiled into it: an edit of ``chemotaxis_rules.py`` would
+    rules, walls, sound model, nest and world functions compiled into it: an edit of ``chemotaxis_rules.py`` would
     otherwise leave a stale kernel in the cache. The locators below add a hash of all those files to
     the stamp, for functions of those files only. If this Numba has no such hook, caching is off.
     """
@@ -109,11 +113,16 @@ _walls = compile_shared(walls, ["confine_circle", "confine_rectangle"])
 confine_circle = _walls["confine_circle"]
 confine_rectangle = _walls["confine_rectangle"]
 separate_robots = compile_shared(world, ["separate_robots"])["separate_robots"]
+_sound = compile_shared(sound_model, ["attenuation", "level_from_attenuation", "mean_level"])
+attenuation = _sound["attenuation"]
+level_from_attenuation = _sound["level_from_attenuation"]
+mean_level = _sound["mean_level"]
+in_front = compile_shared(nest, ["in_front"])["in_front"]
 
 # Float parameters (fp) and integer parameters (ip) of one configuration, by index.
 (DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
- WX0, WY0, WX1, WY1, NEST_R, PAUSE, TURN_RATE) = range(23)
-N_FP = 23
+ WX0, WY0, WX1, WY1, NEST_R, PAUSE, TURN_RATE, VOLUME) = range(24)
+N_FP = 24
 N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP, ROTATE = range(8)
 WALL_KINDS = {"none": 0, "circle": 1, "rectangle": 2}
 
@@ -159,12 +168,10 @@ def _geometric(state, i, p):
 def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
     """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and one run's robots.
 
-    Tested equal to the shared rule.
+    The rule itself is the shared ``nest.in_front``; tested equal to ``front_blocked``.
     """
     for i in range(x.shape[0]):
-        rx = x[i] - nx
-        ry = y[i] - ny
-        if rx * ch + ry * sh > 0.0 and math.hypot(rx, ry) - nest_r - robot_r < pause:
+        if in_front(nx, ny, ch, sh, x[i], y[i], nest_r, robot_r, pause):
             return True
     return False
 
@@ -246,7 +253,7 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
     hist = np.zeros(edges.shape[0] + 1)
     nk = 0
     gx0, gy0, gcs, gnx, gny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
-    step_len, a0, alpha, ae, sigma = fp[SPEED] * dt, fp[A0], fp[ALPHA], fp[AE], fp[SIGMA]
+    step_len, a0, alpha, ae, sigma, volume = fp[SPEED] * dt, fp[A0], fp[ALPHA], fp[AE], fp[SIGMA], fp[VOLUME]
     thresh, pb, mm, dd, turn_mean, turn_std = fp[THRESH], fp[PB], fp[MM], fp[DD], fp[TURN_MEAN], fp[TURN_STD]
     wcx, wcy, wr, wx0, wy0, wx1, wy1 = fp[WCX], fp[WCY], fp[WR], fp[WX0], fp[WY0], fp[WX1], fp[WY1]
     n_edges = edges.shape[0]
@@ -280,12 +287,12 @@ def _run_one(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, grid
                 # paper's speeds), i.e. as exact as exp itself; a block start or a big jump re-anchors.
                 xx = alpha * (d - last_d[i])
                 if j == 0 or abs(xx) > 0.01:
-                    e = math.exp(-alpha * d)
+                    e = attenuation(d, alpha)
                 else:
                     e = last_e[i] * (1.0 - xx * (1.0 - xx * (0.5 - xx * (1.0 / 6.0 - xx * (1.0 / 24.0)))))
                 last_d[i] = d
                 last_e[i] = e
-                a = a0 * e + ae
+                a = level_from_attenuation(e, a0, ae, volume)
                 sum_a[i] += a
                 sum_a2[i] += a * a
                 k = 0
@@ -371,18 +378,17 @@ def _run_batch(x0, y0, h0, seeds, track, fp, ip, edges, targ, cstart, citems, gr
 
 
 def _params(cfg: world.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
-    c, rb, sm, w = cfg.control, cfg.robots, cfg.sound_model, cfg.wall
+    # Every controller number comes from the same ControllerParams the plain path uses.
+    p, rb, sm, w = cfg.controller_params(), cfg.robot, cfg.sound_model, cfg.world.walls
     fp = np.zeros(N_FP)
-    fp[[DT, SPEED, RADIUS, THRESH, PB, MM, DD]] = (c.dt_s, rb.speed_m_s, rb.radius_m, cfg.threshold, c.p_base,
-                                                  c.multiplier_m, c.divisor_d)
-    fp[[SIGMA, A0, ALPHA, AE]] = sm.sigma, sm.A0, sm.alpha_per_m, sm.Ae
-    params = cfg.controller_params()
-    fp[[TURN_MEAN, TURN_STD]] = params.turn_mean_rad, params.turn_std_rad
-    fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center, w.radius_m, *w.min_xy, *w.max_xy)
-    fp[[NEST_R, PAUSE, TURN_RATE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m, c.turn_rate_rad_s
-    ip = np.array([cfg.n_steps, c.block_size, WALL_KINDS[w.kind], int(rb.contact), int(cfg.nest_moving), 0,
-                   0, int(c.turn_mode == "rotate")],
-                  dtype=np.int64)
+    fp[[DT, SPEED, RADIUS, THRESH, PB, MM, DD]] = (p.dt_s, p.speed_m_s, rb.radius_m, p.threshold_level, p.p_base,
+                                                  p.multiplier_m, p.divisor_d)
+    fp[[SIGMA, A0, ALPHA, AE, VOLUME]] = sm.sigma, sm.A0, sm.alpha_per_m, sm.Ae, cfg.nest.volume
+    fp[[TURN_MEAN, TURN_STD]] = p.turn_mean_rad, p.turn_std_rad
+    fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = (*w.center_xy_m, w.radius_m, *w.min_xy_m, *w.max_xy_m)
+    fp[[NEST_R, PAUSE, TURN_RATE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m, p.turn_rate_rad_s
+    ip = np.array([cfg.n_steps, p.block_size, WALL_KINDS[w.kind], int(cfg.swarm.robot_contact),
+                   int(cfg.nest_moving), 0, 0, int(p.turn_mode == "rotate")], dtype=np.int64)
     return fp, ip
 
 
@@ -407,7 +413,7 @@ def target_grid(targets: np.ndarray, cell_m: float = 2.0):
 
 def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=False):
     reps = np.asarray(reps, np.int64)
-    R, N, K = len(reps), cfg.robots.count, cfg.targets.count
+    R, N, K = len(reps), cfg.swarm.robots, cfg.swarm.targets.count
     init = world.initial_state(cfg, seed, config_index, reps)
     # One stream per robot, so results do not depend on the order robots are stepped in.
     seeds = np.array([world.run_seed(seed, config_index, r, world.KERNEL).generate_state(N, np.uint64)
@@ -418,7 +424,7 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
     track = np.column_stack([track, np.cos(track[:, 2]), np.sin(track[:, 2])])  # heading trig once
-    edges = np.asarray(cfg.distances_m, float)
+    edges = np.asarray(cfg.swarm.distances_m, float)
     cstart, citems, grid = target_grid(init.targets)
     within = np.zeros((R, len(edges)))
     found = np.full((R, K), np.inf)
@@ -432,7 +438,7 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     recording = None
     if rec_every:
         recording = world.Recording(np.arange(frames) * rec_every * cfg.control.dt_s, rec_xy, rec_h, rec_nest,
-                                    cfg.control.work_area_radius_m, init.targets[0] if K else None,
+                                    cfg.work_area_radius_m, init.targets[0] if K else None,
                                     found[0] if K else None)
     return results, recording
 

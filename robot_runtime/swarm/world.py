@@ -1,10 +1,25 @@
 """The batched swarm world: configuration, seeds, initial state and the plain step-by-step path.
 
-One ``SwarmConfig`` describes one configuration (robots, controller, nest, wall, targets, sound
-model). A batch of runs of one configuration is advanced together: the plain path drives every
-robot of every repetition with one ``ChemotaxisController`` (one random generator per run), the
-compiled path (``kernel``) does the same arithmetic with the same rule functions. Both paths start
-from the same initial state and report the same ``RunResults``.
+One ``SwarmConfig`` describes one configuration. It is made of the robot runtime's own sections
+(``robot_runtime.config``), so a swarm simulates exactly the robot a runtime config describes:
+
+- ``robot`` (speed_m_s, radius_m), ``control`` (every key, dt = 1 / rate_hz; d_c = 10 m unless
+  d_c or A_th is given), ``sound_model`` (inline or ``include:``), ``nest`` (motion, start,
+  speed fraction, pause distance, radius, volume), ``world`` (``walls``, ``start_distance_m``);
+- ``swarm``: what only a swarm has (robot count, robot-robot contact, engine, the d_r values of
+  the containment statistic, duration, ``targets``).
+
+A runtime config file (``configs/sim.yaml``) loads as it is: ``backends`` is ignored, and
+``run.duration_s`` is the duration unless ``swarm.duration_s`` is given. Ignored too: the keys
+that only mean something for one robot on a real or simulated base (``robot.name``,
+``control.stale_sample_s``, ``world.start_pose``, ``world.nest_is_obstacle``; in the swarm the
+nest's body is not an obstacle, as in the paper's simulation). Robots start uniformly over the
+area of the annulus ``world.start_distance_m`` around the nest.
+
+A batch of runs of one configuration is advanced together: the plain path drives every robot of
+every repetition with one ``ChemotaxisController`` (one random generator per run), the compiled
+path (``kernel``) does the same arithmetic with the same rule functions. Both paths start from the
+same initial state and report the same ``RunResults``.
 
 Seeds: run ``rep`` of configuration ``config_index`` under master seed ``seed`` uses
 ``SeedSequence(seed, spawn_key=(config_index, rep, purpose))``, so any run can be replayed alone
@@ -18,150 +33,154 @@ targets (found when a robot's centre is within one robot radius; removed).
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from robot_runtime import config as runtime_config
+from robot_runtime.config import ControlConfig, NestConfig, RobotConfig, RunConfig, WorldConfig
 from robot_runtime.controller import ChemotaxisController, ControllerParams
 from robot_runtime.errors import ConfigError
-from robot_runtime.nest import NestPath, front_blocked
+from robot_runtime.nest import NestPath, front_blocked, nest_path
 from robot_runtime.schema import build, spec
 from robot_runtime.sound_model import SoundModel
-from robot_runtime.walls import Wall
 
 INIT, CONTROLLER, SOUND, KERNEL = 0, 1, 2, 3
-
-
-@dataclass(frozen=True)
-class RobotsConfig:
-    count: int = spec(10, ge=1, doc="exploration robots per run")
-    radius_m: float = spec(0.176, gt=0, doc="body radius (also the target detection radius)")
-    speed_m_s: float = spec(0.605, gt=0, doc="forward speed v_r")
-    start_min_m: float = spec(0.5, ge=0, doc="start: uniform over the annulus from this distance ...")
-    start_max_m: float = spec(3.0, gt=0, doc="... to this distance from the nest, random headings")
-    contact: bool = spec(False, doc="robot-robot contact: overlaps are separated, both robots turn")
-
-
-@dataclass(frozen=True)
-class ControlConfig:
-    dt_s: float = spec(0.025, gt=0, doc="control period (40 Hz)")
-    block_size: int = spec(40, ge=1, doc="samples per held block mean")
-    p_base: float = spec(0.0025, ge=0, le=1, doc="base turn probability per step P_b")
-    multiplier_m: float = spec(10.0, gt=0, doc="M: P = P_b * M below threshold when falling")
-    divisor_d: float = spec(1000.0, gt=0, doc="D: P = P_b / D below threshold when rising")
-    work_area_radius_m: float = spec(10.0, ge=0, doc="d_c; the threshold is A(d_c)")
-    threshold_level: float | None = spec(None, doc="A_th directly (overrides d_c for the threshold)")
-    turn_mode: str = spec("instant", choices=("instant", "rotate"), doc="instant (paper) or rotate in place")
-    turn_rate_rad_s: float = spec(math.pi, gt=0, doc="rotation rate in rotate mode")
-
-
-@dataclass(frozen=True)
-class NestConfig:
-    path: str = spec("stationary", choices=("stationary", "line", "sweep"), doc="the nest's path")
-    position: tuple[float, float] = spec((0.0, 0.0), doc="stationary position / start of the line")
-    speed_fraction: float = spec(0.0, ge=0, doc="v_n: nest speed as a fraction of v_r")
-    line_length_m: float = spec(100.0, ge=0, doc="length of the straight line")
-    line_heading_deg: float = spec(0.0, doc="direction of the straight line")
-    area_min: tuple[float, float] = spec((0.0, 0.0), doc="sweep area lower-left corner")
-    area_max: tuple[float, float] = spec((100.0, 100.0), doc="sweep area upper-right corner")
-    radius_m: float = spec(0.176, ge=0, doc="the nest robot's body radius")
-    pause_distance_m: float = spec(0.1, ge=0, doc="d_n: pause while a robot is this close to the front")
-
-
-@dataclass(frozen=True)
-class WallConfig:
-    kind: str = spec("none", choices=("none", "circle", "rectangle"), doc="physical wall")
-    center: tuple[float, float] = spec((0.0, 0.0), doc="circle centre")
-    radius_m: float = spec(14.0, gt=0, doc="circle radius")
-    min_xy: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner")
-    max_xy: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner")
-
-    def wall(self) -> Wall:
-        return Wall(self.kind, self.center, self.radius_m, self.min_xy, self.max_xy)
 
 
 @dataclass(frozen=True)
 class TargetsConfig:
     count: int = spec(0, ge=0, doc="targets placed uniformly over the area")
     area: str = spec("circle", choices=("circle", "rectangle"), doc="search area shape")
-    center: tuple[float, float] = spec((0.0, 0.0), doc="circle centre")
-    radius_m: float = spec(14.0, gt=0, doc="circle radius")
-    min_xy: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner")
-    max_xy: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner")
+    center_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="circle centre (m)")
+    radius_m: float = spec(14.0, gt=0, doc="circle radius (m)")
+    min_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner (m)")
+    max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner (m)")
 
 
 @dataclass(frozen=True)
-class SwarmConfig:
-    """One configuration of the swarm world."""
+class SwarmSection:
+    """The ``swarm`` section: what only a swarm simulation has."""
 
-    duration_s: float | None = spec(None, doc="simulated time; empty: until a moving nest ends its path")
+    robots: int = spec(10, ge=1, doc="exploration robots per run")
+    robot_contact: bool = spec(False, doc="robot-robot contact: overlaps are separated, both robots turn")
     engine: str = spec("auto", choices=("auto", "compiled", "plain"),
                        doc="compiled kernel, plain controller steps, or auto (compiled)")
     distances_m: tuple[float, ...] = spec((6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0),
                                           doc="d_r values of the containment statistic")
-    robots: RobotsConfig = field(default_factory=RobotsConfig)
-    control: ControlConfig = field(default_factory=ControlConfig)
-    nest: NestConfig = field(default_factory=NestConfig)
-    wall: WallConfig = field(default_factory=WallConfig)
+    duration_s: float | None = spec(None, doc="simulated time; empty: until a moving nest ends its line "
+                                              "(default: run.duration_s if the file has it)")
     targets: TargetsConfig = field(default_factory=TargetsConfig)
-    sound_model: SoundModel = field(default_factory=SoundModel)
 
     def validate(self) -> None:
-        if self.robots.start_max_m < self.robots.start_min_m:
-            raise ConfigError("robots.start_max_m must be >= robots.start_min_m")
-        if self.duration_s is None and (not self.nest_moving or self.nest.path == "sweep"):
-            raise ConfigError("duration_s is required unless the nest moves along a straight line "
-                              "(a sweep repeats until the run ends)")
         if self.duration_s is not None and self.duration_s <= 0:
-            raise ConfigError(f"duration_s must be > 0, got {self.duration_s}")
+            raise ConfigError(f"swarm.duration_s must be > 0, got {self.duration_s}")
         if list(self.distances_m) != sorted(self.distances_m) or not self.distances_m:
-            raise ConfigError("distances_m must be a non-empty increasing list")
+            raise ConfigError("swarm.distances_m must be a non-empty increasing list")
+
+
+@dataclass(frozen=True)
+class SwarmConfig:
+    """One configuration of the swarm world: the runtime's sections plus ``swarm``."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    control: ControlConfig = field(default_factory=lambda: ControlConfig(work_area_radius_m=10.0))
+    sound_model: SoundModel = field(default_factory=SoundModel)
+    nest: NestConfig = field(default_factory=NestConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    swarm: SwarmSection = field(default_factory=SwarmSection)
+
+    def validate(self) -> None:
+        if self.swarm.duration_s is None and (not self.nest_moving or self.nest.motion == "sweep"):
+            raise ConfigError("swarm.duration_s is required unless the nest moves along a straight line "
+                              "(a sweep repeats until the run ends)")
+
+    @property
+    def duration_s(self) -> float | None:
+        return self.swarm.duration_s
+
+    @property
+    def dt_s(self) -> float:
+        return self.control.dt_s
 
     @property
     def nest_moving(self) -> bool:
-        return self.nest.path != "stationary" and self.nest.speed_fraction > 0
+        return self.nest.motion != "stationary" and self.nest.speed_fraction > 0
 
     @property
     def nest_speed_m_s(self) -> float:
-        return self.nest.speed_fraction * self.robots.speed_m_s if self.nest.path != "stationary" else 0.0
+        return self.nest.speed_fraction * self.robot.speed_m_s if self.nest_moving else 0.0
 
     def nest_path(self) -> NestPath:
-        n = self.nest
-        if n.path == "line":
-            return NestPath.line(n.position, math.radians(n.line_heading_deg), n.line_length_m)
-        if n.path == "sweep":
-            length = (self.duration_s or 0.0) * self.nest_speed_m_s + 1.0
-            return NestPath.sweep(n.area_min, n.area_max, self.control.work_area_radius_m, length)
-        return NestPath.stationary(n.position)
+        return nest_path(self.nest, self.work_area_radius_m, self.robot.speed_m_s, self.duration_s)
 
     @property
     def n_steps(self) -> int:
         duration = self.duration_s
         if duration is None:
             duration = self.nest_path().length_m / self.nest_speed_m_s
-        return max(1, int(round(duration / self.control.dt_s)))
+        return max(1, int(round(duration / self.dt_s)))
 
     @property
     def threshold(self) -> float:
-        c = self.control
-        return c.threshold_level if c.threshold_level is not None else self.sound_model.threshold(
-            c.work_area_radius_m)
+        return runtime_config.threshold_level(self.control, self.sound_model)
+
+    @property
+    def work_area_radius_m(self) -> float:
+        return runtime_config.work_area_radius_m(self.control, self.sound_model)
 
     @property
     def use_kernel(self) -> bool:
-        return self.engine != "plain"
+        return self.swarm.engine != "plain"
 
     def controller_params(self) -> ControllerParams:
-        c = self.control
-        return ControllerParams(speed_m_s=self.robots.speed_m_s, threshold_level=self.threshold, dt_s=c.dt_s,
-                                block_size=c.block_size, p_base=c.p_base, multiplier_m=c.multiplier_m,
-                                divisor_d=c.divisor_d, turn_mode=c.turn_mode,
-                                turn_rate_rad_s=c.turn_rate_rad_s)
+        return runtime_config.controller_params(self.robot, self.control, self.sound_model)
 
 
-def load_config(data: dict | None, source: str | None = None) -> SwarmConfig:
-    return build(SwarmConfig, data, source=source)
+_SECTIONS = {"robot": RobotConfig, "control": ControlConfig, "nest": NestConfig, "world": WorldConfig,
+             "swarm": SwarmSection}
+_KNOWN = (*_SECTIONS, "sound_model", "run", "backends")
+
+
+def load_config(data: Any, source: str | None = None, base_dir: Path | None = None) -> SwarmConfig:
+    """Validate YAML data (a swarm file or a runtime config file) into a ``SwarmConfig``.
+
+    ``base_dir`` is where ``sound_model.include`` is looked up (the config file's directory).
+    """
+    src = source or "<swarm config>"
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError(f"the configuration must be a mapping of sections, got {type(data).__name__}",
+                          source=source)
+    for key in data:
+        if key not in _KNOWN:
+            close = difflib.get_close_matches(str(key), _KNOWN, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; sections are {', '.join(_KNOWN)}"
+            raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
+    data = {**data, "control": runtime_config.with_default_work_area(data.get("control"))}
+    build(RunConfig, data.get("run"), source=source, prefix="run")  # validated, though mostly unused
+    run, swarm = data.get("run"), data.get("swarm")
+    if isinstance(run, dict) and "duration_s" in run and not (isinstance(swarm, dict) and "duration_s" in swarm):
+        data["swarm"] = {**(swarm or {}), "duration_s": run["duration_s"]}
+    parts = {name: build(cls, data.get(name), source=source, prefix=name) for name, cls in _SECTIONS.items()}
+    sound = runtime_config.read_sound_model(data.get("sound_model"), src, base_dir or Path.cwd())
+    runtime_config.check_threshold(parts["control"], sound, source)
+    try:
+        cfg = SwarmConfig(sound_model=sound, **parts)
+        cfg.validate()
+    except ConfigError as err:
+        raise ConfigError(str(err), source=source) from None
+    return cfg
+
+
+def seed_of(data: Any) -> int | None:
+    """``run.seed`` of raw config data, if it gives one."""
+    run = data.get("run") if isinstance(data, dict) else None
+    return run.get("seed") if isinstance(run, dict) and isinstance(run.get("seed"), int) else None
 
 
 def run_seed(seed: int, config_index: int, rep: int, purpose: int) -> np.random.SeedSequence:
@@ -182,21 +201,21 @@ class InitialState:
 def initial_state(cfg: SwarmConfig, seed: int, config_index: int, reps) -> InitialState:
     """Robots uniform over the start annulus around the nest, random headings; targets uniform."""
     reps = list(reps)
-    n, k = cfg.robots.count, cfg.targets.count
+    n, k = cfg.swarm.robots, cfg.swarm.targets.count
     path = cfg.nest_path()
     nx, ny, _ = path.position(0.0)
     xs, ys, hs, ts = [], [], [], []
     for rep in reps:
         rng = np.random.Generator(np.random.PCG64(run_seed(seed, config_index, rep, INIT)))
-        r0, r1 = cfg.robots.start_min_m, cfg.robots.start_max_m
+        r0, r1 = cfg.world.start_distance_m
         r = np.sqrt(rng.uniform(r0 * r0, r1 * r1, n))
         a = rng.uniform(0.0, 2.0 * math.pi, n)
         x, y = float(nx) + r * np.cos(a), float(ny) + r * np.sin(a)
-        x, y, _ = cfg.wall.wall().confine(x, y, cfg.robots.radius_m)
+        x, y, _ = cfg.world.walls.wall().confine(x, y, cfg.robot.radius_m)
         xs.append(x)
         ys.append(y)
         hs.append(rng.uniform(-math.pi, math.pi, n))
-        ts.append(_place_targets(cfg.targets, rng))
+        ts.append(_place_targets(cfg.swarm.targets, rng))
     shape = (len(reps), n)
     return InitialState(np.array(xs, float).reshape(shape), np.array(ys, float).reshape(shape),
                         np.array(hs, float).reshape(shape), np.array(ts, float).reshape(len(reps), k, 2))
@@ -206,8 +225,8 @@ def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
     if t.area == "circle":
         r = t.radius_m * np.sqrt(rng.random(t.count))
         a = rng.uniform(0.0, 2.0 * math.pi, t.count)
-        return np.column_stack([t.center[0] + r * np.cos(a), t.center[1] + r * np.sin(a)])
-    lo, hi = np.asarray(t.min_xy, float), np.asarray(t.max_xy, float)
+        return np.column_stack([t.center_xy_m[0] + r * np.cos(a), t.center_xy_m[1] + r * np.sin(a)])
+    lo, hi = np.asarray(t.min_xy_m, float), np.asarray(t.max_xy_m, float)
     return lo + (hi - lo) * rng.random((t.count, 2))
 
 
@@ -220,7 +239,7 @@ def nest_track(cfg: SwarmConfig) -> np.ndarray:
     if not cfg.nest_moving:
         x, y, h = path.position(0.0)
         return np.array([[float(x), float(y), float(h)]])
-    advance = cfg.nest_speed_m_s * cfg.control.dt_s
+    advance = cfg.nest_speed_m_s * cfg.dt_s
     steps = min(cfg.n_steps, int(math.ceil(path.length_m / advance)))
     x, y, h = path.position(np.arange(steps + 1) * advance)
     return np.column_stack([x, y, h])
@@ -317,17 +336,17 @@ def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_
                    recording: dict | None = None) -> RunResults:
     """The reference path: every step through ``ChemotaxisController`` and the shared world code."""
     reps = np.asarray(list(reps), dtype=np.int64)
-    R, N, K = len(reps), cfg.robots.count, cfg.targets.count
-    c, rb = cfg.control, cfg.robots
+    R, N, K = len(reps), cfg.swarm.robots, cfg.swarm.targets.count
+    c, rb = cfg.control, cfg.robot
     init = initial_state(cfg, seed, config_index, reps)
     x, y, heading = init.x.copy(), init.y.copy(), init.heading.copy()
     gens = [np.random.Generator(np.random.PCG64(run_seed(seed, config_index, r, CONTROLLER))) for r in reps]
     sound_gens = [np.random.Generator(np.random.PCG64(run_seed(seed, config_index, r, SOUND))) for r in reps]
     controller = ChemotaxisController(cfg.controller_params(), R * N, rng=gens)
-    wall = cfg.wall.wall()
+    wall = cfg.world.walls.wall()
     track = nest_track(cfg)
     nest_k = np.zeros(R, dtype=np.int64)
-    edges = np.asarray(cfg.distances_m, float)
+    edges = np.asarray(cfg.swarm.distances_m, float)
     within = np.zeros((R, len(edges)))
     found = np.full((R, K), np.inf)
     T, B = cfg.n_steps, c.block_size
@@ -342,7 +361,7 @@ def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_
             mean_distance[:, step // B] = d.mean(axis=1)
         if record_every and step % record_every == 0:
             frames.append((step * c.dt_s, x[0].copy(), y[0].copy(), heading[0].copy(), nest[0, :2].copy()))
-        levels = np.concatenate([cfg.sound_model.sample(d[i], g) for i, g in enumerate(sound_gens)])
+        levels = np.concatenate([cfg.sound_model.sample(d[i], g, cfg.nest.volume) for i, g in enumerate(sound_gens)])
         out = controller.update(levels, contact.ravel())
         heading = heading + out.turn_rate.reshape(R, N) * c.dt_s
         speed = out.forward_speed.reshape(R, N)
@@ -350,7 +369,7 @@ def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_
         y = y + speed * np.sin(heading) * c.dt_s
         x, y, contact = wall.confine(x, y, rb.radius_m)
         contact = np.array(contact, dtype=bool).reshape(R, N)
-        if rb.contact:
+        if cfg.swarm.robot_contact:
             for i in range(R):
                 separate_robots(x[i], y[i], contact[i], 2.0 * rb.radius_m)
         if len(track) > 1:
@@ -372,5 +391,5 @@ def _recording_from_frames(cfg, frames, init, found) -> Recording:
     times = np.array([f[0] for f in frames])
     xy = np.stack([np.column_stack([f[1], f[2]]) for f in frames])
     return Recording(times, xy, np.stack([f[3] for f in frames]), np.stack([f[4] for f in frames]),
-                     cfg.control.work_area_radius_m, init.targets[0] if cfg.targets.count else None,
-                     found[0] if cfg.targets.count else None)
+                     cfg.work_area_radius_m, init.targets[0] if cfg.swarm.targets.count else None,
+                     found[0] if cfg.swarm.targets.count else None)
