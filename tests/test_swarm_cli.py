@@ -15,8 +15,7 @@ name: tiny-containment
 report: containment
 reps: 3
 base:
-  duration_s: 30
-  distances_m: [2, 3, 4]
+  swarm: {duration_s: 30, distances_m: [2, 3, 4]}
 axes:
   - name: dc
     key: control.work_area_radius_m
@@ -31,13 +30,15 @@ report: search
 reps: 3
 times_s: [10, 20]
 base:
-  duration_s: 20
-  distances_m: [3]
-  targets: {count: 20, area: circle, radius_m: 3}
+  swarm:
+    duration_s: 20
+    distances_m: [3]
+    targets: {count: 20, area: circle, radius_m: 3}
 axes:
   - name: case
     values:
-      - {value: Bounded, set: {wall.kind: circle, wall.radius_m: 3, control.multiplier_m: 1, control.divisor_d: 1}}
+      - {value: Bounded, set: {world.walls.kind: circle, world.walls.radius_m: 3, control.multiplier_M: 1,
+                               control.divisor_D: 1}}
       - {value: "d_c = 2", set: {control.work_area_radius_m: 2}}
 paper:
   Bounded: [5.0, 8.0]
@@ -78,10 +79,11 @@ def test_reproduce_writes_json_markdown_and_figures(tmp_path):
 
 
 @pytest.mark.parametrize("body, message", [
-    ("name: x\nreport: containment\nbase: {robots: {cout: 3}}\naxes: []\n", "did you mean 'count'"),
+    ("name: x\nreport: containment\nbase: {swarm: {robot: 3}}\naxes: []\n", "did you mean 'robots'"),
+    ("name: x\nreport: containment\nbase: {control: {multiplier_m: 3}}\naxes: []\n", "did you mean 'multiplier_M'"),
     ("name: x\nreport: tables\n", "choose one of"),
-    ("name: x\nreport: containment\nbase: {duration_s: 10}\naxes: [{name: dc, values: [1]}]\n", "no 'key'"),
-    ("name: x\nreport: search\nbase: {duration_s: 10}\n", "times_s"),
+    ("name: x\nreport: containment\nbase: {swarm: {duration_s: 10}}\naxes: [{name: dc, values: [1]}]\n", "no 'key'"),
+    ("name: x\nreport: search\nbase: {swarm: {duration_s: 10}}\n", "times_s"),
     ("name: [x\n", "not valid YAML"),
 ])
 def test_bad_experiment_file_exits_2_with_a_clear_message(tmp_path, body, message):
@@ -100,18 +102,51 @@ def test_unknown_experiment_name_exits_2():
 def test_swarm_command_with_overrides(tmp_path):
     cfg = tmp_path / "s.yaml"
     cfg.write_text(textwrap.dedent("""\
-        duration_s: 20
-        distances_m: [2, 5]
-        targets: {count: 10, radius_m: 3}
+        swarm:
+          duration_s: 20
+          distances_m: [2, 5]
+          targets: {count: 10, radius_m: 3}
         """))
-    res = run_cli("swarm", "--config", str(cfg), "--reps", "4", "--set", "control.multiplier_m=6",
-                  "--set", "robots.count=3", "--out", str(tmp_path))
+    res = run_cli("swarm", "--config", str(cfg), "--reps", "4", "--set", "control.multiplier_M=6",
+                  "--set", "swarm.robots=3", "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
     assert "4 runs of 3 robots" in res.stdout and "targets found" in res.stdout
     data = json.loads((tmp_path / "swarm.json").read_text())
     assert data["within"]["dr"] == [2.0, 5.0] and max(data["within"]["mean"]) <= 3
-    bad = run_cli("swarm", "--config", str(cfg), "--set", "control.multiplier_m=-1")
-    assert bad.returncode == 2 and "control.multiplier_m" in bad.stderr
+    bad = run_cli("swarm", "--config", str(cfg), "--set", "control.multiplier_M=0.5")
+    assert bad.returncode == 2 and "control.multiplier_M" in bad.stderr
+    old = run_cli("swarm", "--config", str(cfg), "--set", "control.multiplier_m=6")
+    assert old.returncode == 2 and "did you mean 'multiplier_M'" in old.stderr
+
+
+def test_swarm_of_the_robot_a_runtime_config_describes(tmp_path):
+    # A robot runtime config (backends, run and all) is a swarm config: same sections, same keys.
+    from robot_runtime import config as runtime_config
+    from robot_runtime.swarm import world
+    from robot_runtime.swarm.cli import load_swarm_config
+
+    sim = runtime_config.DEFAULT_CONFIG
+    robot = runtime_config.load(sim, ["robot.speed_m_s=0.4", "control.multiplier_M=6", "run.seed=5"])
+    cfg, seed = load_swarm_config(str(sim), ["robot.speed_m_s=0.4", "control.multiplier_M=6", "run.seed=5"])
+    assert seed == 5
+    assert (cfg.robot, cfg.control, cfg.sound_model, cfg.nest, cfg.world) == (
+        robot.robot, robot.control, robot.sound_model, robot.nest, robot.world)
+    assert cfg.controller_params() == robot.controller_params()
+    assert cfg.duration_s == robot.run.duration_s and cfg.n_steps == round(robot.run.duration_s * robot.control.rate_hz)
+    assert cfg.nest_path().waypoints.tolist() == [list(robot.nest.start_xy_m)]
+    # run.seed is the default seed: the command prints exactly what --seed 5 prints.
+    args = ["swarm", "--config", str(sim), "--reps", "3", "--set", "swarm.robots=4", "--set", "run.duration_s=30",
+            "--set", "run.seed=5"]
+    res, same = run_cli(*args), run_cli(*args[:-2], "--seed", "5")
+    assert res.returncode == 0, res.stderr
+    assert "3 runs of 4 robots, 30 s" in res.stdout
+    body = [line for line in res.stdout.splitlines() if "d_r =" in line]
+    assert body and body == [line for line in same.stdout.splitlines() if "d_r =" in line]
+    # swarm.duration_s wins over run.duration_s; a bad runtime key is reported like the runtime does.
+    data = runtime_config.read_yaml(sim)
+    assert world.load_config({**data, "swarm": {"duration_s": 12}}).duration_s == 12
+    bad = run_cli("swarm", "--config", str(sim), "--set", "nest.motion=circle")
+    assert bad.returncode == 2 and "nest.motion" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_design_recommends_and_compares_with_the_paper_rule():
@@ -126,8 +161,8 @@ def test_swarm_records_one_run_for_the_viewer(tmp_path):
     from rerun.chunk import RrdReader
 
     path = tmp_path / "run.rrd"
-    res = run_cli("swarm", "--reps", "3", "--set", "duration_s=20", "--set", "targets.count=15",
-                  "--set", "targets.radius_m=3", "--telemetry-record", str(path), "--telemetry-run", "2")
+    res = run_cli("swarm", "--reps", "3", "--set", "swarm.duration_s=20", "--set", "swarm.targets.count=15",
+                  "--set", "swarm.targets.radius_m=3", "--telemetry-record", str(path), "--telemetry-run", "2")
     assert res.returncode == 0, res.stderr
     entities = {c.entity_path.lstrip("/") for c in RrdReader(str(path)).stream().to_chunks()}
     assert {"robots/robot_0/pose", "robots/robot_9/pose", "nest"} <= entities

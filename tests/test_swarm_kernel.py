@@ -12,14 +12,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_runtime import chemotaxis_rules
+from robot_runtime import chemotaxis_rules, nest, sound_model
 from robot_runtime.swarm import kernel, world
 
 REPS = 24
 
 
 def both(data: dict) -> tuple[world.RunResults, world.RunResults]:
-    cfgs = [world.load_config({**data, "engine": e}) for e in ("plain", "compiled")]
+    cfgs = [world.load_config({**data, "swarm": {**data.get("swarm", {}), "engine": e}})
+            for e in ("plain", "compiled")]
     return tuple(world.simulate(c, 42, 0, range(REPS)) for c in cfgs)
 
 
@@ -31,7 +32,8 @@ def assert_agree(a: np.ndarray, b: np.ndarray, what: str) -> None:
 
 def test_containment_statistic_agrees():
     # A small work area and 300 s: robots leave d_c often, so the chemotactic rules dominate.
-    plain, fast = both({"duration_s": 300, "control": {"work_area_radius_m": 2.0}, "distances_m": [1, 2, 3, 4, 6]})
+    plain, fast = both({"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]},
+                        "control": {"work_area_radius_m": 2.0}})
     assert_agree(plain.within, fast.within, "robots within d_r")
     assert_agree(plain.mean_distance[:, -100:].mean(axis=1, keepdims=True),
                  fast.mean_distance[:, -100:].mean(axis=1, keepdims=True), "mean distance")
@@ -40,9 +42,10 @@ def test_containment_statistic_agrees():
 
 
 def test_targets_found_with_a_wall_agree():
-    plain, fast = both({"duration_s": 200, "control": {"multiplier_m": 1, "divisor_d": 1},
-                        "wall": {"kind": "circle", "radius_m": 4}, "distances_m": [4],
-                        "targets": {"count": 40, "area": "circle", "radius_m": 4}})
+    plain, fast = both({"swarm": {"duration_s": 200, "distances_m": [4],
+                                  "targets": {"count": 40, "area": "circle", "radius_m": 4}},
+                        "control": {"multiplier_M": 1, "divisor_D": 1},
+                        "world": {"walls": {"kind": "circle", "radius_m": 4}}})
     times = np.array([25.0, 50.0, 100.0, 200.0])
     count = [(r.found_time_s[:, :, None] <= times).sum(axis=1) for r in (plain, fast)]
     assert_agree(count[0].astype(float), count[1].astype(float), "targets found")
@@ -50,27 +53,49 @@ def test_targets_found_with_a_wall_agree():
 
 
 def test_moving_nest_agrees():
-    plain, fast = both({"duration_s": None, "control": {"work_area_radius_m": 3, "multiplier_m": 6},
-                        "nest": {"path": "line", "speed_fraction": 0.25, "line_length_m": 30},
-                        "distances_m": [2, 3, 5, 8]})
+    plain, fast = both({"swarm": {"duration_s": None, "distances_m": [2, 3, 5, 8]},
+                        "control": {"work_area_radius_m": 3, "multiplier_M": 6},
+                        "nest": {"motion": "line", "speed_fraction": 0.25, "line_length_m": 30}})
     assert_agree(plain.within, fast.within, "robots within d_r of a moving nest")
 
 
 def test_robot_contact_in_a_crowded_arena_agrees():
-    plain, fast = both({"duration_s": 60, "robots": {"count": 6, "contact": True, "start_min_m": 0.0,
-                                                     "start_max_m": 1.2},
-                        "wall": {"kind": "circle", "radius_m": 1.5}, "control": {"work_area_radius_m": 0.5},
-                        "distances_m": [0.5, 0.8, 1.1]})
+    plain, fast = both({"swarm": {"duration_s": 60, "robots": 6, "robot_contact": True,
+                                  "distances_m": [0.5, 0.8, 1.1]},
+                        "world": {"start_distance_m": [0.0, 1.2], "walls": {"kind": "circle", "radius_m": 1.5}},
+                        "control": {"work_area_radius_m": 0.5}})
     assert_agree(plain.within, fast.within, "robots within d_r with robot contact")
     assert_agree(plain.mean_distance.mean(axis=1, keepdims=True), fast.mean_distance.mean(axis=1, keepdims=True),
                  "mean distance with robot contact")
 
 
 def test_rotate_turns_agree():
-    plain, fast = both({"duration_s": 300, "distances_m": [1, 2, 3, 4, 6],
+    plain, fast = both({"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]},
                         "control": {"work_area_radius_m": 2.0, "turn_mode": "rotate", "turn_rate_rad_s": 1.5},
-                        "wall": {"kind": "rectangle", "min_xy": [-5, -5], "max_xy": [5, 5]}})
+                        "world": {"walls": {"kind": "rectangle", "min_xy_m": [-5, -5], "max_xy_m": [5, 5]}}})
     assert_agree(plain.within, fast.within, "robots within d_r with rotate turns")
+
+
+def test_a_quieter_nest_agrees():
+    # nest.volume scales the source term in both paths: a half-volume nest holds the robots closer
+    # (its level falls to A_th nearer the nest).
+    data = {"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]}, "control": {"work_area_radius_m": 3.0}}
+    plain, fast = both({**data, "nest": {"volume": 0.5}})
+    assert_agree(plain.within, fast.within, "robots within d_r of a half-volume nest")
+    _, loud = both(data)
+    assert fast.within[:, 1].mean() > loud.within[:, 1].mean() + 1.0
+
+
+@pytest.mark.parametrize("engine", ["plain", "compiled"])
+def test_both_paths_honour_the_configured_turn_angle(engine):
+    # Normal(90 deg, 0 deg): every turn is exactly a quarter turn to the left.
+    cfg = world.load_config({"swarm": {"duration_s": 120, "engine": engine},
+                             "control": {"turn_angle_mean_deg": 90, "turn_angle_std_deg": 0}})
+    rec = world.record_run(cfg, 3, 0, 0, every_n_steps=1)
+    dh = np.angle(np.exp(1j * np.diff(rec.robots_heading, axis=0)))
+    turned = np.abs(dh) > 1e-9
+    assert turned.sum() > 50
+    np.testing.assert_allclose(dh[turned], np.pi / 2, atol=1e-9)
 
 
 def test_kernel_compiles_the_shared_rules_themselves():
@@ -79,6 +104,13 @@ def test_kernel_compiles_the_shared_rules_themselves():
         assert getattr(kernel, name).py_func.__code__ is getattr(chemotaxis_rules, name).__code__
     g, p = kernel.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)
     assert (g, p) == chemotaxis_rules.block_decision(100.0, 101.0, 120.0, 0.0025, 10.0, 1000.0)
+    for name in ("attenuation", "level_from_attenuation", "mean_level"):
+        assert getattr(kernel, name).py_func.__code__ is getattr(sound_model, name).__code__
+    assert kernel.in_front.py_func.__code__ is nest.in_front.__code__
+    model = sound_model.SoundModel(A0=120.0, alpha_per_m=0.2, Ae=40.0)
+    for d, volume in ((0.0, 1.0), (3.7, 1.0), (12.5, 0.3)):
+        assert kernel.mean_level(d, model.A0, model.alpha_per_m, model.Ae, volume) == pytest.approx(
+            float(model.level(d, volume)), rel=1e-15)
 
 
 @pytest.mark.parametrize("p", [0.0025, 0.025, 0.5])
@@ -99,7 +131,7 @@ def test_kernel_cache_is_stamped_with_every_file_it_is_compiled_from():
     from robot_runtime import walls
 
     assert kernel.CACHE
-    for module in (chemotaxis_rules, walls, world, kernel):
+    for module in (chemotaxis_rules, walls, sound_model, nest, world, kernel):
         assert Path(module.__file__).resolve() in kernel._SOURCES
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
     ours = [c for c in impl._locator_classes if c.__name__.startswith("RobotRuntime")]

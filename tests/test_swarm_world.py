@@ -12,7 +12,7 @@ from robot_runtime.swarm import distributed, kernel, world
 
 
 def small(**over) -> world.SwarmConfig:
-    data = {"duration_s": 60, "control": {"work_area_radius_m": 3}, "distances_m": [2, 4, 8]}
+    data = {"swarm": {"duration_s": 60, "distances_m": [2, 4, 8]}, "control": {"work_area_radius_m": 3}}
     for key, value in over.items():
         node = data
         parts = key.split("__")
@@ -29,7 +29,8 @@ def assert_same(a: world.RunResults, b: world.RunResults) -> None:
 
 @pytest.mark.parametrize("engine", ["compiled", "plain"])
 def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine):
-    cfg = small(engine=engine, targets__count=20, targets__radius_m=4, wall__kind="circle", wall__radius_m=4)
+    cfg = small(swarm__engine=engine, swarm__targets__count=20, swarm__targets__radius_m=4,
+                world__walls__kind="circle", world__walls__radius_m=4)
     batch = world.simulate(cfg, 7, 2, range(5))
     alone = world.simulate(cfg, 7, 2, [3])
     assert_same(alone, world.RunResults(*(getattr(batch, f)[3:4] for f in
@@ -39,13 +40,13 @@ def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine):
 
 
 def test_recorded_run_is_the_same_run():
-    cfg = small(targets__count=30, targets__radius_m=3)
+    cfg = small(swarm__targets__count=30, swarm__targets__radius_m=3)
     batch = world.simulate(cfg, 3, 0, range(3))
     rec = world.record_run(cfg, 3, 0, 1, every_n_steps=40)
     np.testing.assert_array_equal(rec.target_found_time_s, batch.found_time_s[1])
     init = world.initial_state(cfg, 3, 0, [1])
     np.testing.assert_array_equal(rec.robots_xy[0, :, 0], init.x[0])
-    n = cfg.robots.count
+    n = cfg.swarm.robots
     assert rec.robots_xy.shape == (len(rec.times_s), n, 2) and rec.robots_heading.shape == (len(rec.times_s), n)
     assert rec.nest_xy.shape == (len(rec.times_s), 2)
     # The recorded mean distance every block matches the batch statistic of that run.
@@ -54,17 +55,17 @@ def test_recorded_run_is_the_same_run():
 
 
 def test_robot_order_does_not_change_the_kernel_numbers():
-    cfg = small(targets__count=20, targets__radius_m=4)
+    cfg = small(swarm__targets__count=20, swarm__targets__radius_m=4)
     a, _ = kernel._run(cfg, 5, 0, range(4))
     b, _ = kernel._run(cfg, 5, 0, range(4), step_major=True)
     assert_same(a, b)
 
 
-@pytest.mark.parametrize("over", [{}, {"wall__kind": "circle", "wall__radius_m": 3.0},
-                                  {"duration_s": None, "nest__path": "line", "nest__speed_fraction": 0.3,
+@pytest.mark.parametrize("over", [{}, {"world__walls__kind": "circle", "world__walls__radius_m": 3.0},
+                                  {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3,
                                    "nest__line_length_m": 15.0}])
 def test_skipping_target_checks_does_not_change_what_is_found(over):
-    cfg = small(targets__count=200, targets__radius_m=5, **over)
+    cfg = small(swarm__targets__count=200, swarm__targets__radius_m=5, **over)
     a, _ = kernel._run(cfg, 9, 0, range(6))
     b, _ = kernel._run(cfg, 9, 0, range(6), no_skip=True)
     assert_same(a, b)
@@ -72,14 +73,14 @@ def test_skipping_target_checks_does_not_change_what_is_found(over):
 
 
 def test_chunking_does_not_change_numbers():
-    cfgs = [small(), small(control__multiplier_m=4)]
+    cfgs = [small(), small(control__multiplier_M=4)]
     whole = distributed.run_sweep(cfgs, 11, 6, chunk_reps=30)
     pieces = distributed.run_sweep(cfgs, 11, 6, chunk_reps=4)
     assert distributed.results_equal(whole, pieces)
 
 
 def test_start_positions_are_in_the_annulus_with_random_headings():
-    cfg = small(robots__count=200)
+    cfg = small(swarm__robots=200)
     init = world.initial_state(cfg, 1, 0, [0])
     r = np.hypot(init.x, init.y)
     assert r.min() >= 0.5 and r.max() <= 3.0
@@ -98,11 +99,15 @@ def test_nest_front_check_of_the_kernel_equals_the_shared_rule():
 
 @pytest.mark.parametrize("engine", ["compiled", "plain"])
 def test_a_robot_in_front_pauses_the_nest(engine):
-    # One almost motionless robot 0.3 m from the nest: in front (x > 0) it holds the nest for good.
-    cfg = small(engine=engine, robots__count=1, robots__speed_m_s=1e-9, robots__start_min_m=0.3,
-                robots__start_max_m=0.3, duration_s=None, nest__path="line", nest__speed_fraction=1e8,
-                nest__line_length_m=0.5, control__p_base=0.0)
-    cfg = world.load_config({**to_dict(cfg), "duration_s": 2.0})
+    # One robot 0.3 m from the nest that never drives (it turns in place at every step): in front
+    # (x > 0) it holds the nest for good.
+    cfg = small(swarm__engine=engine, swarm__robots=1, world__start_distance_m=[0.3, 0.3],
+                swarm__duration_s=None, nest__motion="line", nest__speed_fraction=1.0, nest__line_length_m=0.5,
+                control__turn_mode="rotate", control__base_turn_probability=1.0, control__multiplier_M=1,
+                control__divisor_D=1)
+    data = to_dict(cfg)
+    data["swarm"]["duration_s"] = 2.0
+    cfg = world.load_config(data)
     init = world.initial_state(cfg, 1, 0, range(12))
     res = world.simulate(cfg, 1, 0, range(12))
     ahead = init.x[:, 0] > 0
@@ -112,8 +117,8 @@ def test_a_robot_in_front_pauses_the_nest(engine):
 
 
 def test_walls_keep_robots_inside():
-    cfg = small(wall__kind="rectangle", wall__min_xy=[-2, -1], wall__max_xy=[2, 1], robots__start_max_m=0.8,
-                robots__start_min_m=0.0, control__p_base=0.0)
+    cfg = small(world__walls__kind="rectangle", world__walls__min_xy_m=[-2, -1], world__walls__max_xy_m=[2, 1],
+                world__start_distance_m=[0.0, 0.8], control__base_turn_probability=1e-9)
     rec = world.record_run(cfg, 2, 0, 0, every_n_steps=1)
     xy = rec.robots_xy
     assert xy[..., 0].min() >= -2 + 0.176 - 1e-9 and xy[..., 0].max() <= 2 - 0.176 + 1e-9
@@ -124,8 +129,8 @@ def test_walls_keep_robots_inside():
 
 
 def test_robot_contact_keeps_robots_apart():
-    cfg = small(robots__contact=True, robots__count=10, robots__start_max_m=1.0, robots__start_min_m=0.0,
-                wall__kind="circle", wall__radius_m=1.5)
+    cfg = small(swarm__robot_contact=True, swarm__robots=10, world__start_distance_m=[0.0, 1.0],
+                world__walls__kind="circle", world__walls__radius_m=1.5)
     rec = world.record_run(cfg, 4, 0, 0, every_n_steps=1)
     last = rec.robots_xy[-1]
     gaps = np.hypot(*(last[:, None, :] - last[None, :, :]).transpose(2, 0, 1))[np.triu_indices(10, 1)]
@@ -133,7 +138,7 @@ def test_robot_contact_keeps_robots_apart():
 
 
 def test_moving_nest_ends_its_line_and_duration_is_automatic():
-    cfg = small(duration_s=None, nest__path="line", nest__speed_fraction=0.5, nest__line_length_m=10.0)
+    cfg = small(swarm__duration_s=None, nest__motion="line", nest__speed_fraction=0.5, nest__line_length_m=10.0)
     assert cfg.n_steps == round(10.0 / (0.5 * 0.605) / 0.025)
     res = world.simulate(cfg, 1, 0, range(3))
     assert np.all(res.nest_end[:, 0] <= 10.0 + 1e-9) and np.all(res.nest_end[:, 0] > 8.0)
@@ -141,8 +146,8 @@ def test_moving_nest_ends_its_line_and_duration_is_automatic():
 
 @pytest.mark.parametrize("engine", ["compiled", "plain"])
 def test_rotate_turns_turn_in_place_at_the_turn_rate(engine):
-    cfg = small(engine=engine, control__turn_mode="rotate", control__turn_rate_rad_s=1.5,
-                wall__kind="circle", wall__radius_m=3.0)
+    cfg = small(swarm__engine=engine, control__turn_mode="rotate", control__turn_rate_rad_s=1.5,
+                world__walls__kind="circle", world__walls__radius_m=3.0)
     rec = world.record_run(cfg, 1, 0, 0, every_n_steps=1)
     dh = np.abs(np.diff(rec.robots_heading, axis=0))
     moved = np.hypot(*np.diff(rec.robots_xy, axis=0).transpose(2, 0, 1)) > 1e-12
@@ -151,10 +156,19 @@ def test_rotate_turns_turn_in_place_at_the_turn_rate(engine):
 
 
 def test_bad_values_are_config_errors():
-    with pytest.raises(ConfigError, match="robots.count"):
-        world.load_config({"duration_s": 10, "robots": {"count": 0}})
+    with pytest.raises(ConfigError, match="swarm.robots"):
+        world.load_config({"swarm": {"duration_s": 10, "robots": 0}})
     with pytest.raises(ConfigError, match="duration_s"):
         world.load_config({})
+    with pytest.raises(ConfigError, match="exactly one of work_area_radius_m"):
+        world.load_config({"swarm": {"duration_s": 10},
+                           "control": {"work_area_radius_m": 1, "threshold_level": 60}})
+    with pytest.raises(ConfigError, match="ambient"):
+        world.load_config({"swarm": {"duration_s": 10}, "control": {"threshold_level": 40}})
+    with pytest.raises(ConfigError, match="did you mean 'swarm'"):
+        world.load_config({"swarms": {}})
+    with pytest.raises(ConfigError, match="did you mean 'multiplier_M'"):
+        world.load_config({"swarm": {"duration_s": 10}, "control": {"multiplier_m": 6}})
 
 
 def test_plain_path_steps_every_robot_of_every_run_through_one_controller(monkeypatch):
@@ -168,6 +182,6 @@ def test_plain_path_steps_every_robot_of_every_run_through_one_controller(monkey
             made.append(self)
 
     monkeypatch.setattr(world, "ChemotaxisController", Counting)
-    cfg = small(engine="plain", duration_s=5)
+    cfg = small(swarm__engine="plain", swarm__duration_s=5)
     world.simulate(cfg, 1, 0, range(3))
-    assert len(made) == 1 and made[0].n == 3 * cfg.robots.count and made[0].steps == cfg.n_steps
+    assert len(made) == 1 and made[0].n == 3 * cfg.swarm.robots and made[0].steps == cfg.n_steps
