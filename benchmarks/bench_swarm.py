@@ -29,9 +29,10 @@ sys.path.insert(0, str(ROOT))
 def robot_steps_per_s(repeats: int) -> tuple[float, list[float]]:
     from robot_runtime.swarm import world
 
-    cfg = world.load_config({"duration_s": 1500, "engine": "compiled", "control": {"work_area_radius_m": 10}})
+    cfg = world.load_config({"swarm": {"duration_s": 1500, "engine": "compiled"},
+                             "control": {"work_area_radius_m": 10}})
     world.simulate(cfg, 1, 0, range(2))  # warm-up: compile or load the cache
-    steps = 30 * cfg.robots.count * cfg.n_steps
+    steps = 30 * cfg.swarm.robots * cfg.n_steps
     rates = []
     for r in range(repeats):
         t0 = time.perf_counter()
@@ -43,10 +44,10 @@ def robot_steps_per_s(repeats: int) -> tuple[float, list[float]]:
 def plain_steps_per_s() -> float:
     from robot_runtime.swarm import world
 
-    cfg = world.load_config({"duration_s": 60, "engine": "plain", "control": {"work_area_radius_m": 10}})
+    cfg = world.load_config({"swarm": {"duration_s": 60, "engine": "plain"}, "control": {"work_area_radius_m": 10}})
     t0 = time.perf_counter()
     world.simulate(cfg, 1, 0, range(30))
-    return 30 * cfg.robots.count * cfg.n_steps / (time.perf_counter() - t0)
+    return 30 * cfg.swarm.robots * cfg.n_steps / (time.perf_counter() - t0)
 
 
 def reproduce_all() -> tuple[float, float]:
