@@ -185,3 +185,20 @@ def test_plain_path_steps_every_robot_of_every_run_through_one_controller(monkey
     cfg = small(swarm__engine="plain", swarm__duration_s=5)
     world.simulate(cfg, 1, 0, range(3))
     assert len(made) == 1 and made[0].n == 3 * cfg.swarm.robots and made[0].steps == cfg.n_steps
+
+
+def test_swarm_and_single_robot_world_build_the_same_nest_path():
+    # One function builds the path from the nest section: the swarm's sweep is the sim world's sweep.
+    from drivers.sim.world import SimWorld
+    from robot_runtime import config as runtime_config
+
+    sets = ["nest.motion=sweep", "nest.speed_fraction=0.2", "nest.sweep_max_xy_m=[60, 40]",
+            "control.work_area_radius_m=6", "run.duration_s=900"]
+    robot = runtime_config.load(runtime_config.DEFAULT_CONFIG, sets)
+    data = runtime_config.apply_overrides(runtime_config.read_yaml(runtime_config.DEFAULT_CONFIG), sets)
+    swarm = world.load_config(data)
+    sim = SimWorld(robot, np.random.default_rng(0))
+    np.testing.assert_array_equal(swarm.nest_path().waypoints, sim.nest.path.waypoints)
+    assert swarm.nest_path().length_m >= 0.2 * 0.605 * 900
+    track = world.nest_track(swarm)
+    np.testing.assert_allclose(track[0, :2], swarm.nest_path().waypoints[0])
