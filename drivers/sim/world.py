@@ -19,6 +19,7 @@ import numpy as np
 
 from drivers.roles import Pose
 from robot_runtime.nest import NestMotion, front_blocked, nest_path
+from robot_runtime.placement import start_poses
 
 
 class SimWorld:
@@ -45,11 +46,9 @@ class SimWorld:
             x, y, h = w.start_pose
             return Pose(x, y, math.radians(h))
         nx, ny, _ = self.nest.pose()
-        lo, hi = w.start_distance_m
-        d = rng.uniform(lo, hi)
-        bearing = rng.uniform(-math.pi, math.pi)
-        heading = rng.uniform(-math.pi, math.pi)
-        return Pose(nx + d * math.cos(bearing), ny + d * math.sin(bearing), heading)
+        x, y, h = start_poses(rng, 1, (nx, ny), *w.start_distance_m, wall=self.wall,
+                              body_radius_m=self.robot_radius)
+        return Pose(float(x[0]), float(y[0]), float(h[0]))
 
     def true_pose(self) -> Pose:
         return Pose(self.x, self.y, self.heading)

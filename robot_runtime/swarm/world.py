@@ -46,6 +46,7 @@ from robot_runtime.config import ControlConfig, NestConfig, RobotConfig, RunConf
 from robot_runtime.controller import ChemotaxisController, ControllerParams
 from robot_runtime.errors import ConfigError
 from robot_runtime.nest import NestPath, front_blocked, nest_path
+from robot_runtime.placement import start_poses
 from robot_runtime.schema import build, spec
 from robot_runtime.sound_model import SoundModel
 
@@ -207,14 +208,11 @@ def initial_state(cfg: SwarmConfig, seed: int, config_index: int, reps) -> Initi
     xs, ys, hs, ts = [], [], [], []
     for rep in reps:
         rng = np.random.Generator(np.random.PCG64(run_seed(seed, config_index, rep, INIT)))
-        r0, r1 = cfg.world.start_distance_m
-        r = np.sqrt(rng.uniform(r0 * r0, r1 * r1, n))
-        a = rng.uniform(0.0, 2.0 * math.pi, n)
-        x, y = float(nx) + r * np.cos(a), float(ny) + r * np.sin(a)
-        x, y, _ = cfg.world.walls.wall().confine(x, y, cfg.robot.radius_m)
+        x, y, h = start_poses(rng, n, (nx, ny), *cfg.world.start_distance_m, wall=cfg.world.walls.wall(),
+                              body_radius_m=cfg.robot.radius_m)
         xs.append(x)
         ys.append(y)
-        hs.append(rng.uniform(-math.pi, math.pi, n))
+        hs.append(h)
         ts.append(_place_targets(cfg.swarm.targets, rng))
     shape = (len(reps), n)
     return InitialState(np.array(xs, float).reshape(shape), np.array(ys, float).reshape(shape),
