@@ -240,3 +240,27 @@ def test_config_validation_and_no_serial_import():
             "print('serial' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_truncated_frame_that_passes_by_chance_does_not_swallow_the_next_frame():
+    # An outer candidate whose payload ends with the first bytes of the next real frame and whose
+    # "checksum" is the real frame's next byte, built so that it passes the walk and the XOR (as
+    # one corrupted candidate in 256 does). Without the overlap rule the real frame would be lost.
+    from drivers.kobuki import codec as c
+
+    real = c.frame(bytes([0x04, 0x02, 0x10, 0x20]))
+    m, fill = 3, 4  # the outer payload holds real[:3] (AA 55 length); its checksum byte is real[3]
+    length = 2 + fill + m
+    filler = bytearray(fill)
+    payload = bytes([0x30, length - 2]) + bytes(filler) + real[:m]
+    x = length
+    for b in payload + real[m:m + 1]:
+        x ^= b
+    filler[0] = x  # now XOR(length, payload, checksum byte) == 0
+    stream = bytes([0xAA, 0x55, length, 0x30, length - 2]) + bytes(filler) + real + b"\x00"
+    outer = stream[:3 + length + 1]
+    assert c.checksum(outer[2:-1]) == outer[-1]  # the outer candidate really passes the XOR on its own
+    dec = FrameDecoder(known_lengths={})
+    frames = dec.feed(stream) + dec.flush()
+    assert [f.raw for f in frames] == [real]
+    assert dec.rejected["overlap"] == 1

@@ -1,7 +1,7 @@
 """End-to-end tests of the Kobuki driver over the real pyserial stack on the emulator's pty.
 
-The fault-storm test runs for ``KOBUKI_FAULT_SECONDS`` seconds (default 5; the acceptance run
-uses 30: ``KOBUKI_FAULT_SECONDS=30 python -m pytest tests/test_kobuki_driver.py -k faults``).
+The fault-storm test runs for ``KOBUKI_FAULT_SECONDS`` seconds (default 30, the acceptance
+length; ``KOBUKI_FAULT_SECONDS=5`` for a quick local run).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from drivers.kobuki.emulator import FAULT_KINDS, KobukiEmulator
 from drivers.roles import BaseState
 from robot_runtime.errors import ConfigError, DeviceStartError, DeviceTimeoutError
 
-FAULT_SECONDS = float(os.environ.get("KOBUKI_FAULT_SECONDS", "5"))
+FAULT_SECONDS = float(os.environ.get("KOBUKI_FAULT_SECONDS", "30"))
 
 
 @pytest.fixture

@@ -110,7 +110,7 @@ def _decode(args) -> int:
         return _fail(f"{err}; write bytes as hex pairs, e.g. AA 55 03 04 01 03 05")
     decoder = FrameDecoder.for_commands() if args.commands else FrameDecoder()
     frames = []
-    for frame in decoder.feed(data):
+    for frame in decoder.feed(data) + decoder.flush():  # the input is complete: nothing to wait for
         entry = {"offset": frame.offset, "hex": codec.hex_string(frame.raw)}
         if args.commands:
             commands = codec.parse_commands(frame.subpayloads)

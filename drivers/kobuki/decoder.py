@@ -8,6 +8,12 @@ dropped as soon as its first bad sub-payload header arrives, instead of holding 
 until its claimed length has been received. After a rejection the search resumes one byte after
 the rejected header, so a real frame that starts inside a rejected candidate is still found.
 
+An 8-bit XOR passes one corrupted candidate in 256, so a truncated frame that swallows the start
+of the next real frame can pass every check by chance. Such a candidate is recognised because a
+second valid frame starts inside it and runs past its end: the outer candidate is then rejected
+("overlap") in favour of the inner one, so the real frame is not lost. (A real frame whose data
+happens to hold ``AA 55`` waits for the bytes that settle the question: at most one frame's time.)
+
 The same class decodes both directions: the driver uses the feedback id table, the emulator the
 command table.
 """
@@ -21,7 +27,8 @@ from drivers.kobuki import codec
 
 #: Why candidates were rejected: zero length, a sub-payload running past the payload end (or a
 #: stray byte left at the end), a known id with the wrong length, a failed XOR.
-REJECT_REASONS = ("empty", "overrun", "sub_length", "checksum")
+#: An "overlap" is a candidate that passed, but a valid frame starts inside it and runs past its end.
+REJECT_REASONS = ("empty", "overrun", "sub_length", "checksum", "overlap")
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,7 @@ class FrameDecoder:
         self._variable = dict(variable_rules or {})
         self._buf = bytearray()
         self._offset = 0
+        self._final = False
         self.frames = 0
         self.bytes_in = 0
         self.bytes_skipped = 0
@@ -79,6 +87,14 @@ class FrameDecoder:
     def stats(self) -> dict:
         return {"frames": self.frames, "bytes_in": self.bytes_in, "bytes_skipped": self.bytes_skipped,
                 "rejected": dict(self.rejected)}
+
+    def flush(self) -> list[Frame]:
+        """The stream has ended (a capture file): decide what was held back waiting for more bytes."""
+        self._final = True
+        try:
+            return self.feed(b"")
+        finally:
+            self._final = False
 
     def feed(self, data: bytes) -> list[Frame]:
         buf = self._buf
@@ -115,6 +131,27 @@ class FrameDecoder:
 
     def _examine(self, buf: bytearray, j: int, n: int):
         """("ok", subs), (reason, None), or (None, None) when more bytes are needed to decide."""
+        verdict, subs = self._examine_one(buf, j, n)
+        if verdict != "ok":
+            return verdict, subs
+        end = j + 3 + buf[j + 2]  # index of the checksum byte
+        limit = min(n, end + 2)  # an inner header may start on the outer's checksum byte
+        k = buf.find(codec.HEADER, j + 1, limit)
+        if buf[end] == 0xAA and n <= end + 1 and not self._final:
+            return None, None  # the checksum byte may be the start of a header: see the next byte
+        while k >= 0:
+            inner, _ = self._examine_one(buf, k, n)
+            if inner is None:
+                if self._final:
+                    break  # the stream has ended: the inner candidate can never complete
+                return None, None  # wait until the inner candidate can be judged
+            if inner == "ok" and k + 3 + buf[k + 2] > end:
+                return "overlap", None
+            k = buf.find(codec.HEADER, k + 1, limit)
+        return verdict, subs
+
+    def _examine_one(self, buf: bytearray, j: int, n: int):
+        """The checks of one candidate on its own (structure, then checksum)."""
         if n - j < 3:
             return None, None
         length = buf[j + 2]
