@@ -106,11 +106,13 @@ def _print_summary(title: str, summary: dict, as_json: bool) -> None:
 
 
 def cmd_run(args) -> int:
-    from robot_runtime.observers import CsvLog
+    from robot_runtime.observers import CsvLog, Progress
     from robot_runtime.runtime import run_explorer
 
     cfg = load_config(args)
     observers = []
+    if cfg.run.clock == "sim" and cfg.run.duration_s >= 300 and sys.stderr.isatty() and not args.json:
+        observers.append(Progress(cfg.run.duration_s))  # a long simulated run: show how far it is
     if args.log:
         observers.append(CsvLog(args.log))
     tel = _telemetry_observer(args)
