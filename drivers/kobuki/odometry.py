@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from drivers.kobuki import codec
+from robot_runtime.chemotaxis_rules import wrap_angle
 
 
 def tick_delta(prev: int, cur: int) -> int:
@@ -22,12 +23,6 @@ def tick_delta(prev: int, cur: int) -> int:
     return d - 65536 if d >= 32768 else d
 
 
-def wrap_angle(a: float) -> float:
-    """An angle in (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 class Odometry:

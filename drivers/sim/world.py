@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from drivers.roles import Pose
+from robot_runtime.chemotaxis_rules import wrap_angle
 from robot_runtime.nest import NestMotion, front_blocked, nest_path
 from robot_runtime.placement import start_poses
 
@@ -80,7 +81,7 @@ class SimWorld:
         else:  # exact arc of a unicycle at constant (v, w)
             self.x += v / w * (math.sin(th + w * h) - math.sin(th))
             self.y -= v / w * (math.cos(th + w * h) - math.cos(th))
-        self.heading = (th + w * h + math.pi) % (2 * math.pi) - math.pi
+        self.heading = wrap_angle(th + w * h)
         x, y, hit = self.wall.confine(self.x, self.y, self.robot_radius)
         self.x, self.y = float(x), float(y)
         nx, ny, nh = self.nest.pose()
