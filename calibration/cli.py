@@ -6,7 +6,8 @@
   sound-model YAML and optionally the calibration figure.
 - ``threshold``: print A(d_c), the activation threshold to put in the robot's config.
 
-Unusable data or options (``CalibrationError``) print one message and exit with status 2.
+Unusable data or options raise ``CalibrationError`` (an ``InputError``): the CLI prints one message
+and exits with status 2.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def register(sub) -> None:
     rec.add_argument("--seed", type=int, default=None, help="random seed (simulated devices)")
     rec.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a config value (dotted key), as with `run`")
-    rec.set_defaults(func=_guarded(_record))
+    rec.set_defaults(func=_record)
 
     fit = cal.add_parser("fit", help="fit A0, alpha, Ae and sigma to walk-in CSVs",
                          description="Fit A(d) = A0 exp(-alpha d) + Ae by bounded non-linear least "
@@ -77,7 +78,7 @@ def register(sub) -> None:
     fit.add_argument("--min-samples", type=int, default=30, help="fewest samples accepted (default 30)")
     fit.add_argument("--max-evaluations", type=int, default=2000, metavar="N",
                      help="model evaluations allowed per fit pass (default 2000)")
-    fit.set_defaults(func=_guarded(_fit))
+    fit.set_defaults(func=_fit)
 
     thr = cal.add_parser("threshold", help="print the activation threshold A(d_c) for a sound model",
                          description="Print A_th = A(d_c) for the robot's config.")
@@ -86,17 +87,7 @@ def register(sub) -> None:
     group.add_argument("--dc", type=float, metavar="M", help="work-area radius d_c")
     group.add_argument("--dw", type=float, metavar="M",
                        help="radius d_w that should hold 95 %% of the swarm (stationary nest: d_c = d_w - 4)")
-    thr.set_defaults(func=_guarded(_threshold))
-
-
-def _guarded(handler):
-    def run(args) -> int:
-        try:
-            return handler(args)
-        except CalibrationError as err:
-            print(f"robot-runtime calibrate: {err}", file=sys.stderr)
-            return 2
-    return run
+    thr.set_defaults(func=_threshold)
 
 
 def _expand(files) -> list[Path]:

@@ -14,7 +14,7 @@ import argparse
 import importlib
 import sys
 
-from robot_runtime.errors import ConfigError, MissingDependencyError, RobotRuntimeError
+from robot_runtime.errors import ConfigError, InputError, MissingDependencyError, RobotRuntimeError
 
 COMMAND_MODULES = [
     "robot_runtime.cli_run",
@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except ConfigError as err:
         print(f"robot-runtime: configuration error: {err}", file=sys.stderr)
+        return 2
+    except InputError as err:
+        print(f"robot-runtime: {err}", file=sys.stderr)
         return 2
     except MissingDependencyError as err:
         print(f"robot-runtime: {err}", file=sys.stderr)

@@ -205,16 +205,6 @@ def check_threshold(control: ControlConfig, sound_model: SoundModel, source: str
                           source=source, key="control.threshold_level")
 
 
-def read_sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
-    """The ``sound_model`` section (inline keys and/or ``include: FILE``), validated."""
-    return _sound_model(data, source, base_dir)
-
-
-def read_yaml(path: Path, what: str = "configuration file") -> Any:
-    """A YAML file's data, or one ``ConfigError`` line saying why it cannot be read."""
-    return _read_yaml(path, what)
-
-
 _SECTIONS = {"robot": RobotConfig, "control": ControlConfig, "sound_model": SoundModel,
              "nest": NestConfig, "world": WorldConfig, "run": RunConfig}
 _SOUND_KEYS = ("A0", "alpha_per_m", "Ae", "sigma")
@@ -248,7 +238,8 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
-def _read_yaml(path: Path, what: str) -> Any:
+def read_yaml(path: Path, what: str = "configuration file") -> Any:
+    """A YAML file's data, or one ``ConfigError`` line saying why it cannot be read."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -264,7 +255,8 @@ def _read_yaml(path: Path, what: str) -> Any:
         raise ConfigError(f"invalid YAML: {where}{problem}", source=str(path)) from None
 
 
-def _sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
+def read_sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
+    """The ``sound_model`` section (inline keys and/or ``include: FILE``), validated."""
     if data is None:
         return SoundModel()
     if not isinstance(data, dict):
@@ -276,7 +268,7 @@ def _sound_model(data: Any, source: str, base_dir: Path) -> SoundModel:
         if not isinstance(include, str):
             raise ConfigError(f"{include!r} is not a file name", source=source, key="sound_model.include")
         path = (base_dir / include).resolve()
-        model_data = _read_yaml(path, "sound model file")
+        model_data = read_yaml(path, "sound model file")
         if not isinstance(model_data, dict) or not all(k in model_data for k in _SOUND_KEYS):
             raise ConfigError(f"{path} is not a sound model: it needs the keys {', '.join(_SOUND_KEYS)} "
                               "(write one with 'robot-runtime calibrate fit')",
@@ -338,7 +330,7 @@ def from_mapping(data: Any, *, source: str = "<config>", base_dir: Path | None =
     data = {**data, "control": with_default_work_area(data.get("control"))}
     parts = {name: build(cls, data.get(name), source=source, prefix=name)
              for name, cls in _SECTIONS.items() if name != "sound_model"}
-    cfg = RuntimeConfig(sound_model=_sound_model(data.get("sound_model"), source, base_dir),
+    cfg = RuntimeConfig(sound_model=read_sound_model(data.get("sound_model"), source, base_dir),
                         backends=_backends(data.get("backends"), source), source=source, **parts)
     _check_consistency(cfg)
     return cfg
@@ -355,7 +347,7 @@ def _check_consistency(cfg: RuntimeConfig) -> None:
 def load(path: str | Path | None = None, overrides: list[str] | None = None) -> RuntimeConfig:
     """Read, override and validate a configuration file (default: ``configs/sim.yaml``)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    data = _read_yaml(path, "configuration file")
+    data = read_yaml(path, "configuration file")
     if overrides:
         if data is None:
             data = {}

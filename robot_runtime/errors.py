@@ -13,7 +13,11 @@ class RobotRuntimeError(Exception):
     """Root of every error this project raises on purpose."""
 
 
-class ConfigError(RobotRuntimeError, ValueError):
+class InputError(RobotRuntimeError, ValueError):
+    """What the user gave cannot be used (a file, an option, recorded data); the CLI exits with 2."""
+
+
+class ConfigError(InputError):
     """A configuration file or command-line value is missing, malformed or out of range.
 
     The message is one line that names the file, the key, the value and what is allowed.
