@@ -182,6 +182,24 @@ def test_study_files_tables_and_provenance(search_study, tmp_path):
     assert json.loads(table.schema.metadata[b"robot_runtime.provenance"])["seed"] == 4
 
 
+def test_a_dotted_experiment_name_keeps_every_figure(tmp_path):
+    # "v0.35-found" once became "v0.png", and the snapshots figure then overwrote it.
+    exp, cells = study.prepare({**SMALL_SEARCH, "name": "search-h0.35"})
+    paths = study.simulate(exp, cells, seed=4, reps=2).write(tmp_path, dpi=40)
+    names = sorted(p.name for p in paths if p.suffix == ".png")
+    assert names == ["search-h0.35-found.png", "search-h0.35-snapshots.png"]
+    assert all((tmp_path / n).stat().st_size > 0 for n in names)
+
+
+def test_the_search_report_names_its_largest_difference_from_the_paper(search_study, tmp_path):
+    search_study.write(tmp_path, dpi=40, snapshots=False)
+    summary = json.loads((tmp_path / "small-search.json").read_text())
+    diffs = summary["difference_from_paper"]["Bounded"]
+    assert summary["max_abs_difference_from_paper"] == pytest.approx(max(abs(d) for d in diffs), abs=1e-3)
+    worst = max(abs(d) for d in diffs)
+    assert f"Largest difference from the paper: {worst:.2f} targets" in (tmp_path / "small-search.md").read_text()
+
+
 def test_labelled_arrays_and_dataframes(search_study):
     within = search_study.array("within")
     assert within.dims == ("case", "rep", "dr") and within.coords["case"] == ["Bounded", "d_c = 2"]

@@ -40,7 +40,10 @@ def _pyplot():
 def _save(fig, path: Path, fmt: str, dpi: int) -> Path:
     if fmt not in FORMATS:
         raise ValueError(f"figure format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    path = Path(path).with_suffix(f".{fmt}")
+    path = Path(path)
+    # Append the format, replacing only a figure suffix: a stem such as "ss-h0.25-found" has no suffix
+    # (with_suffix would cut it to "ss-h0.png", and two figures would overwrite each other).
+    path = path.with_suffix(f".{fmt}") if path.suffix.lstrip(".") in FORMATS else path.with_name(f"{path.name}.{fmt}")
     # Fixed metadata: the same results give the same file (no creation date in PDF and SVG).
     meta = {"png": {"Software": "robot-runtime"}, "pdf": {"Creator": "robot-runtime", "CreationDate": None},
             "svg": {"Creator": "robot-runtime", "Date": None}}[fmt]

@@ -113,6 +113,11 @@ def search_markdown(summary: dict, paper: dict) -> list[str]:
             lines.append(f"| {case} (difference) | " + " | ".join(f"{v:+.2f}" for v in d) + " |")
             diffs[case] = [round(v, 4) for v in d]
     summary["difference_from_paper"] = diffs or None
+    cells = [abs(v) for row in diffs.values() for v in row]
+    summary["max_abs_difference_from_paper"] = round(max(cells), 4) if cells else None
+    if cells:
+        lines += ["", f"Largest difference from the paper: {max(cells):.2f} targets; mean absolute difference "
+                      f"{sum(cells) / len(cells):.2f} over {len(cells)} cells."]
     return lines
 
 
