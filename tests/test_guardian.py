@@ -479,6 +479,14 @@ def test_emulate_refuses_a_link_path_that_is_not_a_symlink(tmp_path):
     folder.mkdir()
     res = run_cli("kobuki", "emulate", "--link", folder, "--duration", "1")
     assert res.returncode == 2 and folder.is_dir()
+    # A live link to something that is not a pty (a udev link such as /dev/kobuki -> ttyUSB0) stays.
+    udev_like = tmp_path / "kobuki-udev"
+    udev_like.symlink_to(regular)
+    res = run_cli("kobuki", "emulate", "--link", udev_like, "--duration", "1")
+    assert res.returncode == 2
+    (line,) = res.stderr.strip().splitlines()
+    assert f"links to {regular}" in line and "udev" in line
+    assert udev_like.is_symlink() and os.readlink(udev_like) == str(regular)
 
 
 @pytest.mark.realtime

@@ -7,7 +7,8 @@
 - ``kobuki monitor PORT``: live sensors, pose and link statistics;
 - ``kobuki emulate``: start the firmware emulator, print its port, run until interrupted
   (SIGINT, SIGTERM or SIGHUP; its ``--link`` is removed on the way out, and a ``--link`` path
-  that exists and is not a symlink is refused with exit status 2).
+  that exists and is not a symlink, or is a live link to anything but a pseudo-terminal, is
+  refused with exit status 2).
 
 ``serial`` is imported only inside ``monitor`` (through the driver), which first checks that the
 ``robot`` extra is installed; ``monitor`` and ``emulate`` run on the wall clock, so their log
@@ -288,6 +289,12 @@ def _check_link(link: str) -> None:
     path = Path(link)
     if os.path.lexists(path) and not path.is_symlink():
         raise ConfigError(f"{link} exists and is not a symlink: not replacing it, give a new name", key="--link")
+    # A stale link (its pty is gone) or one to another pty is an earlier emulator's; a live link to
+    # anything else is most likely a real base's udev link (/dev/kobuki -> ttyUSB0): never touch it.
+    target = os.path.realpath(path)
+    if path.is_symlink() and path.exists() and not target.startswith("/dev/pts/"):
+        raise ConfigError(f"{link} links to {target}, which is not an emulator's pseudo-terminal (a real base's "
+                          "udev link?): not replacing it, give a new name", key="--link")
     problem = writable_dir_problem(path.parent)
     if problem:
         raise ConfigError(problem, key="--link")
