@@ -4,6 +4,8 @@ Format (plain text, one file per run)::
 
     # robot-runtime walk-in run
     # date: 2026-05-01T10:12:03+00:00
+    # software: robot-runtime 0.1.0 (git 1a0cdfc2a7b4)
+    # command: robot-runtime calibrate record --reps 5 --out walkin
     # config: configs/sim.yaml
     # base: sim
     # microphone: sim

@@ -20,6 +20,7 @@ import subprocess
 import pytest
 import yaml
 
+import robot_runtime
 from conftest import run_cli as cli
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.loop import Observation
@@ -54,6 +55,8 @@ def test_record_writes_five_runs_with_headers(session):
         md = run.metadata
         assert md["config"].endswith("sim.yaml") and md["base"].startswith("sim")
         assert md["microphone"].startswith("sim") and re.match(r"\d{4}-\d\d-\d\dT", md["date"])
+        assert md["software"].startswith(f"robot-runtime {robot_runtime.__version__}") and md["seed"] == "1"
+        assert "calibrate record" in md["command"] and "--reps 5" in md["command"]
         # the simulated nest's body stops the explorer by its bumper at 0.176 + 0.176 m
         assert md["stopped"] == "bumper"
         assert run.distance_m[0] == pytest.approx(15.0, abs=2e-3)

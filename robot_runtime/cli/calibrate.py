@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import logging
+import shlex
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -284,8 +285,15 @@ def record_command(args) -> int:
                               speed_m_s=args.speed, dt_s=cfg.control.dt_s,
                               stale_sample_s=cfg.control.stale_sample_s)
     settings.validate()
+    from robot_runtime.core import provenance
+
+    commit = provenance.git_commit()
     header = {
         "date": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+        # How the file was made, in the file itself (a CSV travels without a sidecar).
+        "software": f"{provenance.DISTRIBUTION} {provenance.package_version()}"
+                    + (f" (git {commit['commit'][:12]}{', dirty' if commit.get('dirty') else ''})" if commit else ""),
+        "command": shlex.join(provenance.command_line(None)),
         "config": cfg.source,
         "base": _describe_backend(cfg.backends.base),
         "microphone": _describe_backend(cfg.backends.microphone),
