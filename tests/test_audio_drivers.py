@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from robot_runtime.core.clock import WallClock
+from robot_runtime.core.clock import WallClock, wait_until
 from robot_runtime.core.errors import DeviceClosedError
 from robot_runtime.drivers import registry
 from robot_runtime.drivers.audio.config import MicrophoneConfig, SpeakerConfig
@@ -27,10 +27,7 @@ SETTLE_S = 0.5  # skip this long after a volume change: stream latency plus the 
 
 def wait_for_first_sample(mic, timeout_s: float = 10.0) -> None:
     """PortAudio's ALSA/pulse input takes up to ~2 s to deliver its first block."""
-    deadline = time.monotonic() + timeout_s
-    while mic.read() is None:
-        assert time.monotonic() < deadline, "the microphone delivered no sample"
-        time.sleep(0.02)
+    assert wait_until(lambda: mic.read() is not None, timeout_s, 0.02), "the microphone delivered no sample"
 
 
 @pytest.fixture(scope="module")

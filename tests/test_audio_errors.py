@@ -11,7 +11,7 @@ import pytest
 
 from conftest import run_cli as cli
 from conftest import run_python
-from robot_runtime.core.clock import WallClock
+from robot_runtime.core.clock import WallClock, wait_until
 from robot_runtime.core.errors import DeviceStartError
 from robot_runtime.drivers.audio.config import MicrophoneConfig, SpeakerConfig
 from robot_runtime.drivers.audio.devices import DeviceInfo, find_device, import_sounddevice, translate
@@ -96,10 +96,7 @@ def test_a_server_that_dies_mid_run_leaves_the_samples_stale(audio_testbed):
     finally:
         os.environ["PULSE_SERVER"] = saved
     try:
-        deadline = time.monotonic() + 10
-        while mic.stats()["samples"] < 10:
-            assert time.monotonic() < deadline, "no samples from the second server"
-            time.sleep(0.05)
+        assert wait_until(lambda: mic.stats()["samples"] >= 10, 10, 0.05), "no samples from the second server"
         server.stop()
         time.sleep(0.8)
         count = mic.stats()["samples"]

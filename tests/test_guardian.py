@@ -26,6 +26,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, run_cli, wait_until_driving
+from robot_runtime.core.clock import wait_until
 from robot_runtime.core.errors import DeviceIOError
 from robot_runtime.drivers.kobuki import guardian
 from robot_runtime.drivers.kobuki.config import KobukiConfig
@@ -109,15 +110,6 @@ def write_calls(pid: int) -> int:
     raise AssertionError("no syscw in /proc/PID/io")
 
 
-def wait_for(predicate, timeout_s: float, poll_s: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(poll_s)
-    return predicate()
-
-
 def start_run(port: str, *extra: str, duration_s: float = 60.0, **popen) -> subprocess.Popen:
     args = [sys.executable, "-m", "robot_runtime", "run", "--config", str(CONFIG),
             "--set", f"backends.base.port={port}", "--duration", str(duration_s), "--json", *extra]
@@ -167,7 +159,7 @@ def test_sigkill_of_the_runtime_stops_the_wheels_within_the_dead_man_period(kobu
         zero = first_zero_after(emu, killed)
         assert zero is not None, f"kill {k}: the base is still commanded at {emu.command}"
         delays.append(zero - killed)
-        assert wait_for(lambda pid=watcher: not alive(pid), 5.0), "the guardian outlived the runtime"
+        assert wait_until(lambda pid=watcher: not alive(pid), 5.0), "the guardian outlived the runtime"
         time.sleep(0.3)
         assert emu.command == (0, 0) and nothing_but_zero_after(emu, zero)
         (line,) = guardian_lines(err)
@@ -216,7 +208,7 @@ def test_sigstop_stops_the_wheels_and_sigcont_carries_on_from_a_stopped_base(kob
     assert "no heartbeat from the runtime" in line and "wrote 3 stop frames" in line
     assert "carrying on from a stopped base" in err
     assert emu.wait_until(lambda: emu.command == (0, 0), 1.0)
-    assert wait_for(lambda: not guardian_pids(emu.port), 5.0)
+    assert wait_until(lambda: not guardian_pids(emu.port), 5.0)
 
 
 HOLD_THE_GIL = """
@@ -345,7 +337,7 @@ def test_ctrl_c_to_the_process_group_ends_the_run_not_the_guardian_first(kobuki_
     assert guardian_lines(err) == []  # a signalled guardian would have logged its stop
     assert json.loads(out)["interrupted"] is True
     assert emu.wait_until(lambda: emu.command == (0, 0), 0.5)
-    assert wait_for(lambda: not guardian_pids(emu.port), 5.0)
+    assert wait_until(lambda: not guardian_pids(emu.port), 5.0)
 
 
 def test_the_guardian_follows_the_port_across_an_unplug_and_return(kobuki_emulator):
@@ -394,7 +386,7 @@ def test_a_base_that_does_not_come_back_ends_the_run_with_status_1_and_says_so(k
     summary = json.loads(out)
     assert summary["stop_reason"] == "device failure: " + last.removeprefix("robot-runtime: ")
     assert summary["final_command"] == [0.0, 0.0] and summary["base"]["disconnects"] == 1
-    assert wait_for(lambda: not guardian_pids(emu.port), 5.0)
+    assert wait_until(lambda: not guardian_pids(emu.port), 5.0)
 
 
 def test_the_driver_fails_after_the_reconnect_timeout_but_still_accepts_a_stop(kobuki_emulator):
@@ -406,7 +398,7 @@ def test_the_driver_fails_after_the_reconnect_timeout_but_still_accepts_a_stop(k
         emu.disconnect()
         assert emu.wait_until(lambda: base.stats()["disconnects"] == 1, 2.0)
         base.state()  # still within the timeout: the driver waits for the base to return
-        failed = wait_for(lambda: _raises(base.state), 3.0)
+        failed = wait_until(lambda: _raises(base.state), 3.0)
         assert failed
         with pytest.raises(DeviceIOError, match="did not come back"):
             base.command(0.1, 0.0)

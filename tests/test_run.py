@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import start_cli
+from robot_runtime.core.clock import wait_until
 
 LOOP_SUMMARY_KEYS = {"steps", "sim_time_s", "wall_time_s", "overruns", "stale_steps", "interrupted", "stop_reason"}
 
@@ -65,11 +66,7 @@ def test_human_summary_names_what_happened(cli):
 def _start_wall_clock_run(tmp_path, extra=()):
     log = tmp_path / "wall.csv"
     proc = start_cli("run", "--clock", "wall", "--duration", "60", "--log", log, "--json", *extra)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:  # wait until the loop is really running
-        if log.exists() and log.stat().st_size > 2000:
-            break
-        time.sleep(0.05)
+    wait_until(lambda: log.exists() and log.stat().st_size > 2000, 30, 0.05)  # until the loop really runs
     return proc, log
 
 

@@ -34,6 +34,7 @@ import time
 import tty
 from collections.abc import Callable
 
+from robot_runtime.core import clock
 from robot_runtime.core.errors import InputError
 from robot_runtime.drivers.kobuki import codec
 from robot_runtime.drivers.kobuki.decoder import FrameDecoder
@@ -249,12 +250,8 @@ class KobukiEmulator:
             return codec.wheel_speeds(self._v, self._w)
 
     def wait_until(self, predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.005) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            time.sleep(poll_s)
-        return predicate()
+        """Poll ``predicate`` (about this emulator's state) until it holds or ``timeout_s`` passes."""
+        return clock.wait_until(predicate, timeout_s, poll_s)
 
     # -- the firmware loop ----------------------------------------------------------------
 

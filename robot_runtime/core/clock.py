@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import time
+from collections.abc import Callable
 
 
 class Clock(abc.ABC):
@@ -67,3 +68,17 @@ class WallClock(Clock):
         # Sleep in short slices so a signal handler that raises is seen promptly.
         while (left := deadline_s - self.now()) > 0:
             time.sleep(min(left, 0.05))
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.005) -> bool:
+    """Poll ``predicate`` on the monotonic clock until it holds or ``timeout_s`` passes; its last value.
+
+    For watching another thread or process (an emulator, a child command), never for the control
+    loop's own timing, which sleeps to deadlines.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(poll_s)
+    return predicate()
