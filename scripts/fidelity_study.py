@@ -4,7 +4,7 @@ The study file (default ``configs/experiments/fidelity/study.yaml``, read by
 ``robot_runtime.swarm.fidelity``) lists the open modelling choices one at a time, a grid of
 combinations and the moving-nest sensitivity. This script runs every sweep with the compiled
 kernel and writes ``fidelity.json`` (every table and score), ``fidelity.md`` (the tables) and
-``fidelity-*.png`` into ``--out``. On a 2-core machine the whole study takes about 15 minutes.
+``fidelity-*.png`` into ``--out``. On a 2-core machine the whole study takes about 25 minutes.
 
 Run from the repository root: ``python scripts/fidelity_study.py [--out results/fidelity]
 [--reps N] [--moving-reps N] [--skip-moving] [--skip-grid]``.
@@ -108,8 +108,15 @@ def moving_table(moving: dict) -> list[str]:
     for label, r in moving.items():
         cells = [f"{r['final'][c]:.1f}" + ("" if label == "plain" else f" ({r['final'][c] - plain[c]:+.1f})")
                  for c in cases]
-        lines.append(f"| {r['group']} | {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {r['group']} | {moving_label(label, r)} | " + " | ".join(cells) + " |")
     return lines
+
+
+def moving_label(label: str, r: dict) -> str:
+    """A moving-nest row's variant: a combination shows the keys it ran with (a square drops the radial ones)."""
+    if r["group"] != "best combination":
+        return label
+    return describe(r["set"])
 
 
 def _pyplot():
@@ -154,12 +161,20 @@ def plot_grid(study, grid: dict, path: Path) -> Path | None:
     cont = [n for n in study.scored if n != study.fit][0]
     xs, series = study.grid[keys[0]], study.grid[keys[1]]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    cont_curves = {}
     for v in series:
         rs = [r for r in grid.values() if r["set"][keys[1]] == v]
         label = f"{fidelity._short(keys[1])} = {v}"
         axes[0].plot(xs, [r[study.fit]["score"]["mean_abs"] for r in rs], "o-", label=label)
         axes[0].plot(xs, [r[study.fit]["score"]["max_abs"] for r in rs], "x:", color=axes[0].lines[-1].get_color())
-        axes[1].plot(xs, [r[cont]["score"]["max_abs"] for r in rs], "o-", label=label)
+        cont_curves[label] = tuple(r[cont]["score"]["max_abs"] for r in rs)
+    if len(set(cont_curves.values())) == 1:
+        # The series key does not reach this experiment (targets do not change containment): one line, said so.
+        axes[1].plot(xs, next(iter(cont_curves.values())), "o-", color="k",
+                     label=f"every {fidelity._short(keys[1])} (no effect here)")
+    else:
+        for label, curve in cont_curves.items():
+            axes[1].plot(xs, curve, "o-", label=label)
     axes[0].axhline(3.0, color="k", ls="--", lw=1)
     axes[0].set_title(f"{study.fit}: mean (o) and largest (x) |diff|", fontsize=9)
     axes[0].set_ylabel("targets")
@@ -178,12 +193,14 @@ def plot_grid(study, grid: dict, path: Path) -> Path | None:
     return path
 
 
-def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path) -> Path:
+def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path, reps: int, seed: int) -> Path:
     plt = _pyplot()
     first = next(iter(summaries.values()))
     cases = first["case"]
-    fig, axes = plt.subplots(1, len(cases), figsize=(2.6 * len(cases), 3.4), sharey=True)
-    styles = ["--", "-", ":"]
+    fig, axes = plt.subplots(1, len(cases), figsize=(2.6 * len(cases), 3.8), sharey=True)
+    styles = ["--", "-", ":", "-."]
+    if len(summaries) > len(styles):
+        raise ValueError(f"{len(summaries)} curves per panel, styles for {len(styles)}: add styles")
     for ax, case in zip(axes, cases):
         for (label, s), ls in zip(summaries.items(), styles):
             k = list(s["case"]).index(case)
@@ -195,18 +212,20 @@ def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path) -> Path
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("targets found")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=8)
+    fig.suptitle(f"Targets found around a stationary nest: mean of {reps} runs per curve (seed {seed}) "
+                 "against the paper's table", fontsize=10)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
 
-def plot_moving(moving: dict, path: Path) -> Path:
+def plot_moving(moving: dict, path: Path, reps: int) -> Path:
     plt = _pyplot()
     plain = moving["plain"]["final"]
     cases = list(plain)
-    labels = [f"{r['group']}: {label}" for label, r in moving.items() if label != "plain"]
+    labels = [f"{r['group']}: {moving_label(label, r)}" for label, r in moving.items() if label != "plain"]
     diffs = np.array([[r["final"][c] - plain[c] for c in cases] for label, r in moving.items() if label != "plain"])
     fig, ax = plt.subplots(figsize=(9, 0.3 * len(labels) + 1.8))
     im = ax.imshow(diffs, aspect="auto", cmap="RdBu", vmin=-np.abs(diffs).max(), vmax=np.abs(diffs).max())
@@ -214,11 +233,14 @@ def plot_moving(moving: dict, path: Path) -> Path:
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     for i in range(diffs.shape[0]):
         for j in range(diffs.shape[1]):
-            ax.text(j, i, f"{diffs[i, j]:+.1f}", ha="center", va="center", fontsize=6)
+            dark = abs(diffs[i, j]) > 0.6 * np.abs(diffs).max()  # white on the darkest cells, to stay legible
+            ax.text(j, i, f"{diffs[i, j]:+.1f}", ha="center", va="center", fontsize=6,
+                    color="white" if dark else "black")
     fig.colorbar(im, ax=ax, label="targets found at the end minus plain")
-    ax.set_title("Moving-nest search: change of targets found by the last time", fontsize=10)
+    ax.set_title(f"Moving-nest search: change of targets found by the last time ({reps} runs per cell)",
+                 fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")  # the colour bar's label is the widest part
     plt.close(fig)
     return path
 
@@ -284,6 +306,16 @@ def main() -> int:
     return 0
 
 
+_PHRASES = {"swarm.targets.placement": "{} targets", "swarm.targets.radius_exponent": "p = {}",
+            "robot.motion.heading_noise_rad_per_sqrt_s": "heading noise {} rad/sqrt(s)",
+            "sound_model.sigma": "sigma = {}"}
+
+
+def describe(keys: dict) -> str:
+    """Keys a variant sets, in a few words for a legend or a table: every key, in words where known."""
+    return ", ".join(_PHRASES.get(k, fidelity._short(k) + " = {}").format(v) for k, v in keys.items())
+
+
 def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen, moving) -> None:
     paper = exps[study.fit].paper
     md = [f"# Fidelity study ({reps} runs per configuration, seed {study.seed}; moving nest {moving_reps} runs)", "",
@@ -298,7 +330,8 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
         if r["group"] == "placement":
             fit_summaries[label] = r[study.fit]["summary"]
     if chosen is not None:
-        fit_summaries["best combination"] = grid[chosen][study.fit]["summary"]
+        fit_summaries[f"best combination ({describe(grid[chosen]['set'])})"] = \
+            grid[chosen][study.fit]["summary"]
         cont = [n for n in study.scored if n != study.fit][0]
         md += [f"## {study.fit} with the best combination (ours / paper / difference)", "",
                *search_table(grid[chosen][study.fit]["summary"], paper), "",
@@ -306,11 +339,11 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
                *containment_table(grid[chosen][cont]["summary"], exps[cont].paper), ""]
     md += [f"## {study.fit}, plain (ours / paper / difference)", "",
            *search_table(rows["plain"][study.fit]["summary"], paper), ""]
-    figures.append(plot_search_fit(fit_summaries, paper, out / "fidelity-search-fit.png"))
+    figures.append(plot_search_fit(fit_summaries, paper, out / "fidelity-search-fit.png", reps, study.seed))
     if moving:
         md += ["## Moving-nest search: targets found by the last time (change from plain)", "",
                *moving_table(moving), ""]
-        figures.append(plot_moving(moving, out / "fidelity-moving.png"))
+        figures.append(plot_moving(moving, out / "fidelity-moving.png", moving_reps))
     md += [f"![{p.stem}]({p.name})" for p in figures]
     (out / "fidelity.md").write_text("\n".join(md) + "\n")
     (out / "fidelity.json").write_text(json.dumps({"reps": reps, "moving_reps": moving_reps, "seed": study.seed,

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 
 import pytest
 
+from conftest import ROOT
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import experiments, fidelity
 
@@ -98,7 +102,16 @@ def test_reproduction_files_use_the_inferred_combination_and_say_so(name):
     note = " ".join(exp.notes[0].split())
     assert note.startswith("Inferred, not stated by the paper") and f"{noise:g} rad/sqrt(s)" in note
     disc = cfg.swarm.targets.count and cfg.swarm.targets.area == "circle"
-    assert cfg.swarm.targets.placement == ("uniform-radius" if disc else "uniform-area")
+    assert cfg.swarm.targets.placement == ("radial-power" if disc else "uniform-area")
+    if disc:
+        p = cfg.swarm.targets.radius_exponent
+        assert 0.5 < p <= 1.0 and f"r = R u^{p:g}" in note and f"radius_exponent {p:g}" in note
+
+
+def test_the_study_scores_the_runs_that_reproduce_reports():
+    # The inferred combination's table in docs/fidelity.md is `reproduce search-stationary` itself.
+    study = fidelity.load_study()
+    assert study.seed == 1 and study.reps == experiments.load_experiment(study.fit).reps
 
 
 def test_the_hardware_arena_note_states_the_noise_it_sets():
@@ -125,3 +138,45 @@ def test_a_report_prints_the_notes_under_its_title_and_keeps_them_in_the_json(tm
     md = (tmp_path / "out" / "tiny.md").read_text()
     assert "> An inference, with its evidence." in md.split("Robots within")[0]
     assert json.loads((tmp_path / "out" / "tiny.json").read_text())["notes"] == ["An inference, with its evidence."]
+
+
+SMALL_STUDY = """\
+scored: [search-stationary, containment]
+fit: search-stationary
+reps: 2
+seed: 3
+containment_limit: 5.0
+plain: {swarm.targets.placement: uniform-area, swarm.targets.radius_exponent: null,
+        robot.motion.heading_noise_rad_per_sqrt_s: 0.0}
+variants:
+  - {group: baseline, label: plain, set: {}}
+  - {group: placement, label: uniform-radius targets, set: {swarm.targets.placement: uniform-radius}}
+grid_fixed: {swarm.targets.placement: radial-power}
+grid:
+  robot.motion.heading_noise_rad_per_sqrt_s: [0.0, 0.2]
+  swarm.targets.radius_exponent: [0.9, 1.0]
+"""
+
+
+def _script(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "fidelity_study.py"), *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
+def test_the_study_script_runs_a_small_study_and_redraws_it_from_its_json(tmp_path):
+    study = tmp_path / "study.yaml"
+    study.write_text(SMALL_STUDY)
+    out = tmp_path / "out"
+    res = _script("--study", study, "--out", out, "--skip-moving")
+    assert res.returncode == 0, res.stderr
+    data = json.loads((out / "fidelity.json").read_text())
+    assert data["reps"] == 2 and data["seed"] == 3 and len(data["grid"]) == 4
+    assert data["best"] in data["grid"] and f"best combination: {data['best']}" in res.stdout
+    md = (out / "fidelity.md").read_text()
+    assert "## One open choice at a time" in md and "| 0.2 | 0.9 |" in md
+    figures = sorted(p.name for p in out.glob("*.png"))
+    assert figures == ["fidelity-grid.png", "fidelity-one-at-a-time.png", "fidelity-search-fit.png"]
+    redraw = tmp_path / "redraw"
+    res = _script("--study", study, "--from-json", out / "fidelity.json", "--out", redraw)
+    assert res.returncode == 0, res.stderr
+    assert (redraw / "fidelity.md").read_text() == md

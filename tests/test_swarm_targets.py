@@ -34,6 +34,18 @@ def test_uniform_area_and_uniform_radius_have_their_radial_laws():
     assert area.mean() == pytest.approx(2 / 3, abs=0.01) and radial.mean() == pytest.approx(0.5, abs=0.01)
 
 
+@pytest.mark.parametrize("p", [0.5, 0.9, 1.0, 2.0])
+def test_radial_power_follows_its_law_and_meets_the_named_laws_at_its_ends(p):
+    disc = {"count": 3000, "area": "circle", "center_xy_m": [1.0, -2.0], "radius_m": 10.0}
+    r = np.sort(radii(cfg_with({**disc, "placement": "radial-power", "radius_exponent": p})))
+    # r = R u^p: P(r < R q) = q^(1/p). Kolmogorov-Smirnov distance against that law (12000 draws: 0.02 is
+    # far beyond sampling noise, and the neighbouring exponents of the parametrisation are 0.05 to 0.25 away).
+    cdf = np.arange(1, r.size + 1) / r.size
+    assert np.max(np.abs(cdf - r ** (1.0 / p))) < 0.02
+    if p == 1.0:  # the same draws as uniform-radius, to the bit
+        np.testing.assert_array_equal(r, np.sort(radii(cfg_with({**disc, "placement": "uniform-radius"}))))
+
+
 def test_the_default_placement_is_uniform_area_to_the_bit():
     disc = {"count": 50, "area": "circle", "radius_m": 14.0}
     a = world.initial_state(cfg_with(disc), 7, 2, range(3)).targets
@@ -71,6 +83,10 @@ def test_fixed_positions_from_a_file_next_to_the_config(tmp_path):
     ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0]], "count": 5}, "differs from the 1 fixed positions"),
     ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0, 3.0]]}, r"positions_xy_m\[0\]"),
     ({"placement": "uniform-raduis"}, "did you mean 'uniform-radius'"),
+    ({"placement": "radial-power"}, "needs radius_exponent"),
+    ({"placement": "radial-power", "radius_exponent": 0.9, "area": "rectangle"}, "'radial-power' needs area"),
+    ({"radius_exponent": 0.9}, "radius_exponent needs placement 'radial-power'"),
+    ({"placement": "radial-power", "radius_exponent": 0}, "radius_exponent"),
 ])
 def test_bad_placements_are_one_line_config_errors(targets, message):
     with pytest.raises(ConfigError, match=message) as err:

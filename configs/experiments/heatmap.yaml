@@ -7,12 +7,13 @@ report: heatmap
 reps: 30
 notes:
   - >-
-    Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while driving
-    (robot.motion.heading_noise_rad_per_sqrt_s), with targets uniform in radius where they lie in a
-    disc, fit the paper's stationary-search table best: mean absolute difference 1.51 targets over its
-    25 cells, against 5.00 for straight driving and area-uniform targets (60 runs each), with
-    containment within 0.56 robots of the paper in every cell. Evidence: docs/model.md, section "The
-    inferred simulation set-up", and docs/fidelity.md.
+    Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
+    driving (robot.motion.heading_noise_rad_per_sqrt_s), with targets that lie in a disc placed by r
+    = R u^0.85 (swarm.targets.placement: radial-power, radius_exponent 0.85; 0.5 would be uniform
+    over the area, 1 uniform in radius), fit the paper's stationary-search table best: mean absolute
+    difference 1.09 targets over its 25 cells (largest 2.46), against 4.86 for straight driving and
+    area-uniform targets (200 runs each), with containment within 0.54 robots of the paper in every
+    cell. Evidence: docs/model.md, section "The inferred simulation set-up", and docs/fidelity.md.
 snapshot_cell: 47  # the run shown in the snapshots: v_n = 0.125, M = 6, D = 1000
 base:
   swarm: {duration_s: 1500, distances_m: [10, 16]}

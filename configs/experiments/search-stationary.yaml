@@ -3,22 +3,24 @@
 name: search-stationary
 title: Targets found around a stationary nest (100 targets in a 14 m disc)
 report: search
-reps: 30
+reps: 200  # the paper ran 30; 200 make our side of each comparison about 2.6 times less noisy (fidelity study)
 notes:
   - >-
-    Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while driving
-    (robot.motion.heading_noise_rad_per_sqrt_s), with targets uniform in radius where they lie in a
-    disc, fit the paper's stationary-search table best: mean absolute difference 1.51 targets over its
-    25 cells, against 5.00 for straight driving and area-uniform targets (60 runs each), with
-    containment within 0.56 robots of the paper in every cell. Evidence: docs/model.md, section "The
-    inferred simulation set-up", and docs/fidelity.md.
+    Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
+    driving (robot.motion.heading_noise_rad_per_sqrt_s), with targets that lie in a disc placed by r
+    = R u^0.85 (swarm.targets.placement: radial-power, radius_exponent 0.85; 0.5 would be uniform
+    over the area, 1 uniform in radius), fit the paper's stationary-search table best: mean absolute
+    difference 1.09 targets over its 25 cells (largest 2.46), against 4.86 for straight driving and
+    area-uniform targets (200 runs each), with containment within 0.54 robots of the paper in every
+    cell. Evidence: docs/model.md, section "The inferred simulation set-up", and docs/fidelity.md.
 snapshot_cell: 3   # the run shown in the snapshots: d_c = 12
 times_s: [200, 400, 600, 800, 1000]
 base:
   swarm:
     duration_s: 1000
     distances_m: [14]
-    targets: {count: 100, area: circle, center_xy_m: [0, 0], radius_m: 14, placement: uniform-radius}  # inferred (notes)
+    targets: {count: 100, area: circle, center_xy_m: [0, 0], radius_m: 14,
+              placement: radial-power, radius_exponent: 0.85}  # inferred (notes)
   control: {multiplier_M: 10, divisor_D: 1000}
   robot: {motion: {heading_noise_rad_per_sqrt_s: 0.35}}   # inferred (notes)
 axes:

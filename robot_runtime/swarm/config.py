@@ -9,7 +9,8 @@ simulates exactly the robot a runtime config describes:
 - ``swarm``: what only a swarm has (robot count, robot-robot contact, engine, the d_r values of
   the containment statistic, duration, ``targets``). Targets are placed by ``targets.placement``:
   ``uniform-area`` (the default), ``uniform-radius`` (a disc only: r = R u, denser near the
-  centre) or ``fixed`` (the same positions in every run, from ``positions_xy_m`` or from
+  centre), ``radial-power`` (a disc only: r = R u^p with ``radius_exponent`` p; 0.5 is
+  uniform-area, 1 uniform-radius) or ``fixed`` (the same positions in every run, from ``positions_xy_m`` or from
   ``positions_file``, a YAML list of [x, y] pairs relative to the config file: a real arena).
 
 A runtime config file (``configs/sim.yaml``) loads as it is: ``backends`` is validated, then ignored, and
@@ -40,7 +41,8 @@ from robot_runtime.core.schema import build, spec
 from robot_runtime.core.yaml_io import read_yaml
 from robot_runtime.model.nest import NestPath, nest_path
 
-PLACEMENTS = ("uniform-area", "uniform-radius", "fixed")
+PLACEMENTS = ("uniform-area", "uniform-radius", "radial-power", "fixed")
+DISC_PLACEMENTS = ("uniform-radius", "radial-power")
 
 
 @dataclass(frozen=True)
@@ -52,16 +54,25 @@ class TargetsConfig:
     min_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner (m)")
     max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner (m)")
     placement: str = spec("uniform-area", choices=PLACEMENTS,
-                          doc="uniform-area, uniform-radius (disc: r = R u) or fixed positions")
+                          doc="uniform-area, uniform-radius (disc: r = R u), radial-power (disc: r = R u^p) "
+                              "or fixed positions")
+    radius_exponent: float | None = spec(None, gt=0, le=4,
+                                         doc="radial-power placement: p in r = R u^p (0.5 uniform over the "
+                                             "area, 1 uniform in radius, larger is denser near the centre)")
     positions_xy_m: tuple[tuple[float, float], ...] = spec((), doc="fixed placement: the [x, y] of every target (m)")
     positions_file: str | None = spec(None, doc="fixed placement: a YAML list of [x, y] (m), relative to "
                                                 "the config file")
 
     def validate(self) -> None:
         key = "swarm.targets"
-        if self.placement == "uniform-radius" and self.area != "circle":
-            raise ConfigError("placement 'uniform-radius' needs area 'circle' (a rectangle has no radius)",
+        if self.placement in DISC_PLACEMENTS and self.area != "circle":
+            raise ConfigError(f"placement '{self.placement}' needs area 'circle' (a rectangle has no radius)",
                               key=f"{key}.placement")
+        if self.placement == "radial-power" and self.radius_exponent is None:
+            raise ConfigError("placement 'radial-power' needs radius_exponent (0.5 is uniform over the area, "
+                              "1 uniform in radius)", key=f"{key}.radius_exponent")
+        if self.placement != "radial-power" and self.radius_exponent is not None:
+            raise ConfigError("radius_exponent needs placement 'radial-power'", key=f"{key}.placement")
         given = bool(self.positions_xy_m) or self.positions_file is not None
         if self.placement != "fixed" and given:
             raise ConfigError("positions_xy_m and positions_file need placement 'fixed'", key=f"{key}.placement")

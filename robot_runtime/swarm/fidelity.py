@@ -52,7 +52,7 @@ class Study:
     variants: tuple[Variant, ...] = spec(default_factory=tuple, doc="one choice at a time")
     grid: dict = spec(default_factory=dict, doc="dotted key -> values; every combination is a candidate")
     grid_fixed: dict = spec(default_factory=dict, doc="dotted keys set in every candidate of the grid")
-    moving_drops: tuple[str, ...] = spec(("swarm.targets.placement",),
+    moving_drops: tuple[str, ...] = spec(("swarm.targets.placement", "swarm.targets.radius_exponent"),
                                          doc="keys of a combination that do not apply to the moving-nest "
                                              "experiment (its square has no radius)")
     source: str | None = field(default=None, compare=False, init=False)

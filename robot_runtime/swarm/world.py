@@ -77,8 +77,14 @@ def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
         return np.array(t.positions_xy_m, float).reshape(-1, 2)
     if t.area == "circle":
         u = rng.random(t.count)
-        # Uniform over the disc's area (r = R sqrt(u)), or uniform in radius (r = R u: denser near the centre).
-        r = t.radius_m * (np.sqrt(u) if t.placement == "uniform-area" else u)
+        # Uniform over the disc's area (r = R sqrt(u)), uniform in radius (r = R u: denser near the centre),
+        # or the power law between and beyond them (r = R u^p: area density proportional to r^(1/p - 2)).
+        if t.placement == "uniform-area":
+            r = t.radius_m * np.sqrt(u)
+        elif t.placement == "uniform-radius":
+            r = t.radius_m * u
+        else:
+            r = t.radius_m * u ** t.radius_exponent
         a = rng.uniform(0.0, 2.0 * math.pi, t.count)
         return np.column_stack([t.center_xy_m[0] + r * np.cos(a), t.center_xy_m[1] + r * np.sin(a)])
     lo, hi = np.asarray(t.min_xy_m, float), np.asarray(t.max_xy_m, float)

@@ -5,7 +5,7 @@
 scored: [search-stationary, containment]
 fit: search-stationary
 moving: search-moving
-reps: 60            # runs 0..29 are those of `reproduce --seed 1`; 30..59 halve the noise of the fit
+reps: 200           # = search-stationary.yaml's reps: these are the runs of `reproduce search-stationary`
 moving_reps: 10     # sensitivity only: nothing is fitted to the moving-nest search
 seed: 1
 containment_limit: 0.75
@@ -14,6 +14,7 @@ containment_limit: 0.75
 # experiment files say (the paper-reproduction files carry the fitted combination).
 plain:
   swarm.targets.placement: uniform-area
+  swarm.targets.radius_exponent: null
   robot.motion.heading_noise_rad_per_sqrt_s: 0.0
   robot.motion.speed_noise_rel: 0.0
   robot.motion.max_linear_accel_m_s2: null
@@ -24,6 +25,8 @@ variants:
   - {group: baseline, label: plain, set: {}}
   - {group: placement, label: uniform-radius targets, set: {swarm.targets.placement: uniform-radius},
      skip: [search-moving]}
+  - {group: placement, label: "radial-power targets, p = 0.9",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.9}, skip: [search-moving]}
   - {group: heading noise, label: "0.1 rad/sqrt(s)", set: {robot.motion.heading_noise_rad_per_sqrt_s: 0.1}}
   - {group: heading noise, label: "0.2 rad/sqrt(s)", set: {robot.motion.heading_noise_rad_per_sqrt_s: 0.2}}
   - {group: heading noise, label: "0.3 rad/sqrt(s)", set: {robot.motion.heading_noise_rad_per_sqrt_s: 0.3}}
@@ -64,10 +67,12 @@ variants:
   - {group: pause region, label: "d_n = 0.5 m", set: {nest.pause_distance_m: 0.5},
      skip: [search-stationary, containment]}
 
-# Candidates for the best fit of the stationary-search table: uniform-radius targets (the one
-# choice that moves the table most) with heading noise and sensor noise around the values that
-# bring Unbounded up without spoiling the chemotaxis rows.
-grid_fixed: {swarm.targets.placement: uniform-radius}
+# Candidates for the best fit of the stationary-search table: the two open choices that move it
+# most, the radial law of the targets (r = R u^p; p = 1 is uniform in radius, the largest single
+# effect, 0.5 uniform over the area) and the heading noise that brings Unbounded up without
+# spoiling the chemotaxis rows. Sensor noise stays at the paper's fitted sigma = 0.06 (a measured
+# value, not an open choice; the one-at-a-time rows show what it would change).
+grid_fixed: {swarm.targets.placement: radial-power, sound_model.sigma: 0.06}
 grid:
-  robot.motion.heading_noise_rad_per_sqrt_s: [0.2, 0.25, 0.3, 0.35, 0.4, 0.5]
-  sound_model.sigma: [0.03, 0.045, 0.06]
+  robot.motion.heading_noise_rad_per_sqrt_s: [0.3, 0.35, 0.4]
+  swarm.targets.radius_exponent: [0.8, 0.85, 0.9, 0.95, 1.0]
