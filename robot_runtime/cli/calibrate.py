@@ -263,6 +263,7 @@ def record_command(args) -> int:
     from robot_runtime.app.robot import open_robot
     from robot_runtime.app.signals import StopSignals
     from robot_runtime.calibration.recorder import WalkinRecorder, WalkinSettings
+    from robot_runtime.core import provenance
 
     out = Path(args.out)
     checks.output_dir(out, "--out")  # before any device is opened
@@ -285,8 +286,6 @@ def record_command(args) -> int:
                               speed_m_s=args.speed, dt_s=cfg.control.dt_s,
                               stale_sample_s=cfg.control.stale_sample_s)
     settings.validate()
-    from robot_runtime.core import provenance
-
     commit = provenance.git_commit()
     header = {
         "date": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
