@@ -69,6 +69,13 @@ def start_cli(*args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kwargs) -
     return subprocess.Popen(_command(args), stdout=stdout, stderr=stderr, text=True, **kwargs)
 
 
+def reap(proc: subprocess.Popen) -> None:
+    """Kill and wait for a child a test started, if it is still running (a test's ``finally``)."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
 def run_python(code: str, *, timeout: float = 60, **kwargs) -> subprocess.CompletedProcess:
     """Run ``python -c CODE`` from the repository root (a fresh interpreter: what it imports is real)."""
     kwargs.setdefault("cwd", ROOT)

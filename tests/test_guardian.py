@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, run_cli, wait_until_driving
+from conftest import ROOT, reap, run_cli, wait_until_driving
 from robot_runtime.core.clock import wait_until
 from robot_runtime.core.errors import DeviceIOError
 from robot_runtime.drivers.kobuki import guardian
@@ -152,9 +152,7 @@ def test_sigkill_of_the_runtime_stops_the_wheels_within_the_dead_man_period(kobu
                 proc.kill()
             _, err = proc.communicate(timeout=30)  # stderr ends when the guardian, which shares it, has left
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            reap(proc)
         assert proc.returncode == -signal.SIGKILL
         zero = first_zero_after(emu, killed)
         assert zero is not None, f"kill {k}: the base is still commanded at {emu.command}"
@@ -275,9 +273,7 @@ def test_a_signal_to_the_guardian_stops_the_wheels_and_ends_the_run_with_status_
         out, err = proc.communicate(timeout=30)
         ended = time.monotonic()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
     assert proc.returncode == 1, err
     zero = first_zero_after(emu, killed)
     assert zero is not None and zero - killed <= DEAD_MAN_S
@@ -306,9 +302,7 @@ def test_a_clean_run_leaves_no_guardian_and_the_guardian_never_wrote(kobuki_emul
         writes_late = write_calls(watcher)
         out, err = proc.communicate(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
     assert proc.returncode == 0, err
     assert writes_late == writes_at_start, "the guardian wrote while the runtime was healthy"
     assert not alive(watcher) and guardian_pids(emu.port) == []
@@ -330,9 +324,7 @@ def test_ctrl_c_to_the_process_group_ends_the_run_not_the_guardian_first(kobuki_
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
     assert proc.returncode == 130, err
     assert guardian_lines(err) == []  # a signalled guardian would have logged its stop
     assert json.loads(out)["interrupted"] is True
@@ -355,9 +347,7 @@ def test_the_guardian_follows_the_port_across_an_unplug_and_return(kobuki_emulat
         proc.kill()
         _, err = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
     zero = first_zero_after(emu, killed)
     assert zero is not None and zero - killed <= BOUND_S  # the guardian wrote on the new port
     assert "wrote 3 stop frames" in guardian_lines(err)[-1]
@@ -375,9 +365,7 @@ def test_a_base_that_does_not_come_back_ends_the_run_with_status_1_and_says_so(k
         out, err = proc.communicate(timeout=30)
         ended = time.monotonic()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
     assert proc.returncode == 1, err
     assert 1.0 <= ended - gone < 5.0
     last = err.strip().splitlines()[-1]
@@ -492,8 +480,6 @@ def test_emulate_removes_its_link_on_every_stop_signal(tmp_path, signum):
         proc.send_signal(signum)
         assert proc.wait(timeout=10) == 0
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        reap(proc)
         proc.communicate()
     assert not os.path.lexists(link)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import wait_until_driving
+from conftest import reap, wait_until_driving
 from robot_runtime.calibration.walkin_csv import read_walkin
 from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
 
@@ -154,9 +154,7 @@ def test_second_signal_aborts_a_stuck_run_at_once(tmp_path):
             drain.start()
             ended = wait_for_exit(proc)
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            reap(proc)
             if drain.ident is None:
                 os.close(reader)
             drain.join(5.0)

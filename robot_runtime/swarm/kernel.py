@@ -103,6 +103,23 @@ def _normal(state, i):
     return math.sqrt(-2.0 * math.log(_uniform(state, i))) * math.cos(2.0 * math.pi * _uniform(state, i))
 
 
+@nb.njit(cache=CACHE, inline="always")
+def _turn_draw(state, i, turn_mean, turn_std):
+    """One random turn's angle from stream ``i``, wrapped to the shorter way round."""
+    return wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _rotation(rot_left, i, due, state, turn_mean, turn_std, turn_rate, dt):
+    """Rotate turns: (rotating, this step's turn rate); a due turn starts only when none is under way."""
+    if rot_left[i] == 0.0:
+        if not due:
+            return False, 0.0
+        rot_left[i] = _turn_draw(state, i, turn_mean, turn_std)
+    rate, rot_left[i] = rotation_step(rot_left[i], turn_rate, dt)
+    return True, rate
+
+
 @nb.njit(cache=CACHE)
 def _geometric(state, i, p):
     """Trials up to and including the first success, success probability ``p`` per trial."""
@@ -276,15 +293,12 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
                 if realism:
                     speed_cmd, rate_cmd = fp[SPEED], 0.0
                     if rotate:
-                        rotating = rot_left[i] != 0.0
-                        if not rotating and (scheduled or contact[i]):
-                            rot_left[i] = wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
-                            rotating = True
+                        rotating, rate = _rotation(rot_left, i, scheduled or contact[i], state, turn_mean,
+                                                   turn_std, turn_rate, dt)
                         if rotating:
-                            rate_cmd, rot_left[i] = rotation_step(rot_left[i], turn_rate, dt)
-                            speed_cmd = 0.0
+                            rate_cmd, speed_cmd = rate, 0.0
                     elif scheduled or contact[i]:
-                        rate_cmd = wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std)) / dt
+                        rate_cmd = _turn_draw(state, i, turn_mean, turn_std) / dt
                         speed_cmd = 0.0
                     z_h = _normal(mstate, i) if heading_noise > 0.0 else 0.0
                     z_v = _normal(mstate, i) if speed_noise > 0.0 else 0.0
@@ -297,19 +311,16 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
                     else:
                         x[i], y[i], h[i] = arc(x[i], y[i], h[i], v, w, dt)
                 elif rotate:
-                    rotating = rot_left[i] != 0.0
-                    if not rotating and (scheduled or contact[i]):
-                        rot_left[i] = wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
-                        rotating = True
+                    rotating, rate = _rotation(rot_left, i, scheduled or contact[i], state, turn_mean, turn_std,
+                                               turn_rate, dt)
                     if rotating:
-                        rate, rot_left[i] = rotation_step(rot_left[i], turn_rate, dt)
                         h[i] = turn(h[i], rate * dt)
                         c[i] = math.cos(h[i])
                         s[i] = math.sin(h[i])
                     else:
                         x[i], y[i] = drive_straight(x[i], y[i], c[i], s[i], step_len)
                 elif scheduled or contact[i]:
-                    h[i] = turn(h[i], wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std)))
+                    h[i] = turn(h[i], _turn_draw(state, i, turn_mean, turn_std))
                     c[i] = math.cos(h[i])
                     s[i] = math.sin(h[i])
                 else:
