@@ -6,8 +6,15 @@ combinations and the moving-nest sensitivity. This script runs every sweep with 
 kernel and writes ``fidelity.json`` (every table and score), ``fidelity.md`` (the tables) and
 ``fidelity-*.png`` into ``--out``. On a 2-core machine the whole study takes about 25 minutes.
 
+``--joint`` runs the joint study instead: every candidate set-up of the study file's ``joint``
+list scored against the containment, stationary-search and moving-search tables at once. Each
+candidate's result is written to ``OUT/joint/LABEL.json`` as soon as it completes, and a re-run
+skips candidates whose file is there (same keys, runs and seed), so an interrupted study resumes.
+``--mechanism`` records moving-nest runs of the current and the best candidate and draws how the
+robots keep or lose the nest.
+
 Run from the repository root: ``python scripts/fidelity_study.py [--out results/fidelity]
-[--reps N] [--moving-reps N] [--skip-moving] [--skip-grid]``.
+[--reps N] [--moving-reps N] [--skip-moving] [--skip-grid] [--joint [--mechanism]]``.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robot_runtime.swarm import distributed, experiments, fidelity  # noqa: E402
+from robot_runtime.swarm import distributed, engine, experiments, fidelity  # noqa: E402
 
 
 def run(exp, reps: int, seed: int) -> dict:
@@ -255,8 +262,16 @@ def main() -> int:
     ap.add_argument("--skip-grid", action="store_true")
     ap.add_argument("--from-json", default=None, metavar="FILE",
                     help="rewrite the tables and figures from a fidelity.json instead of running")
+    ap.add_argument("--joint", action="store_true", help="run the joint study (every table at once) instead")
+    ap.add_argument("--only", action="append", default=None, metavar="LABEL",
+                    help="with --joint: run only this candidate (repeatable); the tables show every finished one")
+    ap.add_argument("--mechanism", action="store_true",
+                    help="with --joint: record moving-nest runs of the first and the best candidate and draw them")
+    ap.add_argument("--mechanism-reps", type=int, default=10, help="recorded runs per v_n and set-up")
     args = ap.parse_args()
     study = fidelity.load_study(args.study)
+    if args.joint:
+        return joint_main(study, args)
     reps = args.reps or study.reps
     moving_reps = args.moving_reps or study.moving_reps
     names = [*study.scored, *([study.moving] if study.moving else [])]
@@ -350,6 +365,242 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
                                                    "one_at_a_time": rows, "grid": grid, "best": chosen,
                                                    "moving": moving}, indent=1))
     print(f"wrote {out / 'fidelity.md'}, {out / 'fidelity.json'} and {len(figures)} figures")
+
+
+# ---------------------------------------------------------------------------------------------
+# The joint study: whole set-ups, every table at once.
+
+
+def joint_candidate(study, exps: dict, cand, reps: int) -> dict:
+    """One candidate's summaries and scores on every joint table, and its verdict on the limits."""
+    out = {}
+    for name in study.joint_scored:
+        v = fidelity.for_moving(study, cand) if name == study.moving else cand
+        summary = run(fidelity.variant_experiment(exps[name], study.plain, v), reps, study.seed)
+        out[name] = {"summary": summary, "score": fidelity.score(summary, exps[name].paper)}
+    verdict = fidelity.verdict({n: r["score"] for n, r in out.items()}, study.limits)
+    return {"label": cand.label, "group": cand.group, "set": cand.set, "reps": reps, "seed": study.seed,
+            "results": out, "verdict": verdict}
+
+
+def _same_run(done: dict, cand, reps: int, seed: int) -> bool:
+    return done.get("set") == cand.set and done.get("reps") == reps and done.get("seed") == seed
+
+
+def joint_main(study, args) -> int:
+    reps = args.reps or study.joint_reps
+    names = list(dict.fromkeys([*study.joint_scored, study.moving] if study.moving else study.joint_scored))
+    exps = {n: experiments.load_experiment(n) for n in names}
+    out = Path(args.out)
+    folder = out / "joint"
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    wanted = [c for c in study.joint if args.only is None or c.label in args.only]
+    if args.only and len(wanted) != len(set(args.only)):
+        known = [c.label for c in study.joint]
+        print(f"error: --only names a candidate the study does not list (it has {known})", file=sys.stderr)
+        return 2
+    done: dict = {}
+    for cand in study.joint:
+        path = folder / f"{fidelity.slug(cand.label)}.json"
+        if path.exists():
+            old = json.loads(path.read_text())
+            if _same_run(old, cand, reps, study.seed):
+                done[cand.label] = old
+                continue
+            if cand in wanted:
+                # Never replace an earlier result silently: it was made with other keys, runs or seed.
+                print(f"error: {path} holds {cand.label!r} with other keys, runs or seed; use another --out",
+                      file=sys.stderr)
+                return 2
+        if cand not in wanted:
+            continue
+        result = joint_candidate(study, exps, cand, reps)
+        path.write_text(json.dumps(result, indent=1))
+        done[cand.label] = result
+        scores = ", ".join(f"{n}: {r['score']['mean_abs']:.2f} / {r['score']['max_abs']:.2f}"
+                           for n, r in result["results"].items())
+        print(f"[{time.perf_counter() - t0:6.0f} s] {cand.label}: {scores}; worst/limit "
+              f"{result['verdict']['worst']:.2f}", flush=True)
+    ordered = {c.label: done[c.label] for c in study.joint if c.label in done}
+    chosen = fidelity.best_joint({label: r["verdict"] for label, r in ordered.items()})
+    mech = None
+    if args.mechanism and chosen is not None:
+        first = study.joint[0]
+        setups = {first.label: first} | {chosen: next(c for c in study.joint if c.label == chosen)}
+        mech = mechanism_runs(study, exps[study.moving], setups, args.mechanism_reps)
+        (out / "joint-mechanism.json").write_text(json.dumps(mech, indent=1))
+    elif (out / "joint-mechanism.json").exists():
+        mech = json.loads((out / "joint-mechanism.json").read_text())
+    write_joint(study, exps, out, reps, ordered, chosen, mech)
+    print(f"best worst case: {chosen}")
+    print(f"finished in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def mechanism_runs(study, exp, setups: dict, reps: int) -> dict:
+    """Recorded moving-nest runs (one frame per second) of each set-up, per v_n cell, summarised."""
+    out: dict = {}
+    for label, cand in setups.items():
+        e = fidelity.variant_experiment(exp, study.plain, fidelity.for_moving(study, cand))
+        per_case = {}
+        for cell in experiments.cells(e):
+            if not cell.config.nest_moving:
+                continue
+            within, final, lost_at = [], [], []
+            for rep in range(reps):
+                rec = engine.record_run(cell.config, study.seed, cell.index, rep, every_n_steps=40)
+                m = fidelity.mechanism(rec.times_s, rec.robots_xy, rec.nest_xy, cell.config.work_area_radius_m)
+                within.append(m["within"])
+                final += m["final_distance"].tolist()
+                lost_at += m["lost_at_s"].tolist()
+            per_case[str(cell.labels[0])] = {"t_s": rec.times_s[::10].tolist(),
+                                             "within": np.mean(within, axis=0)[::10].round(3).tolist(),
+                                             "final_distance_m": np.round(final, 2).tolist(),
+                                             "lost_at_s": lost_at, "runs": reps, "robots": cell.config.swarm.robots}
+        out[label] = per_case
+    return {"seed": study.seed, "reps": reps, "d_c_m": float(exp.base["control"]["work_area_radius_m"]),
+            "setups": out}
+
+
+def joint_table(study, done: dict) -> list[str]:
+    heads = " | ".join(f"{n}: mean / largest" for n in study.joint_scored)
+    lines = [f"| group | candidate | {heads} | worst / limit | meets |",
+             "|---|---|" + "---|" * (len(study.joint_scored) + 2)]
+    for label, r in done.items():
+        cells = []
+        for n in study.joint_scored:
+            sc = r["results"][n]["score"]
+            digits = 3 if n == "containment" else 2
+            cells.append(f"{_fmt(sc['mean_abs'], digits)} / {_fmt(sc['max_abs'])}")
+        v = r["verdict"]
+        lines.append(f"| {r['group']} | {label} | " + " | ".join(cells) + f" | {v['worst']:.2f} | "
+                     f"{'yes' if v['meets'] else 'no: ' + ', '.join(n for n, x in v['ratio'].items() if x > 1)} |")
+    return lines
+
+
+def limits_line(study) -> str:
+    parts = [f"{n}: " + ", ".join(f"{k} {v:g}" for k, v in lim.items()) for n, lim in study.limits.items()]
+    return "Limits (largest and mean |ours - paper| per table): " + "; ".join(parts) + "."
+
+
+def plot_joint(study, done: dict, path: Path, reps: int) -> Path:
+    plt = _pyplot()
+    labels = list(done)
+    tables = list(study.limits)
+    fig, ax = plt.subplots(figsize=(9, 0.42 * len(labels) * len(tables) / 2 + 1.8))
+    y = np.arange(len(labels))
+    h = 0.8 / len(tables)
+    for k, n in enumerate(tables):
+        ax.barh(y + (k - (len(tables) - 1) / 2) * h, [done[lab]["verdict"]["ratio"][n] for lab in labels], h,
+                label=n)
+    ax.axvline(1.0, color="k", ls="--", lw=1, label="on the limit")
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("largest (or mean) |ours - paper| divided by its limit (below 1: within)")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(f"Joint study: each candidate on all three tables ({reps} runs per cell, seed {study.seed})",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_mechanism_within(mech: dict, path: Path) -> Path:
+    plt = _pyplot()
+    setups = list(mech["setups"])
+    cases = list(mech["setups"][setups[0]])
+    fig, axes = plt.subplots(1, len(cases), figsize=(3.2 * len(cases), 3.6), sharey=True)
+    for ax, case in zip(np.atleast_1d(axes), cases):
+        for label, ls in zip(setups, ["-", "--"]):
+            c = mech["setups"][label][case]
+            ax.plot(np.array(c["t_s"]), c["within"], ls, label=label)
+        ax.set_title(case, fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.set_ylim(0, None)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel(f"robots within d_c = {mech['d_c_m']:g} m of the nest")
+    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8)
+    fig.suptitle(f"Robots that keep up with the sweeping nest (mean of {mech['reps']} recorded runs, "
+                 f"seed {mech['seed']}, 10 robots)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_mechanism_lost(mech: dict, path: Path) -> Path:
+    plt = _pyplot()
+    setups = list(mech["setups"])
+    cases = list(mech["setups"][setups[0]])
+    fig, axes = plt.subplots(2, len(cases), figsize=(3.2 * len(cases), 6.2), sharey="row")
+    axes = np.atleast_2d(axes)
+    t_max = max(max(c["t_s"]) for s in mech["setups"].values() for c in s.values())
+    for j, case in enumerate(cases):
+        for label, color in zip(setups, ["tab:blue", "tab:orange"]):
+            c = mech["setups"][label][case]
+            per_run = 1.0 / c["runs"]
+            lost = np.array(c["lost_at_s"])
+            axes[0, j].hist(lost, bins=np.linspace(0, t_max, 11), weights=np.full(lost.size, per_run),
+                            histtype="step", lw=1.5, color=color, label=f"{label}: {lost.size * per_run:.1f} per run")
+            d = np.sort(c["final_distance_m"])
+            axes[1, j].plot(d, np.arange(1, d.size + 1) / d.size, color=color, label=label)
+        axes[0, j].set_title(case, fontsize=9)
+        axes[0, j].set_xlabel("last time within d_c + 4 m (s)")
+        axes[0, j].legend(fontsize=7)
+        axes[1, j].axvline(mech["d_c_m"] + 4, color="k", ls=":", lw=1)
+        axes[1, j].set_xscale("log")
+        axes[1, j].set_xlabel("distance from the nest at the end (m)")
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("lost robots per run")
+    axes[1, 0].set_ylabel("fraction of robots (cumulative)")
+    axes[1, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"When robots lose the sweeping nest for good (top) and how far they end up (bottom; dotted: "
+                 f"d_c + 4 m); {mech['reps']} recorded runs per panel and set-up", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_joint(study, exps, out: Path, reps: int, done: dict, chosen, mech) -> None:
+    md = [f"# Joint fidelity study ({reps} runs per cell, seed {study.seed})", "", limits_line(study), "",
+          *joint_table(study, done), ""]
+    figures = [plot_joint(study, done, out / "fidelity-joint.png", reps)] if done else []
+    if chosen is not None:
+        first = next(iter(done))
+        md += [f"Best worst case: {chosen} ({done[chosen]['verdict']['worst']:.2f} of its limit).", ""]
+        for label in dict.fromkeys([first, chosen]):
+            for n in study.joint_scored:
+                s = done[label]["results"][n]["summary"]
+                table = containment_table(s, exps[n].paper) if n == "containment" else search_table(s, exps[n].paper)
+                md += [f"## {n}, {label} (" + ("difference from the paper" if n == "containment"
+                                               else "ours / paper / difference") + ")", "", *table, ""]
+    if mech:
+        figures += [plot_mechanism_within(mech, out / "fidelity-mechanism-within.png"),
+                    plot_mechanism_lost(mech, out / "fidelity-mechanism-lost.png")]
+        md += ["## How the robots lose the sweeping nest", "", "| set-up | case | robots within d_c, mean over "
+               "the run | lost robots per run (further than d_c + 4 m at the end) | median last time near (s) |",
+               "|---|---|---|---|---|"]
+        for label, per_case in mech["setups"].items():
+            for case, c in per_case.items():
+                lost = np.array(c["lost_at_s"])
+                med = f"{np.median(lost):.0f}" if lost.size else ""
+                md.append(f"| {label} | {case} | {np.mean(c['within']):.2f} | {lost.size / c['runs']:.2f} | {med} |")
+        md.append("")
+    md += [f"![{p.stem}]({p.name})" for p in figures]
+    (out / "joint.md").write_text("\n".join(md) + "\n")
+    (out / "joint.json").write_text(json.dumps({"reps": reps, "seed": study.seed, "limits": study.limits,
+                                                "candidates": {k: {kk: v[kk] for kk in ("group", "set", "verdict")}
+                                                               | {"scores": {n: r["score"] for n, r in
+                                                                             v["results"].items()}}
+                                                               for k, v in done.items()},
+                                                "best": chosen}, indent=1))
+    print(f"wrote {out / 'joint.md'}, {out / 'joint.json'} and {len(figures)} figures")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -180,3 +181,96 @@ def test_the_study_script_runs_a_small_study_and_redraws_it_from_its_json(tmp_pa
     res = _script("--study", study, "--from-json", out / "fidelity.json", "--out", redraw)
     assert res.returncode == 0, res.stderr
     assert (redraw / "fidelity.md").read_text() == md
+
+
+def test_a_verdict_is_the_worst_ratio_of_a_score_to_its_limit():
+    limits = {"containment": {"max": 0.75}, "search-moving": {"max": 5.0, "mean": 2.5}}
+    inside = {"containment": {"mean_abs": 0.2, "max_abs": 0.6}, "search-moving": {"mean_abs": 2.0, "max_abs": 4.0}}
+    v = fidelity.verdict(inside, limits)
+    assert v["meets"] and v["ratio"] == pytest.approx({"containment": 0.8, "search-moving": 0.8})
+    # The moving table's mean over its limit fails it even with every cell within 5 targets.
+    wide = {**inside, "search-moving": {"mean_abs": 3.0, "max_abs": 4.0}}
+    v = fidelity.verdict(wide, limits)
+    assert not v["meets"] and v["worst"] == pytest.approx(1.2) and v["ratio"]["containment"] == pytest.approx(0.8)
+    assert fidelity.verdict({"containment": inside["containment"]}, limits)["worst"] == math.inf  # a table not run
+    assert fidelity.best_joint({"a": {"worst": 1.3}, "b": {"worst": 0.9}, "c": {"worst": 1.0}}) == "b"
+    assert fidelity.best_joint({}) is None
+
+
+def test_limits_must_name_a_joint_table_and_give_positive_numbers(tmp_path):
+    path = tmp_path / "study.yaml"
+    for bad, message in (("limits: {heatmap: {max: 1}}", "not one of joint_scored"),
+                         ("limits: {containment: {largest: 1}}", "positive numbers"),
+                         ("limits: {containment: {max: 0}}", "positive numbers"),
+                         ("joint: [{group: a, label: x}, {group: b, label: x}]", "distinct labels")):
+        path.write_text(bad + "\n")
+        with pytest.raises(ConfigError, match=message):
+            fidelity.load_study(path)
+
+
+def test_slugs_are_file_names():
+    assert fidelity.slug("sigma = 0.03, lanes 18 m") == "sigma-0-03-lanes-18-m"
+    assert fidelity.slug("?!") == "candidate"
+
+
+def test_mechanism_counts_robots_near_the_nest_and_when_the_lost_ones_left():
+    t = np.arange(5.0) * 100
+    nest = np.column_stack([np.arange(5.0) * 10, np.zeros(5)])  # the nest drives along x, 10 m per frame
+    # Robot 0 rides with the nest; robot 1 stays at the origin (lost once the nest is more than 16 m on);
+    # robot 2 is 14 m away throughout (beyond d_c = 12, not lost).
+    robots = np.stack([nest + [1.0, 0.0], np.zeros((5, 2)), nest + [0.0, 14.0]], axis=1)
+    m = fidelity.mechanism(t, robots, nest, 12.0)
+    assert m["within"].tolist() == [2, 2, 1, 1, 1]
+    assert m["final_distance"] == pytest.approx([1.0, 40.0, 14.0])
+    assert m["lost_at_s"].tolist() == [100.0]  # robot 1 was last within 16 m at t = 100 s (10 m away)
+
+
+def test_the_shipped_joint_candidates_are_valid_set_ups_of_every_table():
+    study = fidelity.load_study()
+    assert set(study.limits) == set(study.joint_scored) == {"containment", "search-stationary", "search-moving"}
+    assert study.limits["search-moving"] == {"max": 5.0, "mean": 2.5}
+    assert study.limits["search-stationary"] == {"max": 3.0} and study.limits["containment"] == {"max": 0.75}
+    assert study.joint
+    for cand in study.joint:
+        for n in study.joint_scored:
+            v = fidelity.for_moving(study, cand) if n == study.moving else cand
+            assert experiments.cells(fidelity.variant_experiment(experiments.load_experiment(n), study.plain, v))
+
+
+JOINT_STUDY = """\
+scored: [search-stationary, containment]
+joint_scored: [containment, search-stationary]
+joint_reps: 2
+seed: 3
+plain: {robot.motion.heading_noise_rad_per_sqrt_s: 0.0}
+limits: {containment: {max: 0.75}, search-stationary: {max: 3.0}}
+joint:
+  - {group: current, label: straight, set: {}}
+  - {group: sensor noise, label: quiet, set: {sound_model.sigma: 0.0}}
+"""
+
+
+def test_the_joint_study_writes_each_candidate_and_resumes_without_rerunning(tmp_path):
+    study = tmp_path / "study.yaml"
+    study.write_text(JOINT_STUDY)
+    out = tmp_path / "out"
+    res = _script("--study", study, "--out", out, "--joint", "--only", "quiet")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (out / "joint").iterdir()) == ["quiet.json"]
+    quiet = (out / "joint" / "quiet.json").read_text()
+    res = _script("--study", study, "--out", out, "--joint")
+    assert res.returncode == 0, res.stderr
+    assert "quiet:" not in res.stdout and "straight:" in res.stdout  # the finished one is skipped
+    assert (out / "joint" / "quiet.json").read_text() == quiet
+    data = json.loads((out / "joint.json").read_text())
+    assert list(data["candidates"]) == ["straight", "quiet"] and data["best"] in data["candidates"]
+    worst = {k: v["verdict"]["worst"] for k, v in data["candidates"].items()}
+    assert data["best"] == min(worst, key=worst.get)
+    md = (out / "joint.md").read_text()
+    assert "| sensor noise | quiet |" in md and "## containment, straight" in md
+    assert (out / "fidelity-joint.png").stat().st_size > 0
+    # The same label with other keys is an error, not a silent replacement.
+    study.write_text(JOINT_STUDY.replace("sigma: 0.0", "sigma: 0.01"))
+    res = _script("--study", study, "--out", out, "--joint")
+    assert res.returncode == 2 and "other keys" in res.stderr and "Traceback" not in res.stderr
+    assert (out / "joint" / "quiet.json").read_text() == quiet

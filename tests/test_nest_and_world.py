@@ -42,6 +42,30 @@ def test_sweep_is_vertical_then_horizontal_from_lower_left():
     assert path.length_m >= 2000
 
 
+def test_sweep_passes_stop_the_nest_where_the_last_pass_ends():
+    endless = NestPath.sweep((0, 0), (100, 100), 12.0, 2000)
+    one = NestPath.sweep((0, 0), (100, 100), 12.0, 2000, passes=1)
+    two = NestPath.sweep((0, 0), (100, 100), 12.0, 10.0, passes=2)
+    # One pass: the four vertical lanes (72 m each) and the three 24 m steps between them, ending bottom right.
+    assert one.length_m == 4 * 72 + 3 * 24 and tuple(one.waypoints[-1]) == (84, 12)
+    assert np.array_equal(one.waypoints, endless.waypoints[: len(one.waypoints)])
+    # Two passes however short the run (min length 10 m): vertical, then horizontal back up to the top right.
+    assert two.length_m == 2 * one.length_m and tuple(two.waypoints[-1]) == (84, 84)
+    assert [float(v) for v in one.position(one.length_m + 500.0)[:2]] == [84.0, 12.0]  # it stays put
+
+
+def test_sweep_passes_is_a_validated_nest_key():
+    base = {"swarm": {"duration_s": 10000}, "control": {"work_area_radius_m": 12},
+            "nest": {"motion": "sweep", "speed_fraction": 0.1}}
+    from robot_runtime.core.errors import ConfigError
+    from robot_runtime.swarm.config import load_config
+    assert load_config(base).nest_path().length_m == 720  # default: sweeps again until the run ends
+    assert load_config({**base, "nest": {**base["nest"], "sweep_passes": 1}}).nest_path().length_m == 360
+    for bad in (0, 1.5, True):
+        with pytest.raises(ConfigError, match="nest.sweep_passes"):
+            load_config({**base, "nest": {**base["nest"], "sweep_passes": bad}})
+
+
 def test_path_position_and_heading():
     line = NestPath.line((1.0, 2.0), math.pi / 2, 100.0)
     x, y, h = line.position(np.array([0.0, 50.0, 150.0]))

@@ -99,6 +99,9 @@ class NestConfig:
     sweep_max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="upper-right corner of the swept area")
     sweep_lane_spacing_m: float | None = spec(None, gt=0, doc="distance between sweep lanes (m); empty: 2 d_c")
     sweep_inset_m: float | None = spec(None, ge=0, doc="sweep inset from the area's border (m); empty: d_c")
+    sweep_passes: int | None = spec(None, ge=1, doc="lawn-mower passes after which the nest stops where the "
+                                                    "last one ends (1: vertical lanes only, 2: then horizontal); "
+                                                    "empty: sweep again until the run ends")
     pause_distance_m: float = spec(0.1, ge=0, doc="d_n: pause while anything is this close to the front")
     radius_m: float = spec(0.176, gt=0, doc="nest body radius (m)")
     volume: float = spec(1.0, ge=0, le=1, doc="speaker volume (0..1)")

@@ -82,10 +82,13 @@ class NestPath:
 
     @classmethod
     def sweep(cls, area_min: tuple[float, float], area_max: tuple[float, float], work_area_radius_m: float,
-              min_length_m: float, lane_spacing_m: float | None = None, inset_m: float | None = None) -> NestPath:
+              min_length_m: float, lane_spacing_m: float | None = None, inset_m: float | None = None,
+              passes: int | None = None) -> NestPath:
         """Alternating vertical and horizontal lawn-mower passes until ``min_length_m`` is covered.
 
         Lanes ``lane_spacing_m`` apart (default 2 d_c), inset ``inset_m`` from the border (default d_c).
+        With ``passes`` the path is exactly that many passes (1: the vertical one, 2: vertical then
+        horizontal, ...), however long the run: the nest then stops where the last pass ends.
         """
         inset = work_area_radius_m if inset_m is None else inset_m
         lo = np.asarray(area_min, float) + inset
@@ -99,6 +102,7 @@ class NestPath:
         points = [start]
         vertical = True
         length = 0.0
+        done = 0
         while True:
             pass_points = _boustrophedon(points[-1], lo, hi, spacing, vertical)
             before = len(points)
@@ -107,7 +111,9 @@ class NestPath:
                     length += math.dist(p, points[-1])
                     points.append(p)
             vertical = not vertical
-            if length >= min_length_m or len(points) == before:
+            done += 1
+            enough = length >= min_length_m if passes is None else done >= passes
+            if enough or len(points) == before:
                 break
         return cls(np.array(points))
 
@@ -134,7 +140,8 @@ def nest_path(nest, work_area_radius_m: float, robot_speed_m_s: float, duration_
 
     A nest that does not move (``stationary``, or speed fraction 0) stays at ``start_xy_m``. A sweep
     is long enough for ``duration_s`` at the nest's speed (v_n * v_r); its lanes are ``2 d_c``
-    apart and inset ``d_c`` unless ``sweep_lane_spacing_m`` / ``sweep_inset_m`` say otherwise.
+    apart and inset ``d_c`` unless ``sweep_lane_spacing_m`` / ``sweep_inset_m`` say otherwise; it
+    repeats until the run ends unless ``sweep_passes`` stops it after that many passes.
     """
     if nest.motion == "stationary" or nest.speed_fraction == 0:
         return NestPath.stationary(nest.start_xy_m)
@@ -142,7 +149,7 @@ def nest_path(nest, work_area_radius_m: float, robot_speed_m_s: float, duration_
         return NestPath.line(nest.start_xy_m, math.radians(nest.heading_deg), nest.line_length_m)
     length = nest.speed_fraction * robot_speed_m_s * (duration_s or 0.0) + 1.0
     return NestPath.sweep(nest.sweep_min_xy_m, nest.sweep_max_xy_m, work_area_radius_m, length,
-                          nest.sweep_lane_spacing_m, nest.sweep_inset_m)
+                          nest.sweep_lane_spacing_m, nest.sweep_inset_m, nest.sweep_passes)
 
 
 def in_front(nest_x, nest_y, cos_heading, sin_heading, x, y, nest_radius_m, other_radius_m, pause_distance_m):

@@ -5,10 +5,14 @@ experiments to score against the paper, a ``plain`` mapping of dotted keys that 
 open choice to its physically plain value (area-uniform targets, no motion noise), variants that
 change one choice at a time on top of it, a ``grid`` of combinations searched for the best fit
 of the stationary-search table, and the moving-nest experiment whose sensitivity is reported
-without fitting. ``variant_experiment`` makes an experiment with a variant's keys set in its
-base; ``score`` is the mean and largest absolute difference of a summary from the paper's table;
-``best`` picks the combination. Running the sweeps and writing tables and figures is the
-caller's (``scripts/fidelity_study.py``).
+without fitting. The joint study (``joint``) scores whole set-ups against every table at once
+(``joint_scored``, ``limits``): ``verdict`` says which limits a candidate meets and its worst case
+(the largest difference over its limit, per table), ``best_joint`` keeps the candidate with the
+best worst case, and ``mechanism`` summarises recorded moving-nest runs (robots within d_c of the
+nest against time, distances of the robots that lost it). ``variant_experiment`` makes an
+experiment with a variant's keys set in its base; ``score`` is the mean and largest absolute
+difference of a summary from the paper's table; ``best`` picks the combination. Running the
+sweeps and writing tables and figures is the caller's (``scripts/fidelity_study.py``).
 """
 
 from __future__ import annotations
@@ -55,6 +59,12 @@ class Study:
     moving_drops: tuple[str, ...] = spec(("swarm.targets.placement", "swarm.targets.radius_exponent"),
                                          doc="keys of a combination that do not apply to the moving-nest "
                                              "experiment (its square has no radius)")
+    joint_scored: tuple[str, ...] = spec(("containment", "search-stationary", "search-moving"),
+                                         doc="experiments every joint candidate is scored against")
+    joint_reps: int = spec(30, ge=2, doc="repetitions per configuration of the joint study")
+    limits: dict = spec(default_factory=dict, doc="experiment -> {max: largest |diff|, mean: mean |diff|}, "
+                                                  "the limits a set-up must meet in that table")
+    joint: tuple[Variant, ...] = spec(default_factory=tuple, doc="whole set-ups scored on every table")
     source: str | None = field(default=None, compare=False, init=False)
 
     def validate(self) -> None:
@@ -63,6 +73,15 @@ class Study:
         for key, values in self.grid.items():
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"grid {key!r} needs a non-empty list of values")
+        for name, lim in self.limits.items():
+            if name not in self.joint_scored:
+                raise ConfigError(f"limits {name!r} is not one of joint_scored {list(self.joint_scored)}")
+            if not isinstance(lim, dict) or not lim or set(lim) - {"max", "mean"} or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in lim.values()):
+                raise ConfigError(f"limits {name!r} needs positive numbers under max and/or mean, got {lim!r}")
+        labels = [v.label for v in self.joint]
+        if len(set(labels)) != len(labels):
+            raise ConfigError("joint candidates need distinct labels")
 
 
 def load_study(path: str | Path = STUDY_FILE) -> Study:
@@ -140,3 +159,49 @@ def best(scores: dict[str, dict[str, dict]], fit: str, containment: str, limit: 
 def final_counts(summary: dict) -> dict[str, float]:
     """A search summary's targets found by the last time, per case (the moving-nest sensitivity)."""
     return {str(case): float(row[-1]) for case, row in zip(summary["case"], summary["mean"])}
+
+
+def verdict(scores: dict[str, dict], limits: dict[str, dict]) -> dict:
+    """Which limits a candidate's scores meet, and how close it comes.
+
+    ``ratio[table]`` is the largest of (score / limit) over that table's limits (1 is on the
+    limit); ``worst`` the largest ratio over all tables, ``meets`` whether every one is at most 1.
+    A table without scores counts as missed (ratio infinite).
+    """
+    ratio = {}
+    for name, lim in limits.items():
+        s = scores.get(name) or {}
+        parts = [(s.get(f"{k}_abs") if s.get(f"{k}_abs") is not None else np.inf) / v for k, v in lim.items()]
+        ratio[name] = float(max(parts))
+    worst = max(ratio.values()) if ratio else np.inf
+    return {"ratio": ratio, "worst": float(worst), "meets": bool(worst <= 1.0)}
+
+
+def best_joint(verdicts: dict[str, dict]) -> str | None:
+    """The candidate with the best (smallest) worst case over the tables; None without candidates."""
+    return min(verdicts, key=lambda label: verdicts[label]["worst"]) if verdicts else None
+
+
+def slug(label: str) -> str:
+    """A file name for a candidate's label (letters, digits and dashes)."""
+    out = "".join(c if c.isalnum() else "-" for c in label.lower())
+    return "-".join(part for part in out.split("-") if part) or "candidate"
+
+
+def mechanism(times_s: np.ndarray, robots_xy: np.ndarray, nest_xy: np.ndarray, work_area_radius_m: float,
+              lost_margin_m: float = 4.0) -> dict:
+    """How a recorded run keeps or loses the nest.
+
+    ``robots_xy`` (F, N, 2) and ``nest_xy`` (F, 2) are frames at ``times_s``. Returns the number of
+    robots within d_c of the nest per frame (``within``), the robots' distances from the nest in
+    the last frame (``final_distance``) and, per robot that ends further than d_c + ``lost_margin_m``
+    (lost), the last time it was within that distance (``lost_at_s``; 0 if never).
+    """
+    d = np.hypot(*(np.asarray(robots_xy, float) - np.asarray(nest_xy, float)[:, None, :]).transpose(2, 0, 1))
+    far = d > work_area_radius_m + lost_margin_m
+    lost = np.flatnonzero(far[-1])
+    last_near = []
+    for i in lost:
+        near = np.flatnonzero(~far[:, i])
+        last_near.append(float(times_s[near[-1]]) if near.size else 0.0)
+    return {"within": (d < work_area_radius_m).sum(axis=1), "final_distance": d[-1], "lost_at_s": np.array(last_near)}

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from robot_runtime.core.errors import RobotRuntimeError
-from robot_runtime.swarm import figures, world
+from robot_runtime.swarm import claims, figures, world
 from robot_runtime.swarm.figures import label
 
 
@@ -68,7 +68,15 @@ def heatmap_markdown(summary: dict) -> list[str]:
                          for j in range(len(summary[col_name]))]
                 lines.append(f"| {label(m)} | " + " | ".join(cells) + " |")
             lines.append("")
-    return lines
+    return lines + heatmap_claims_markdown(summary)
+
+
+def heatmap_claims_markdown(summary: dict) -> list[str]:
+    """The paper's qualitative claims about the heat maps, checked (``claims``) and kept in the JSON."""
+    dr, d = min(summary["dr"]), max(summary[summary["order"][3]])
+    found = claims.check(summary, dr)
+    summary["claims"] = {"d_r_m": dr, "D": d, "checks": found}
+    return ["## The paper's claims", "", *claims.markdown(found, dr, d), ""]
 
 
 def generic_markdown(summary: dict) -> list[str]:

@@ -76,3 +76,44 @@ grid_fixed: {swarm.targets.placement: radial-power, sound_model.sigma: 0.06}
 grid:
   robot.motion.heading_noise_rad_per_sqrt_s: [0.3, 0.35, 0.4]
   swarm.targets.radius_exponent: [0.8, 0.85, 0.9, 0.95, 1.0]
+
+# The joint study (scripts/fidelity_study.py --joint): whole set-ups, each scored against all
+# three of the paper's tables at once, with the limits a set-up must meet in each (largest
+# |ours - paper| per cell, and the mean over the moving-nest table). Candidates are set on top of
+# `plain`; the first is the set-up the reproduction files used before this study (fitted to the
+# stationary-search table alone). Each candidate is written to OUT/joint/ as it completes.
+joint_scored: [containment, search-stationary, search-moving]
+joint_reps: 20
+limits:
+  containment: {max: 0.75}
+  search-stationary: {max: 3.0}
+  search-moving: {max: 5.0, mean: 2.5}
+joint:
+  - {group: stationary fit, label: "heading 0.35, p = 0.85, sigma 0.06",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35}}
+  # One choice at a time on top of it: the sensor noise behind a block mean (sigma is the
+  # per-sample noise; k samples per control step would act as sigma / sqrt(k)), the sweep's lane
+  # spacing, what the nest does at the end of its first pass, and the heading noise.
+  - {group: sensor noise, label: "stationary fit, sigma 0.03",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.03}}
+  - {group: sensor noise, label: "stationary fit, sigma 0.02",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.02}}
+  - {group: sweep geometry, label: "stationary fit, lanes 18 m apart",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, nest.sweep_lane_spacing_m: 18.0}}
+  - {group: end of sweep, label: "stationary fit, nest stops after one pass",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, nest.sweep_passes: 1}}
+  - {group: heading noise, label: "stationary fit, heading 0.25",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.25}}
+  # Combined: a quieter block mean with denser lanes.
+  - {group: combined, label: "sigma 0.03, lanes 18 m",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.03, nest.sweep_lane_spacing_m: 18.0}}
+  - {group: combined, label: "sigma 0.02, lanes 18 m",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.02, nest.sweep_lane_spacing_m: 18.0}}
