@@ -20,6 +20,7 @@ Run from the repository root: ``python scripts/fidelity_study.py [--out results/
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -371,13 +372,38 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
 # The joint study: whole set-ups, every table at once.
 
 
-def joint_candidate(study, exps: dict, cand, reps: int) -> dict:
-    """One candidate's summaries and scores on every joint table, and its verdict on the limits."""
+def _runs_key(study, exps: dict, name: str, cand) -> str:
+    """What a candidate runs in one experiment: its cells' validated configurations, the sweep's
+    keys left out where the nest does not sweep (they cannot change such a run)."""
+    v = fidelity.for_moving(study, cand) if name == study.moving else cand
+    configs = []
+    for c in experiments.cells(fidelity.variant_experiment(exps[name], study.plain, v)):
+        cfg = c.config
+        if cfg.nest.motion != "sweep":
+            nest = dataclasses.replace(cfg.nest, sweep_lane_spacing_m=None, sweep_inset_m=None, sweep_passes=None)
+            cfg = dataclasses.replace(cfg, nest=nest)
+        configs.append(cfg)
+    return repr(configs)
+
+
+def joint_candidate(study, exps: dict, cand, reps: int, cache: dict) -> dict:
+    """One candidate's summaries and scores on every joint table, and its verdict on the limits.
+
+    ``cache`` maps (experiment, configurations) to a finished candidate's summary: a candidate whose
+    keys do not reach an experiment (the sweep's lanes in the stationary ones) reuses those runs,
+    which are the very runs it would make (same configurations, seed and repetitions).
+    """
     out = {}
     for name in study.joint_scored:
-        v = fidelity.for_moving(study, cand) if name == study.moving else cand
-        summary = run(fidelity.variant_experiment(exps[name], study.plain, v), reps, study.seed)
-        out[name] = {"summary": summary, "score": fidelity.score(summary, exps[name].paper)}
+        key = (name, _runs_key(study, exps, name, cand))
+        if key in cache:
+            summary, reused = cache[key]
+        else:
+            v = fidelity.for_moving(study, cand) if name == study.moving else cand
+            summary, reused = run(fidelity.variant_experiment(exps[name], study.plain, v), reps, study.seed), None
+            cache[key] = (summary, cand.label)
+        out[name] = {"summary": summary, "score": fidelity.score(summary, exps[name].paper),
+                     **({"same_runs_as": reused} if reused else {})}
     verdict = fidelity.verdict({n: r["score"] for n, r in out.items()}, study.limits)
     return {"label": cand.label, "group": cand.group, "set": cand.set, "reps": reps, "seed": study.seed,
             "results": out, "verdict": verdict}
@@ -401,12 +427,15 @@ def joint_main(study, args) -> int:
         print(f"error: --only names a candidate the study does not list (it has {known})", file=sys.stderr)
         return 2
     done: dict = {}
+    cache: dict = {}
     for cand in study.joint:
         path = folder / f"{fidelity.slug(cand.label)}.json"
         if path.exists():
             old = json.loads(path.read_text())
             if _same_run(old, cand, reps, study.seed):
                 done[cand.label] = old
+                for name, r in old["results"].items():
+                    cache.setdefault((name, _runs_key(study, exps, name, cand)), (r["summary"], cand.label))
                 continue
             if cand in wanted:
                 # Never replace an earlier result silently: it was made with other keys, runs or seed.
@@ -415,7 +444,7 @@ def joint_main(study, args) -> int:
                 return 2
         if cand not in wanted:
             continue
-        result = joint_candidate(study, exps, cand, reps)
+        result = joint_candidate(study, exps, cand, reps, cache)
         path.write_text(json.dumps(result, indent=1))
         done[cand.label] = result
         scores = ", ".join(f"{n}: {r['score']['mean_abs']:.2f} / {r['score']['max_abs']:.2f}"
@@ -454,8 +483,13 @@ def mechanism_runs(study, exp, setups: dict, reps: int) -> dict:
                 within.append(m["within"])
                 final += m["final_distance"].tolist()
                 lost_at += m["lost_at_s"].tolist()
-            per_case[str(cell.labels[0])] = {"t_s": rec.times_s[::10].tolist(),
-                                             "within": np.mean(within, axis=0)[::10].round(3).tolist(),
+            # Frames are 1 s apart; the figure shows 100 s means (the count itself jumps every second).
+            mean = np.mean(within, axis=0)
+            bins = len(mean) // 100
+            t_s = rec.times_s[: bins * 100].reshape(bins, 100).mean(axis=1)
+            per_case[str(cell.labels[0])] = {"t_s": t_s.tolist(),
+                                             "within": mean[: bins * 100].reshape(bins, 100).mean(axis=1)
+                                             .round(3).tolist(),
                                              "final_distance_m": np.round(final, 2).tolist(),
                                              "lost_at_s": lost_at, "runs": reps, "robots": cell.config.swarm.robots}
         out[label] = per_case
@@ -524,7 +558,7 @@ def plot_mechanism_within(mech: dict, path: Path) -> Path:
     np.atleast_1d(axes)[0].set_ylabel(f"robots within d_c = {mech['d_c_m']:g} m of the nest")
     handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8)
-    fig.suptitle(f"Robots that keep up with the sweeping nest (mean of {mech['reps']} recorded runs, "
+    fig.suptitle(f"Robots that keep up with the sweeping nest (100 s means over {mech['reps']} recorded runs, "
                  f"seed {mech['seed']}, 10 robots)", fontsize=10)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=100)
@@ -533,35 +567,42 @@ def plot_mechanism_within(mech: dict, path: Path) -> Path:
 
 
 def plot_mechanism_lost(mech: dict, path: Path) -> Path:
+    from matplotlib.ticker import NullFormatter
+
     plt = _pyplot()
     setups = list(mech["setups"])
     cases = list(mech["setups"][setups[0]])
-    fig, axes = plt.subplots(2, len(cases), figsize=(3.2 * len(cases), 6.2), sharey="row")
+    fig, axes = plt.subplots(2, len(cases), figsize=(3.2 * len(cases), 6.4), sharey="row")
     axes = np.atleast_2d(axes)
     t_max = max(max(c["t_s"]) for s in mech["setups"].values() for c in s.values())
+    edges = np.linspace(0, 1000 * np.ceil(t_max / 1000), 11)
     for j, case in enumerate(cases):
+        counts = []
         for label, color in zip(setups, ["tab:blue", "tab:orange"]):
             c = mech["setups"][label][case]
             per_run = 1.0 / c["runs"]
             lost = np.array(c["lost_at_s"])
-            axes[0, j].hist(lost, bins=np.linspace(0, t_max, 11), weights=np.full(lost.size, per_run),
-                            histtype="step", lw=1.5, color=color, label=f"{label}: {lost.size * per_run:.1f} per run")
+            axes[0, j].hist(lost, bins=edges, weights=np.full(lost.size, per_run), histtype="step", lw=1.5,
+                            color=color, label=label)
+            counts.append(f"{lost.size * per_run:.1f}")
             d = np.sort(c["final_distance_m"])
             axes[1, j].plot(d, np.arange(1, d.size + 1) / d.size, color=color, label=label)
-        axes[0, j].set_title(case, fontsize=9)
+        axes[0, j].set_title(f"{case}: {' / '.join(counts)} lost per run", fontsize=9)
         axes[0, j].set_xlabel("last time within d_c + 4 m (s)")
-        axes[0, j].legend(fontsize=7)
-        axes[1, j].axvline(mech["d_c_m"] + 4, color="k", ls=":", lw=1)
+        axes[1, j].axvline(mech["d_c_m"] + 4, color="k", ls=":", lw=1, label="d_c + 4 m")
         axes[1, j].set_xscale("log")
+        axes[1, j].xaxis.set_minor_formatter(NullFormatter())
         axes[1, j].set_xlabel("distance from the nest at the end (m)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("lost robots per run")
     axes[1, 0].set_ylabel("fraction of robots (cumulative)")
-    axes[1, 0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"When robots lose the sweeping nest for good (top) and how far they end up (bottom; dotted: "
-                 f"d_c + 4 m); {mech['reps']} recorded runs per panel and set-up", fontsize=10)
-    fig.tight_layout()
+    handles, labels = axes[1, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.suptitle(f"When robots lose the sweeping nest for good (top: further than d_c + 4 m at the end, by the "
+                 f"last time they were nearer) and how far they end up (bottom); {mech['reps']} recorded runs "
+                 "per set-up and case", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

@@ -247,6 +247,7 @@ limits: {containment: {max: 0.75}, search-stationary: {max: 3.0}}
 joint:
   - {group: current, label: straight, set: {}}
   - {group: sensor noise, label: quiet, set: {sound_model.sigma: 0.0}}
+  - {group: sweep geometry, label: lanes, set: {nest.sweep_lane_spacing_m: 18.0}}
 """
 
 
@@ -262,8 +263,13 @@ def test_the_joint_study_writes_each_candidate_and_resumes_without_rerunning(tmp
     assert res.returncode == 0, res.stderr
     assert "quiet:" not in res.stdout and "straight:" in res.stdout  # the finished one is skipped
     assert (out / "joint" / "quiet.json").read_text() == quiet
+    # Lanes do not reach a stationary nest: that candidate's runs are the straight one's, not run again.
+    lanes = json.loads((out / "joint" / "lanes.json").read_text())
+    straight = json.loads((out / "joint" / "straight.json").read_text())
+    assert {r.get("same_runs_as") for r in lanes["results"].values()} == {"straight"}
+    assert lanes["results"] == {n: {**r, "same_runs_as": "straight"} for n, r in straight["results"].items()}
     data = json.loads((out / "joint.json").read_text())
-    assert list(data["candidates"]) == ["straight", "quiet"] and data["best"] in data["candidates"]
+    assert list(data["candidates"]) == ["straight", "quiet", "lanes"] and data["best"] in data["candidates"]
     worst = {k: v["verdict"]["worst"] for k, v in data["candidates"].items()}
     assert data["best"] == min(worst, key=worst.get)
     md = (out / "joint.md").read_text()

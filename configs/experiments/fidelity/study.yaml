@@ -117,3 +117,17 @@ joint:
   - {group: combined, label: "sigma 0.02, lanes 18 m",
      set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
            robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.02, nest.sweep_lane_spacing_m: 18.0}}
+  # Lanes 15 m apart make the first (vertical) pass 525 m long (six lanes), lanes 12 m 576 m
+  # (seven); the default 24 m makes it 360 m.
+  - {group: combined, label: "sigma 0.03, lanes 15 m",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.03, nest.sweep_lane_spacing_m: 15.0}}
+  - {group: combined, label: "sigma 0.03, lanes 12 m",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.03, nest.sweep_lane_spacing_m: 12.0}}
+  - {group: combined, label: "sigma 0.02, lanes 15 m",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.35, sound_model.sigma: 0.02, nest.sweep_lane_spacing_m: 15.0}}
+  - {group: combined, label: "sigma 0.03, lanes 15 m, heading 0.3",
+     set: {swarm.targets.placement: radial-power, swarm.targets.radius_exponent: 0.85,
+           robot.motion.heading_noise_rad_per_sqrt_s: 0.3, sound_model.sigma: 0.03, nest.sweep_lane_spacing_m: 15.0}}
