@@ -615,6 +615,12 @@ def write_joint(study, exps, out: Path, reps: int, done: dict, chosen, mech) -> 
     if chosen is not None:
         first = next(iter(done))
         md += [f"Best worst case: {chosen} ({done[chosen]['verdict']['worst']:.2f} of its limit).", ""]
+        # Every candidate's moving-nest table (the one the joint study is about); the others for the
+        # first candidate and the best.
+        for label in done:
+            if study.moving in study.joint_scored and label not in (first, chosen):
+                md += [f"## {study.moving}, {label} (ours / paper / difference)", "",
+                       *search_table(done[label]["results"][study.moving]["summary"], exps[study.moving].paper), ""]
         for label in dict.fromkeys([first, chosen]):
             for n in study.joint_scored:
                 s = done[label]["results"][n]["summary"]

@@ -102,11 +102,21 @@ def test_reproduction_files_use_the_inferred_combination_and_say_so(name):
     assert noise > 0 and len(exp.notes) == 1
     note = " ".join(exp.notes[0].split())
     assert note.startswith("Inferred, not stated by the paper") and f"{noise:g} rad/sqrt(s)" in note
+    assert f"sigma = {cfg.sound_model.sigma:g} per sample" in note
     disc = cfg.swarm.targets.count and cfg.swarm.targets.area == "circle"
     assert cfg.swarm.targets.placement == ("radial-power" if disc else "uniform-area")
     if disc:
         p = cfg.swarm.targets.radius_exponent
         assert 0.5 < p <= 1.0 and f"r = R u^{p:g}" in note and f"radius_exponent {p:g}" in note
+
+
+def test_every_reproduction_file_simulates_the_same_robot():
+    # One set-up for all of the paper's tables: the robot (motion and hearing) is the same in every file.
+    robots = set()
+    for name in REPRODUCTION:
+        for cell in experiments.cells(experiments.load_experiment(name)):
+            robots.add((cell.config.robot.motion, cell.config.sound_model.sigma))
+    assert len(robots) == 1
 
 
 def test_the_study_scores_the_runs_that_reproduce_reports():

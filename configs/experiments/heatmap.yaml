@@ -8,18 +8,21 @@ reps: 30
 notes:
   - >-
     Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
-    driving (robot.motion.heading_noise_rad_per_sqrt_s), with targets that lie in a disc placed by r
-    = R u^0.85 (swarm.targets.placement: radial-power, radius_exponent 0.85; 0.5 would be uniform
-    over the area, 1 uniform in radius), fit the paper's stationary-search table best: mean absolute
-    difference 1.09 targets over its 25 cells (largest 2.46), against 4.86 for straight driving and
-    area-uniform targets (200 runs each), with containment within 0.54 robots of the paper in every
-    cell. Evidence: docs/model.md, section "The inferred simulation set-up", and docs/fidelity.md.
+    driving (robot.motion.heading_noise_rad_per_sqrt_s) and whose level gives a block mean as noisy
+    as sigma = 0.03 per sample (sound_model.sigma; the paper measured 0.06 on its hardware), with
+    targets that lie in a disc placed by r = R u^0.85 (swarm.targets.placement: radial-power,
+    radius_exponent 0.85; 0.5 would be uniform over the area, 1 uniform in radius): one
+    simulated robot chosen on all three of the paper's simulated tables at once (containment,
+    stationary search, moving search), the set-up with the best worst case of the joint fidelity
+    study. How close each table comes, and which cells miss: docs/model.md, section "The inferred
+    simulation set-up", and docs/fidelity.md.
 snapshot_cell: 47  # the run shown in the snapshots: v_n = 0.125, M = 6, D = 1000
 base:
   swarm: {duration_s: 1500, distances_m: [10, 16]}
   control: {work_area_radius_m: 10}
   nest: {line_length_m: 100, heading_deg: 0}
   robot: {motion: {heading_noise_rad_per_sqrt_s: 0.35}}   # inferred (notes)
+  sound_model: {sigma: 0.03}                             # inferred (notes)
 axes:
   - name: vn
     values:
