@@ -17,7 +17,7 @@ import pytest
 from robot_runtime.core import geometry
 from robot_runtime.model import chemotaxis_rules, nest, sound_model
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import engine, kernel, world
+from robot_runtime.swarm import engine, kernel, streams, world
 
 REPS = 24
 
@@ -121,7 +121,7 @@ def test_kernel_compiles_the_shared_rules_themselves():
 @pytest.mark.parametrize("p", [0.0025, 0.025, 0.5])
 def test_geometric_turn_times_have_the_bernoulli_rate(p):
     state = np.array([12345], dtype=np.uint64)
-    draws = np.array([kernel._geometric(state, 0, p) for _ in range(20000)])
+    draws = np.array([streams.geometric(state, 0, p) for _ in range(20000)])
     assert draws.min() >= 1
     assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p ** 2 / len(draws))
 
@@ -137,10 +137,10 @@ def test_kernel_cache_is_stamped_with_exactly_the_files_compiled_into_the_kernel
     from robot_runtime.swarm import kernel_cache
 
     assert kernel_cache.CACHE and kernel.CACHE is kernel_cache.CACHE
-    compiled_from = {Path(f.py_func.__code__.co_filename).resolve() for f in vars(kernel).values()
-                     if isinstance(f, CPUDispatcher)}
+    compiled_from = {Path(f.py_func.__code__.co_filename).resolve() for m in (kernel, streams)
+                     for f in vars(m).values() if isinstance(f, CPUDispatcher)}
     assert compiled_from == set(kernel_cache.SOURCES)
-    for module in (geometry, chemotaxis_rules, walls, sound_model, nest, motion, kernel):
+    for module in (geometry, chemotaxis_rules, walls, sound_model, nest, motion, kernel, streams):
         assert Path(module.__file__).resolve() in kernel_cache.SOURCES
     # The world is not compiled into the kernel: a comment edit there must not recompile it.
     assert Path(world.__file__).resolve() not in kernel_cache.SOURCES

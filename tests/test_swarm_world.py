@@ -28,10 +28,15 @@ def assert_same(a: world.RunResults, b: world.RunResults) -> None:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
 
 
+# Motion noise draws on streams of its own (the kernel: one per robot); the seeding must hold with it too.
+NOISE = {"robot__motion__heading_noise_rad_per_sqrt_s": 0.35, "robot__motion__speed_noise_rel": 0.1}
+
+
+@pytest.mark.parametrize("noise", [{}, NOISE])
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
-def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine_name):
+def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine_name, noise):
     cfg = small(swarm__engine=engine_name, swarm__targets__count=20, swarm__targets__radius_m=4,
-                world__walls__kind="circle", world__walls__radius_m=4)
+                world__walls__kind="circle", world__walls__radius_m=4, **noise)
     batch = engine.simulate(cfg, 7, 2, range(5))
     alone = engine.simulate(cfg, 7, 2, [3])
     assert_same(alone, world.RunResults(*(getattr(batch, f)[3:4] for f in
@@ -55,8 +60,9 @@ def test_recorded_run_is_the_same_run():
     np.testing.assert_allclose(d, batch.mean_distance[1], rtol=1e-12)
 
 
-def test_robot_order_does_not_change_the_kernel_numbers():
-    cfg = small(swarm__targets__count=20, swarm__targets__radius_m=4)
+@pytest.mark.parametrize("noise", [{}, NOISE])
+def test_robot_order_does_not_change_the_kernel_numbers(noise):
+    cfg = small(swarm__targets__count=20, swarm__targets__radius_m=4, **noise)
     a, _ = kernel._run(cfg, 5, 0, range(4))
     b, _ = kernel._run(cfg, 5, 0, range(4), step_major=True)
     assert_same(a, b)
@@ -73,8 +79,9 @@ def test_skipping_target_checks_does_not_change_what_is_found(over):
     assert np.isfinite(a.found_time_s).sum() > 50
 
 
-def test_chunking_does_not_change_numbers():
-    cfgs = [small(), small(control__multiplier_M=4)]
+@pytest.mark.parametrize("noise", [{}, NOISE])
+def test_chunking_does_not_change_numbers(noise):
+    cfgs = [small(**noise), small(control__multiplier_M=4, **noise)]
     whole = distributed.run_sweep(cfgs, 11, 6, chunk_reps=30)
     pieces = distributed.run_sweep(cfgs, 11, 6, chunk_reps=4)
     assert distributed.results_equal(whole, pieces)

@@ -19,15 +19,22 @@ distribution:
   nearest remaining target (results identical to checking every step; tested); a step is at most
   v_r dt long, or 2 v_r dt with speed noise (``motion.SPEED_NOISE_CLIP``), and the skip uses that
   bound (acceleration limits only slow a robot, heading noise only bends its path);
-- the cosine and sine of each robot's heading are kept and recomputed only when it turns (with
-  motion realism on, the heading may change at every step, so each step goes through the arc);
-- one SplitMix64 stream per robot, seeded from its run's ``SeedSequence``, so a run gives the same
-  numbers alone or in any batch, on any thread or Dask worker, and robots that do not interact can
-  be stepped robot by robot (a block at a time) with the same numbers as step by step.
+- the cosine and sine of each robot's heading are kept and recomputed only when it turns; with
+  motion noise a driving robot's heading turns a little at every step, and its cosine and sine
+  are turned with it by a rotation through that angle (``_rotate``, exact to a few units in the
+  last place; re-anchored on the library's every block so rounding cannot drift);
+- one SplitMix64 stream per robot (``streams``), seeded from its run's ``SeedSequence``, so a run
+  gives the same numbers alone or in any batch, on any thread or Dask worker, and robots that do
+  not interact can be stepped robot by robot (a block at a time) with the same numbers as step by
+  step;
+- the shared model functions are inlined into the loop (``compile_shared(..., inline=True)``): a
+  call Numba leaves in place spills every floating-point register, once per robot and step.
 
 Both turn modes are compiled: ``instant`` (the paper's reproduction setting) and ``rotate``
 (``chemotaxis_rules.rotation_step``, shared with the controller). Motion realism
-(``robot.motion``) is compiled from ``motion.realize`` and draws from a second SplitMix64 stream per
+(``robot.motion``) is compiled from ``motion.realize`` (``motion.perturb`` alone when no
+acceleration limit is set: the limits then pass the commands unchanged) and draws its normals by
+the ziggurat (``streams.ziggurat``, one 64-bit draw for most) from a second SplitMix64 stream per
 robot (purpose MOTION), so with it on the turn and block draws are those of the run without it;
 with it off the kernel takes its original path, number for number. ``tests/test_swarm_kernel.py``
 checks this path against the plain controller path.
@@ -43,7 +50,7 @@ import numpy as np
 from robot_runtime.core import geometry
 from robot_runtime.model import chemotaxis_rules, motion, nest, sound_model, walls
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import world
+from robot_runtime.swarm import streams, world
 from robot_runtime.swarm.kernel_cache import CACHE, compile_shared
 
 wrap_angle = compile_shared(geometry, ["wrap_angle"])["wrap_angle"]
@@ -52,22 +59,23 @@ _rules = compile_shared(chemotaxis_rules, ["block_gradient", "turn_probability",
 rotation_step = _rules["rotation_step"]
 block_decision = _rules["block_decision"]
 turn_angle = _rules["turn_angle"]
-_walls = compile_shared(walls, ["confine_circle", "confine_rectangle"])
+_walls = compile_shared(walls, ["confine_circle", "confine_rectangle"], inline=True)
 confine_circle = _walls["confine_circle"]
 confine_rectangle = _walls["confine_rectangle"]
-_motion = compile_shared(motion, ["turn", "drive_straight", "confine", "separate_robots", "limit_change",
-                                  "perturb", "realize", "arc"], _walls)
+_motion = compile_shared(motion, ["turn", "drive_straight", "confine", "limit_change", "perturb", "realize", "arc"],
+                         _walls, inline=True)
+separate_robots = compile_shared(motion, ["separate_robots"])["separate_robots"]
 turn = _motion["turn"]
 drive_straight = _motion["drive_straight"]
 confine = _motion["confine"]
-separate_robots = _motion["separate_robots"]
 realize = _motion["realize"]
+perturb = _motion["perturb"]
 arc = _motion["arc"]
-_sound = compile_shared(sound_model, ["attenuation", "level_from_attenuation", "mean_level"])
+_sound = compile_shared(sound_model, ["attenuation", "level_from_attenuation", "mean_level"], inline=True)
 attenuation = _sound["attenuation"]
 level_from_attenuation = _sound["level_from_attenuation"]
 mean_level = _sound["mean_level"]
-in_front = compile_shared(nest, ["in_front"])["in_front"]
+in_front = compile_shared(nest, ["in_front"], inline=True)["in_front"]
 
 # Float parameters (fp) and integer parameters (ip) of one configuration, by index.
 (DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
@@ -76,37 +84,11 @@ in_front = compile_shared(nest, ["in_front"])["in_front"]
 N_FP = 28
 N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP, ROTATE, REALISM = range(9)
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-_S30, _S27, _S31, _S11, _ONE = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11), np.uint64(1)
-_NEVER = 1 << 60
-
-
-@nb.njit(cache=CACHE, inline="always")
-def _next_u64(state, i):
-    s = state[i] + _GOLDEN
-    state[i] = s
-    z = (s ^ (s >> _S30)) * _MIX1
-    z = (z ^ (z >> _S27)) * _MIX2
-    return z ^ (z >> _S31)
-
-
-@nb.njit(cache=CACHE, inline="always")
-def _uniform(state, i):
-    """Uniform on (0, 1] from stream ``i``."""
-    return ((_next_u64(state, i) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
-
-
-@nb.njit(cache=CACHE)
-def _normal(state, i):
-    return math.sqrt(-2.0 * math.log(_uniform(state, i))) * math.cos(2.0 * math.pi * _uniform(state, i))
-
 
 @nb.njit(cache=CACHE, inline="always")
 def _turn_draw(state, i, turn_mean, turn_std):
     """One random turn's angle from stream ``i``, wrapped to the shorter way round."""
-    return wrap_angle(turn_angle(_normal(state, i), turn_mean, turn_std))
+    return wrap_angle(turn_angle(streams.box_muller(state, i), turn_mean, turn_std))
 
 
 @nb.njit(cache=CACHE, inline="always")
@@ -120,15 +102,25 @@ def _rotation(rot_left, i, due, state, turn_mean, turn_std, turn_rate, dt):
     return True, rate
 
 
-@nb.njit(cache=CACHE)
-def _geometric(state, i, p):
-    """Trials up to and including the first success, success probability ``p`` per trial."""
-    if p >= 1.0:
-        return 1
-    if p <= 0.0:
-        return _NEVER
-    g = math.floor(math.log(_uniform(state, i)) / math.log1p(-p))
-    return _NEVER if g >= _NEVER else int(g) + 1
+@nb.njit(cache=CACHE, inline="always")
+def _rotate(c, s, angle):
+    """(cos, sin) of a heading turned by ``angle``, from its cosine and sine: a rotation.
+
+    The motion noise turns a driving robot's heading by a small angle at every step (about
+    0.35 sqrt(0.025) = 0.055 rad); the angle's cosine and sine by their Taylor series (to angle^12:
+    the first term left out is below 1e-17 relative for |angle| <= 0.25) cost a dozen
+    multiply-adds where the heading's cosine and sine cost two library calls. Larger angles (4.5
+    standard deviations of that noise) take the library's.
+    """
+    if abs(angle) > 0.25:
+        ca, sa = math.cos(angle), math.sin(angle)
+    else:
+        a2 = angle * angle
+        sa = angle + angle * a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (
+            1.0 / 362880.0 + a2 * (-1.0 / 39916800.0)))))
+        ca = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0 + a2 * (
+            -1.0 / 3628800.0 + a2 * (1.0 / 479001600.0))))))
+    return c * ca - s * sa, s * ca + c * sa
 
 
 @nb.njit(cache=CACHE)
@@ -204,6 +196,7 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
     mstate = mseeds.copy()  # motion noise: its own streams, so the other draws stay as they were
     realism = ip[REALISM]
     heading_noise, speed_noise, max_lin, max_ang = fp[HEADING_NOISE], fp[SPEED_NOISE], fp[MAX_LIN_ACC], fp[MAX_ANG_ACC]
+    limited = max_lin < math.inf or max_ang < math.inf
     held_v = np.zeros(n)  # speed and turn rate after the acceleration limits; robots start at rest
     held_w = np.zeros(n)
     x = x0.copy()
@@ -215,7 +208,7 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
     p = np.full(n, fp[PB])
     next_turn = np.empty(n, np.int64)
     for i in range(n):
-        next_turn[i] = -1 + _geometric(state, i, p[i])
+        next_turn[i] = -1 + streams.geometric(state, i, p[i])
     sum_a = np.zeros(n)
     sum_a2 = np.zeros(n)
     last_d = np.zeros(n)
@@ -253,6 +246,10 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
                         rec_nest[f, 1] = nyp
                 # Sense: the sample's mean level, and the containment statistic.
                 j = step - b0
+                if realism and j == 0:
+                    # Re-anchor the rotated cosine and sine (rounding would drift over a whole run).
+                    c[i] = math.cos(h[i])
+                    s[i] = math.sin(h[i])
                 dx = x[i] - nxp
                 dy = y[i] - nyp
                 d = math.sqrt(dx * dx + dy * dy)
@@ -277,15 +274,15 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
                     mdist[step // B] += d / n
                 # Decide: a completed block gives a new held P (the shared rule) and a new turn time.
                 if j == B - 1:
-                    mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * _normal(state, i)
+                    mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * streams.box_muller(state, i)
                     _, p[i] = block_decision(mean, prev[i], thresh, pb, mm, dd)
                     prev[i] = mean
                     sum_a[i] = 0.0
                     sum_a2[i] = 0.0
-                    next_turn[i] = step - 1 + _geometric(state, i, p[i])
+                    next_turn[i] = step - 1 + streams.geometric(state, i, p[i])
                 scheduled = next_turn[i] == step
                 if scheduled:
-                    next_turn[i] = step + _geometric(state, i, p[i])
+                    next_turn[i] = step + streams.geometric(state, i, p[i])
                 # Move (``motion``): a turn (instant: the heading jumps within the step; rotate: in
                 # place at the turn rate, no new turn until it ends), speed 0 meanwhile; or one step
                 # straight on, on the cached cosine and sine of the heading; then the walls. With
@@ -300,16 +297,28 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, cite
                     elif scheduled or contact[i]:
                         rate_cmd = _turn_draw(state, i, turn_mean, turn_std) / dt
                         speed_cmd = 0.0
-                    z_h = _normal(mstate, i) if heading_noise > 0.0 else 0.0
-                    z_v = _normal(mstate, i) if speed_noise > 0.0 else 0.0
-                    v, w, kick, held_v[i], held_w[i] = realize(speed_cmd, rate_cmd, held_v[i], held_w[i], dt,
-                                                               heading_noise, speed_noise, max_lin, max_ang, z_h, z_v)
+                    z_h = z_v = 0.0
+                    if heading_noise > 0.0:
+                        z_h, mstate[i] = streams.ziggurat(mstate[i])
+                    if speed_noise > 0.0:
+                        z_v, mstate[i] = streams.ziggurat(mstate[i])
+                    if limited:
+                        v, w, kick, held_v[i], held_w[i] = realize(speed_cmd, rate_cmd, held_v[i], held_w[i], dt,
+                                                                   heading_noise, speed_noise, max_lin, max_ang,
+                                                                   z_h, z_v)
+                    else:
+                        # No limits: ``realize`` is ``perturb`` of the commands themselves.
+                        v, kick = perturb(speed_cmd, dt, heading_noise, speed_noise, z_h, z_v)
+                        w = rate_cmd
                     h[i] = turn(h[i], kick)
                     if w == 0.0:
-                        # ``arc`` at rate 0 is this straight step, to the bit, with two fewer trig calls.
-                        x[i], y[i] = drive_straight(x[i], y[i], math.cos(h[i]), math.sin(h[i]), v * dt)
+                        # ``arc`` at rate 0 is this straight step on the turned heading.
+                        c[i], s[i] = _rotate(c[i], s[i], kick)
+                        x[i], y[i] = drive_straight(x[i], y[i], c[i], s[i], v * dt)
                     else:
                         x[i], y[i], h[i] = arc(x[i], y[i], h[i], v, w, dt)
+                        c[i] = math.cos(h[i])
+                        s[i] = math.sin(h[i])
                 elif rotate:
                     rotating, rate = _rotation(rot_left, i, scheduled or contact[i], state, turn_mean, turn_std,
                                                turn_rate, dt)

@@ -4,10 +4,11 @@
 runs the very rules, motion and sound model that the controller and the plain path run.
 Numba stamps a cached function with its own file only, but the kernel has those functions
 compiled into it: an edit of ``chemotaxis_rules.py`` would otherwise leave a stale kernel in the
-cache. ``SOURCES`` lists exactly the files compiled into the kernel plus the kernel itself; the
-cache stamp of functions from those files hashes all of them, and functions of any other file
-(the swarm world, for instance) keep Numba's own stamp. ``compile_shared`` refuses a module that
-is not in ``SOURCES``, so the list cannot fall behind what the kernel compiles.
+cache. ``SOURCES`` lists exactly the files compiled into the kernel plus the kernel itself (and its
+random streams, ``streams.py``); the cache stamp of functions from those files hashes all of them,
+and functions of any other file (the swarm world, for instance) keep Numba's own stamp.
+``compile_shared`` refuses a module that is not in ``SOURCES``, so the list cannot fall behind what
+the kernel compiles.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from robot_runtime.model import chemotaxis_rules, motion, nest, sound_model, wal
 
 COMPILED_MODULES = (geometry, chemotaxis_rules, walls, sound_model, nest, motion)
 KERNEL_FILE = Path(__file__).resolve().with_name("kernel.py")
-SOURCES = tuple(Path(m.__file__).resolve() for m in COMPILED_MODULES) + (KERNEL_FILE,)
+# The kernel's own compiled files (its random streams are compiled into it too).
+KERNEL_FILES = (KERNEL_FILE, KERNEL_FILE.with_name("streams.py"))
+SOURCES = tuple(Path(m.__file__).resolve() for m in COMPILED_MODULES) + KERNEL_FILES
 
 
 def _install_dependency_stamp() -> bool:
@@ -65,12 +68,18 @@ def _install_dependency_stamp() -> bool:
 CACHE = _install_dependency_stamp()
 
 
-def compile_shared(module, names, compiled=None):
+def compile_shared(module, names, compiled=None, inline=False):
     """Numba-compile functions of ``module`` from their own code, calls between them compiled too.
 
     Each function is rebuilt over a copy of the module's globals in which the already compiled
     functions replace the Python ones, so ``block_decision`` calling ``block_gradient`` compiles as
     written; the source of the rules stays in one place.
+
+    ``inline=True`` has Numba inline them into their callers: the kernel calls these once per robot
+    and step, and a call that is not inlined (each function is its own compiled library, which
+    LLVM does not inline across) spills every live floating-point register; that cost the kernel
+    more than half its time. Only for functions of scalars: an inlined array argument is reference
+    counted at every call.
     """
     if Path(module.__file__).resolve() not in SOURCES:
         raise ValueError(f"{module.__name__} is not in kernel_cache.SOURCES: its edits would not "
@@ -83,5 +92,5 @@ def compile_shared(module, names, compiled=None):
         g = types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__)
         g.__qualname__ = f.__qualname__
         g.__module__ = f.__module__
-        out[name] = scope[name] = nb.njit(cache=CACHE)(g)
+        out[name] = scope[name] = nb.njit(cache=CACHE, inline="always" if inline else "never")(g)
     return out
