@@ -20,7 +20,6 @@ Run from the repository root: ``python scripts/fidelity_study.py [--out results/
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -373,17 +372,11 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
 
 
 def _runs_key(study, exps: dict, name: str, cand) -> str:
-    """What a candidate runs in one experiment: its cells' validated configurations, the sweep's
-    keys left out where the nest does not sweep (they cannot change such a run)."""
+    """What a candidate runs in one experiment: its cells' configurations, without the keys that
+    cannot change them (``fidelity.run_identity``)."""
     v = fidelity.for_moving(study, cand) if name == study.moving else cand
-    configs = []
-    for c in experiments.cells(fidelity.variant_experiment(exps[name], study.plain, v)):
-        cfg = c.config
-        if cfg.nest.motion != "sweep":
-            nest = dataclasses.replace(cfg.nest, sweep_lane_spacing_m=None, sweep_inset_m=None, sweep_passes=None)
-            cfg = dataclasses.replace(cfg, nest=nest)
-        configs.append(cfg)
-    return repr(configs)
+    cells = experiments.cells(fidelity.variant_experiment(exps[name], study.plain, v))
+    return repr([fidelity.run_identity(c.config) for c in cells])
 
 
 def joint_candidate(study, exps: dict, cand, reps: int, cache: dict) -> dict:

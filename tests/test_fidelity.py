@@ -290,3 +290,21 @@ def test_the_joint_study_writes_each_candidate_and_resumes_without_rerunning(tmp
     res = _script("--study", study, "--out", out, "--joint")
     assert res.returncode == 2 and "other keys" in res.stderr and "Traceback" not in res.stderr
     assert (out / "joint" / "quiet.json").read_text() == quiet
+
+
+def test_the_reproduction_files_are_one_candidate_of_the_joint_study():
+    # The set-up the files use was chosen by the joint study: one of its candidates, set on the plain
+    # keys, gives exactly the files' configurations in every table it scores (so its runs are theirs).
+    study = fidelity.load_study()
+    exps = {n: experiments.load_experiment(n) for n in study.joint_scored}
+
+    def same(cand) -> bool:
+        for n, exp in exps.items():
+            v = fidelity.for_moving(study, cand) if n == study.moving else cand
+            ours = [fidelity.run_identity(c.config)
+                    for c in experiments.cells(fidelity.variant_experiment(exp, study.plain, v))]
+            if ours != [fidelity.run_identity(c.config) for c in experiments.cells(exp)]:
+                return False
+        return True
+
+    assert [c.label for c in study.joint if same(c)] == ["sigma 0.03, lanes 15 m"]

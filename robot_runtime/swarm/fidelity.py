@@ -205,3 +205,16 @@ def mechanism(times_s: np.ndarray, robots_xy: np.ndarray, nest_xy: np.ndarray, w
         near = np.flatnonzero(~far[:, i])
         last_near.append(float(times_s[near[-1]]) if near.size else 0.0)
     return {"within": (d < work_area_radius_m).sum(axis=1), "final_distance": d[-1], "lost_at_s": np.array(last_near)}
+
+
+def run_identity(cfg):
+    """A configuration with the keys that cannot change its runs reset: the sweep's keys where the
+    nest does not sweep, the target placement where there are no targets. Two candidates whose
+    cells have equal identities make the very same runs (same seed and repetitions)."""
+    if cfg.nest.motion != "sweep":
+        cfg = dataclasses.replace(cfg, nest=dataclasses.replace(cfg.nest, sweep_lane_spacing_m=None,
+                                                                sweep_inset_m=None, sweep_passes=None))
+    if cfg.swarm.targets.count == 0:
+        targets = dataclasses.replace(cfg.swarm.targets, placement="uniform-area", radius_exponent=None)
+        cfg = dataclasses.replace(cfg, swarm=dataclasses.replace(cfg.swarm, targets=targets))
+    return cfg

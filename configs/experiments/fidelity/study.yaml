@@ -20,6 +20,7 @@ plain:
   robot.motion.max_linear_accel_m_s2: null
   robot.motion.max_angular_accel_rad_s2: null
   sound_model.sigma: 0.06
+  nest.sweep_lane_spacing_m: null   # 2 d_c
 
 variants:
   - {group: baseline, label: plain, set: {}}
