@@ -34,10 +34,13 @@ def test_claims_hold_fail_or_stay_unresolved_by_the_intervals():
     assert _by(found, "M = 50 is worse", 0)["verdict"] == "holds"
     assert _by(found, "larger D helps a little", 0)["verdict"] == "holds"
     prefer = _by(found, "faster nests prefer smaller M", None)
-    assert prefer["verdict"] == "holds" and prefer["values"] == {"best M at vn = 0": 20, "best M at vn = 0.25": 4}
+    assert prefer["verdict"] == "holds"
+    assert prefer["values"] == {"best M at vn = 0": 20, "best M at vn = 0.25": 4,
+                                "at vn = 0.25: M = 4 minus M = 20": 1.5}
     # The same means with wide intervals resolve nothing, and a fast nest that wants a larger M contradicts.
     wide = claims.check(_summary(slow, fast, half=2.0, d_gain=0.5))
     assert _by(wide, "larger D helps a little", 0)["verdict"] == "not resolved"
+    assert _by(wide, "faster nests prefer smaller M", None)["verdict"] == "not resolved"  # 1.5 < 2 + 2
     assert _by(claims.check(_summary(fast, slow)), "faster nests prefer smaller M", None)["verdict"] == "does not hold"
 
 

@@ -54,13 +54,21 @@ def check(summary: dict, work_dr: float | None = None) -> list[dict]:
                     "verdict": _verdict(float(np.mean(d_gain)), float(np.mean(ci[a, :, j] + ci[a, :, 0]))),
                     "values": {f"mean over M of D = {ds[j]:g} minus D = {ds[0]:g}": round(float(np.mean(d_gain)), 2)}})
         best_m.append((vn, ms[int(np.argmax(col))], col))
-    # Faster nests prefer smaller M: the best M (the one holding most robots) does not grow with speed,
-    # and it shrinks from the slowest to the fastest nest.
+    # Faster nests prefer smaller M: the best M (the one holding most robots) does not grow with
+    # speed and is smaller at the fastest nest than at the slowest; resolved when, at the fastest
+    # nest, its best M holds more robots than the slowest nest's best M by more than the intervals.
     firsts = [m for _, m, _ in best_m]
-    ok = all(b2 <= b1 for b1, b2 in zip(firsts, firsts[1:])) and firsts[-1] < firsts[0]
-    out.append({"claim": "faster nests prefer smaller M", "speed": None,
-                "verdict": "holds" if ok else "does not hold",
-                "values": {f"best M at {vn_name} = {vn:g}": m for vn, m, _ in best_m}})
+    order_ok = all(b2 <= b1 for b1, b2 in zip(firsts, firsts[1:])) and firsts[-1] < firsts[0]
+    fast = mean[-1, :, j]
+    i_fast, i_slow = ms.index(firsts[-1]), ms.index(firsts[0])
+    gap = float(fast[i_fast] - fast[i_slow])
+    if not order_ok:
+        verdict = "does not hold"
+    else:
+        verdict = _verdict(gap, float(ci[-1, i_fast, j] + ci[-1, i_slow, j]))
+    values = {f"best M at {vn_name} = {vn:g}": m for vn, m, _ in best_m}
+    values[f"at {vn_name} = {speeds[-1]:g}: M = {firsts[-1]:g} minus M = {firsts[0]:g}"] = round(gap, 2)
+    out.append({"claim": "faster nests prefer smaller M", "speed": None, "verdict": verdict, "values": values})
     return out
 
 
