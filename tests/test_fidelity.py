@@ -307,4 +307,4 @@ def test_the_reproduction_files_are_one_candidate_of_the_joint_study():
                 return False
         return True
 
-    assert [c.label for c in study.joint if same(c)] == ["sigma 0.03, lanes 15 m"]
+    assert [c.label for c in study.joint if same(c)] == ["sigma 0.02, lanes 18 m"]

@@ -8,7 +8,7 @@ notes:
   - >-
     Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
     driving (robot.motion.heading_noise_rad_per_sqrt_s) and whose level gives a block mean as noisy
-    as sigma = 0.03 per sample (sound_model.sigma; the paper measured 0.06 on its hardware), with
+    as sigma = 0.02 per sample (sound_model.sigma; the paper measured 0.06 on its hardware), with
     targets that lie in a disc placed by r = R u^0.85 (swarm.targets.placement: radial-power,
     radius_exponent 0.85; 0.5 would be uniform over the area, 1 uniform in radius): one
     simulated robot chosen on all three of the paper's simulated tables at once (containment,
@@ -19,7 +19,7 @@ base:
   swarm: {duration_s: 1500, distances_m: [6, 8, 10, 12, 14, 16, 18, 20, 22]}
   control: {multiplier_M: 10, divisor_D: 1000}
   robot: {motion: {heading_noise_rad_per_sqrt_s: 0.35}}   # inferred (notes)
-  sound_model: {sigma: 0.03}                             # inferred (notes)
+  sound_model: {sigma: 0.02}                             # inferred (notes)
 axes:
   - name: dc
     key: control.work_area_radius_m

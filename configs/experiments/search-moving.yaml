@@ -1,5 +1,5 @@
 # The paper's experiment 4 (docs/model.md): 100 targets in a 100 m x 100 m square; the nest sweeps it (vertical
-# lanes, then horizontal, inset d_c; lanes 15 m apart, inferred: see the note). Bounded (square wall) and Unbounded have a
+# lanes, then horizontal, inset d_c; lanes 18 m apart, inferred: see the note). Bounded (square wall) and Unbounded have a
 # stationary nest at the centre and no chemotaxis.
 name: search-moving
 title: Targets found with a sweeping nest (100 targets in 100 m x 100 m, d_c = 12 m, M = 6, D = 1000)
@@ -9,9 +9,9 @@ notes:
   - >-
     Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
     driving (robot.motion.heading_noise_rad_per_sqrt_s) and whose level gives a block mean as noisy
-    as sigma = 0.03 per sample (sound_model.sigma; the paper measured 0.06 on its hardware), and a
-    nest whose sweep lanes are 15 m apart (nest.sweep_lane_spacing_m; six vertical lanes, a first
-    pass of 525 m, where 2 d_c = 24 m gives four and 360 m); a square has no radius, so its targets
+    as sigma = 0.02 per sample (sound_model.sigma; the paper measured 0.06 on its hardware), and a
+    nest whose sweep lanes are 18 m apart (nest.sweep_lane_spacing_m; five vertical lanes, a first
+    pass of 432 m, where 2 d_c = 24 m gives four and 360 m); a square has no radius, so its targets
     stay uniform over the area: one simulated robot chosen on all three of the paper's simulated
     tables at once (containment, stationary search, moving search), the set-up with the best worst
     case of the joint fidelity study. How close each table comes, and which cells miss:
@@ -25,9 +25,9 @@ base:
     targets: {count: 100, area: rectangle, min_xy_m: [0, 0], max_xy_m: [100, 100]}
   control: {work_area_radius_m: 12, multiplier_M: 6, divisor_D: 1000}
   nest: {motion: sweep, sweep_min_xy_m: [0, 0], sweep_max_xy_m: [100, 100],
-         sweep_lane_spacing_m: 15}                     # inferred (notes)
+         sweep_lane_spacing_m: 18}                     # inferred (notes)
   robot: {motion: {heading_noise_rad_per_sqrt_s: 0.35}}   # inferred (notes); a square has no radius to place by
-  sound_model: {sigma: 0.03}                             # inferred (notes)
+  sound_model: {sigma: 0.02}                             # inferred (notes)
 axes:
   - name: case
     values:
