@@ -4,7 +4,7 @@
 name: search-moving
 title: Targets found with a sweeping nest (100 targets in 100 m x 100 m, d_c = 12 m, M = 6, D = 1000)
 report: search
-reps: 30
+reps: 200  # the paper ran 30; 200 make the report the model's mean (the joint fidelity study's runs)
 notes:
   - >-
     Inferred, not stated by the paper: robots whose heading diffuses by 0.35 rad/sqrt(s) while
