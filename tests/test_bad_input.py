@@ -85,6 +85,7 @@ INPUTS = {("run", "--config"), ("nest", "--config"), ("swarm", "--config"), ("ca
 #: Options that write a file (a folder: OUTPUT_DIRS); "force" when an existing file needs --force,
 #: "kept" when it is never replaced.
 OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest", "--record"): "force",
+                ("nest", "--log"): "force",
                 ("calibrate fit", "--out"): "force", ("calibrate fit", "--plot"): "force",
                 ("swarm", "--record"): "force", ("kobuki emulate", "--link"): "kept"}
 OUTPUT_DIRS = {("calibrate record", "--out"), ("reproduce", "--out"), ("swarm", "--out"), ("design", "--out"),
@@ -97,7 +98,7 @@ NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-ex
 OTHER = {"--json", "--force", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss", "--weighting",
          "--set", "--telemetry-url", "--recording-id", "--robot-name", "--scheduler", "--initial", "--device",
          "--distribution", "--firmware", "hex", "port", "--format", "name",
-         "-v", "-q", "--log-level"}
+         "-v", "-q", "--log-level", "--start-pose"}
 
 
 def _name(action: argparse.Action) -> str:
@@ -334,6 +335,8 @@ def test_set_numeric_keys(command, key, value, capsys, files):
 # ---------------------------------------------------------------------------------------------
 
 REPRESENTATIVE = [
+    ("usage", ["run", "--start-pose", "1,2"], "X,Y,HEADING_DEG"),
+    ("usage", ["run", "--start-pose", "1,nan,0"], "X,Y,HEADING_DEG"),
     # physically impossible settings, refused when the configuration is loaded
     ("physics", ["run", "--set", "control.work_area_radius_m=null", "--set", "control.threshold_level=500"], "A(0)"),
     ("physics", ["run", "--set", "world.walls.kind=rectangle", "--set", "world.walls.min_xy_m=[5, 5]",

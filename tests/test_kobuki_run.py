@@ -45,31 +45,47 @@ def test_chemotaxis_run_on_the_emulator(kobuki_emulator, tmp_path):
     assert controls >= 0.8 * DURATION_S * 50  # lockstep with the 50 Hz feedback
     rows = list(csv.DictReader(log.open()))
     last = rows[-1]
-    x, y, h = float(last["x_m"]), float(last["y_m"]), float(last["heading_rad"])
+    ox, oy, oh = float(last["odom_x_m"]), float(last["odom_y_m"]), float(last["odom_heading_rad"])
     # The loop saw the emulator's motion through odometry, and it moved at the configured speed.
     assert math.hypot(truth[0], truth[1]) > 1.0
-    assert math.hypot(x - truth[0], y - truth[1]) < 0.05
-    assert abs(math.remainder(h - truth[2], 2 * math.pi)) < math.radians(2)
+    assert math.hypot(ox - truth[0], oy - truth[1]) < 0.05
+    assert abs(math.remainder(oh - truth[2], 2 * math.pi)) < math.radians(2)
 
-    # The sound field followed the emulator's pose placed at the world's start pose.
+    # One frame, declared: the log's pose is the odometry placed at the simulated world's start pose,
+    # which is where the sound field hears the explorer (OdometryInWorld), to 1 mm at every step.
     cfg = config_mod.load(CONFIG, [f"backends.base.port={link}", "run.seed=4"])
     start = make_context(cfg, SimClock()).world.start_pose
+    meta = json.loads(log.with_suffix(".meta.json").read_text())
+    assert meta["frame"]["name"] == "world" and meta["frame"]["source"] == "simulated start pose + odometry"
+    assert meta["frame"]["odometry_origin"][:2] == [start.x_m, start.y_m]
+    for r in rows:
+        field = _world_pose(start, float(r["odom_x_m"]), float(r["odom_y_m"]), float(r["odom_heading_rad"]))
+        assert math.hypot(float(r["x_m"]) - field.x_m, float(r["y_m"]) - field.y_m) < 1e-3
+        assert abs(math.remainder(float(r["heading_rad"]) - field.heading_rad, 2 * math.pi)) < 1e-3
+        assert float(r["utc_s"]) > 1.7e9  # the wall clock logs each step's absolute time
     nx, ny = cfg.nest.start_xy_m
     model = cfg.sound_model
 
-    def residual(frame_pose) -> float:
+    # The summary's distances are the log's own.
+    distances = [math.hypot(float(r["x_m"]) - float(r["nest_x_m"]), float(r["y_m"]) - float(r["nest_y_m"]))
+                 for r in rows]
+    assert summary["frame"] == "world"
+    assert math.isclose(summary["mean_distance_m"], sum(distances) / len(distances), rel_tol=1e-9)
+    assert math.isclose(summary["max_distance_m"], max(distances), rel_tol=1e-9)
+
+    def residual(x_col, y_col) -> float:
         errs = []
         for r in rows:
             if r["sample"] in ("", "nan"):
                 continue
-            p = frame_pose(float(r["x_m"]), float(r["y_m"]), float(r["heading_rad"]))
-            expected = float(model.level(math.hypot(p.x_m - nx, p.y_m - ny)))
-            errs.append(abs(float(r["sample"]) / expected - 1.0))
+            d = math.hypot(float(r[x_col]) - nx, float(r[y_col]) - ny)
+            errs.append(abs(float(r["sample"]) / float(model.level(d)) - 1.0))
         errs.sort()
         return errs[len(errs) // 2]
 
-    in_world = residual(lambda x, y, h: _world_pose(start, x, y, h))
-    in_odometry_frame = residual(lambda x, y, h: Pose(x, y, h))
+    # The sound heard fits the logged world pose, and would not fit the raw odometry.
+    in_world = residual("x_m", "y_m")
+    in_odometry_frame = residual("odom_x_m", "odom_y_m")
     print(f"median residual: world frame {in_world:.4f}, odometry frame {in_odometry_frame:.4f}")
     assert in_world < 2 * model.sigma  # median |e| of N(0, sigma) is 0.67 sigma
     assert in_odometry_frame > 1.5 * in_world  # the wrong frame would not fit the field

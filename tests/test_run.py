@@ -27,7 +27,8 @@ def test_default_run_600s_holds_the_explorer(cli, tmp_path):
     with open(log, newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 24000
-    assert list(rows[0]) == ["time_s", "x_m", "y_m", "heading_rad", "nest_x_m", "nest_y_m", "sample", "filtered",
+    assert list(rows[0]) == ["time_s", "utc_s", "x_m", "y_m", "heading_rad", "odom_x_m", "odom_y_m",
+                             "odom_heading_rad", "nest_x_m", "nest_y_m", "sample", "filtered",
                              "gradient", "probability", "action", "new_turn", "speed_m_s", "turn_rate_rad_s",
                              "bumper", "cliff", "wheel_drop", "stale", "lateness_s", "overruns", "events"]
     x = np.array([float(r["x_m"]) for r in rows])

@@ -59,9 +59,9 @@ class ExplorerPolicy(Policy):
 def make_explorer_loop(cfg: RuntimeConfig, robot: Robot, observers: Sequence[RunObserver] = ()) -> ControlLoop:
     """The explorer's loop on an opened robot (base and microphone)."""
     controller = ChemotaxisController(cfg.controller_params(), 1, robot.context.rng("controller"))
-    policy = ExplorerPolicy(controller, robot.nest_position if robot.context.has_world else None)
+    policy = ExplorerPolicy(controller, robot.nest_position if robot.knows_nest else None)
     return ControlLoop(policy, robot.base, robot.clock, dt_s=cfg.control.dt_s, microphone=robot.microphone,
-                       stale_sample_s=cfg.control.stale_sample_s, observers=observers)
+                       stale_sample_s=cfg.control.stale_sample_s, observers=observers, frame=robot.frame)
 
 
 def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),

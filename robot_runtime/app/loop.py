@@ -33,6 +33,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from robot_runtime.app.frame import Frame
 from robot_runtime.app.records import Observers, RunInfo, RunObserver, StepRecord
 from robot_runtime.app.signals import StopSignals
 from robot_runtime.core.clock import Clock
@@ -126,7 +127,7 @@ class _Safety:
 class ControlLoop:
     def __init__(self, policy: Policy, base: Base, clock: Clock, *, dt_s: float,
                  microphone: Microphone | None = None, stale_sample_s: float = 0.5,
-                 observers: Sequence[RunObserver] = ()) -> None:
+                 observers: Sequence[RunObserver] = (), frame: Frame | None = None) -> None:
         if policy.uses_microphone and microphone is None:
             raise ValueError(f"{type(policy).__name__} listens to the microphone, but none was given")
         if not dt_s > 0:
@@ -137,6 +138,7 @@ class ControlLoop:
         self.dt_s = dt_s
         self.microphone = microphone if policy.uses_microphone else None
         self.stale_sample_s = stale_sample_s
+        self.frame = frame  # where the base's odometry sits in the world (None: it is the world's own)
         self._observers = Observers(observers)
         self._stop_reason: str | None = None
         self._interrupted = False
@@ -226,10 +228,17 @@ class ControlLoop:
             # The base refused the motion asked for (a cliff or wheel drop): the robot stands still.
             refused = v == w == 0.0 and (decision.speed_m_s != 0.0 or decision.turn_rate_rad_s != 0.0)
             action = "stopped" if refused else decision.action
-        pose = decision.pose if decision.pose is not None else state.pose
+        # Every pose is recorded in the run's one frame; the raw odometry beside it.
+        odom = state.pose
+        if decision.pose is not None:
+            pose = decision.pose
+        else:
+            pose = odom if self.frame is None else self.frame.to_world(odom)
         nx, ny = decision.nest_xy_m if decision.nest_xy_m is not None else (math.nan, math.nan)
         record = StepRecord(
             step=k, time_s=now - t0, x_m=pose.x_m, y_m=pose.y_m, heading_rad=pose.heading_rad,
+            odom_x_m=odom.x_m, odom_y_m=odom.y_m, odom_heading_rad=odom.heading_rad,
+            utc_s=math.nan if self.clock.simulated else time.time(),
             sample=observation.sample.level if observation.sample is not None else math.nan,
             filtered=decision.filtered, gradient=decision.gradient, probability=decision.probability,
             action=action, new_turn=decision.new_turn,

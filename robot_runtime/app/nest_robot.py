@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from robot_runtime.app.config import RuntimeConfig
+from robot_runtime.app.frame import SIMULATED, WORLD, Frame
 from robot_runtime.app.loop import ControlLoop, Decision, Observation, Policy, RunFailed
 from robot_runtime.app.records import Observers, RunObserver
 from robot_runtime.app.robot import open_robot, run_info
@@ -94,8 +95,12 @@ def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (), clock: C
     """Run the nest robot for ``cfg.run.duration_s``: speaker on, base along its path; the summary."""
     cfg, path, start = place_nest(cfg)
     with open_robot(cfg, ("base", "speaker"), clock) as robot:
-        policy = NestPolicy(path, cfg.nest_speed_m_s, start, robot.base.odometry_in_world_frame)
-        loop = ControlLoop(policy, robot.base, robot.clock, dt_s=cfg.control.dt_s, observers=observers)
+        in_world = robot.base.odometry_in_world_frame
+        # The nest places itself on its path: its odometry's zero is the path's start.
+        robot = replace(robot, frame=SIMULATED if in_world else Frame(WORLD, "nest path start + odometry", start))
+        policy = NestPolicy(path, cfg.nest_speed_m_s, start, in_world)
+        loop = ControlLoop(policy, robot.base, robot.clock, dt_s=cfg.control.dt_s, observers=observers,
+                           frame=robot.frame)
         try:
             robot.speaker.set_volume(cfg.nest.volume)
             robot.speaker.start()

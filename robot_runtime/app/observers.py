@@ -21,7 +21,11 @@ from robot_runtime.core.errors import ConfigError
 
 #: Units and meaning of the log's columns, written into the sidecar.
 CSV_UNITS = {
-    "time_s": "s since the run started (loop clock)", "x_m": "m", "y_m": "m", "heading_rad": "rad",
+    "time_s": "s since the run started (loop clock)",
+    "utc_s": "wall clock: the step's absolute time, s since 1970-01-01 UTC (nan on the simulated clock)",
+    "x_m": "m, in the run's frame (meta 'frame': the world frame when known, else odometry)", "y_m": "m",
+    "heading_rad": "rad, in the run's frame", "odom_x_m": "m, the base's raw odometry (zero where it was "
+    "switched on; the world's own on a simulated base)", "odom_y_m": "m", "odom_heading_rad": "rad",
     "nest_x_m": "m, the nest's position when known (simulated world, nest robot), else nan",
     "nest_y_m": "m", "sample": "microphone level (nan when stale)", "filtered": "block mean (nan before the first)",
     "gradient": "-1, 0 or 1", "probability": "turn probability of this step", "action": "forward, turning, stopped",
@@ -76,6 +80,7 @@ class CsvLog(RunObserver):
                              "clock": info.clock, "threshold_level": info.threshold_level,
                              "work_area_radius_m": info.work_area_radius_m, "backends": info.backends,
                              "config_source": info.config_source}
+        self._meta["frame"] = info.frame
         provenance.write_sidecar(self.path, self._provenance, **self._meta)
 
     def on_step(self, record: StepRecord) -> None:
@@ -84,7 +89,8 @@ class CsvLog(RunObserver):
             return
         r = record
         self._writer.writerow([
-            repr(r.time_s), repr(r.x_m), repr(r.y_m), repr(r.heading_rad), repr(r.nest_x_m), repr(r.nest_y_m),
+            repr(r.time_s), repr(r.utc_s) if self._wall else "nan", repr(r.x_m), repr(r.y_m), repr(r.heading_rad),
+            repr(r.odom_x_m), repr(r.odom_y_m), repr(r.odom_heading_rad), repr(r.nest_x_m), repr(r.nest_y_m),
             repr(r.sample), repr(r.filtered), r.gradient, repr(r.probability), r.action, int(r.new_turn),
             repr(r.speed_m_s), repr(r.turn_rate_rad_s), int(r.bumper), int(r.cliff), int(r.wheel_drop),
             int(r.stale), repr(r.lateness_s) if self._wall else "nan", r.overruns, "; ".join(r.events)])
@@ -147,11 +153,17 @@ class CsvLog(RunObserver):
                 self.failure = err.strerror or str(err)
 
 
+#: What a summary says instead of a distance when the nest's position in the run's frame is unknown.
+UNKNOWN = "unknown"
+
+
 class RunStats(RunObserver):
-    """Distances from the nest over the run (when the nest's position is known)."""
+    """Distances from the nest over the run, from the logged (world-frame) pose, when the nest's
+    position is known; otherwise the distances are ``"unknown"`` and ``distance_note`` says why."""
 
     def __init__(self) -> None:
         self.work_area_radius_m = math.nan
+        self.frame: dict = {}
         self.n = 0
         self.inside = 0
         self.within_plus4 = 0
@@ -162,6 +174,7 @@ class RunStats(RunObserver):
 
     def on_start(self, info: RunInfo) -> None:
         self.work_area_radius_m = info.work_area_radius_m
+        self.frame = info.frame
 
     def on_step(self, r: StepRecord) -> None:
         if r.bumper:
@@ -176,7 +189,11 @@ class RunStats(RunObserver):
         self.max_d = max(self.max_d, d)
 
     def summary(self) -> dict:
+        frame = {"frame": self.frame["name"]} if self.frame else {}
         if not self.n:
-            return {"bumps": self.bumps}
-        return {"share_inside_dc": self.inside / self.n, "share_within_dc_plus_4": self.within_plus4 / self.n,
+            unknown = {key: UNKNOWN for key in ("share_inside_dc", "share_within_dc_plus_4", "mean_distance_m",
+                                                "max_distance_m")}
+            note = self.frame.get("note", "the nest's position was never known in this run's frame")
+            return {**frame, **unknown, "distance_note": note, "bumps": self.bumps}
+        return {**frame, "share_inside_dc": self.inside / self.n, "share_within_dc_plus_4": self.within_plus4 / self.n,
                 "mean_distance_m": self.sum_d / self.n, "max_distance_m": self.max_d, "bumps": self.bumps}

@@ -18,7 +18,8 @@ log = logging.getLogger(__name__)
 
 #: Columns of the per-step CSV log, in order (``StepRecord`` attribute names). Flags are 0/1,
 #: ``events`` is the step's events joined by "; " (empty when none), NaN is written as "nan".
-CSV_COLUMNS = ("time_s", "x_m", "y_m", "heading_rad", "nest_x_m", "nest_y_m", "sample", "filtered",
+CSV_COLUMNS = ("time_s", "utc_s", "x_m", "y_m", "heading_rad", "odom_x_m", "odom_y_m", "odom_heading_rad",
+               "nest_x_m", "nest_y_m", "sample", "filtered",
                "gradient", "probability", "action", "new_turn", "speed_m_s", "turn_rate_rad_s",
                "bumper", "cliff", "wheel_drop", "stale", "lateness_s", "overruns", "events")
 
@@ -38,6 +39,7 @@ class RunInfo:
     clock: str = "sim"  # "sim" or "wall": lateness means something only on the wall clock
     max_turn_probability: float = math.nan  # P_b M, the largest chemotaxis turn probability
     config: dict = field(default_factory=dict)  # the fully resolved configuration (plain data)
+    frame: dict = field(default_factory=dict)  # the declared frame of every pose (``Frame.describe``)
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,10 @@ class StepRecord:
     lateness_s: float = 0.0  # how late this step started against its deadline
     overruns: int = 0  # total so far
     events: tuple[str, ...] = ()  # text events of this step (bumper, safety stops, resumes)
+    odom_x_m: float = math.nan  # the base's raw odometry (x_m, y_m, heading_rad are in the run's frame)
+    odom_y_m: float = math.nan
+    odom_heading_rad: float = math.nan
+    utc_s: float = math.nan  # wall clock: the step's absolute time (s since 1970, UTC); nan on the sim clock
     extra: dict = field(default_factory=dict)  # backend telemetry (battery, link statistics)
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from robot_runtime.app.config import RuntimeConfig
+from robot_runtime.app.frame import Frame, base_frame
 from robot_runtime.app.records import RunInfo
 from robot_runtime.core.clock import Clock, SimClock, WallClock
 from robot_runtime.core.errors import ConfigError
@@ -41,14 +42,13 @@ def make_clock(cfg: RuntimeConfig) -> Clock:
 
 def world_settings(cfg: RuntimeConfig) -> WorldSettings:
     """The simulated world's settings, taken from a runtime configuration."""
-    start = cfg.world.start_pose
     return WorldSettings(
         sound_model=cfg.sound_model,
         nest_path=nest_path(cfg.nest, cfg.work_area_radius_m, cfg.robot.speed_m_s, cfg.run.duration_s),
         nest_speed_m_s=cfg.nest_speed_m_s, nest_radius_m=cfg.nest.radius_m,
         nest_pause_distance_m=cfg.nest.pause_distance_m, nest_is_obstacle=cfg.world.nest_is_obstacle,
         wall=cfg.world.walls.wall(), robot_radius_m=cfg.robot.radius_m,
-        start_pose=None if start is None else Pose(start[0], start[1], math.radians(start[2])),
+        start_pose=operator_start_pose(cfg),
         start_distance_m=cfg.world.start_distance_m, volume=cfg.nest.volume, dt_s=cfg.control.dt_s,
         motion=cfg.robot.motion)
 
@@ -86,12 +86,33 @@ class Robot:
     base: Any = None
     microphone: Any = None
     speaker: Any = None
+    frame: Frame | None = None  # the frame of every pose the run records (``robot_frame``)
 
     def nest_position(self):
+        """Where the nest is in the run's frame now, or None when the robot cannot know."""
         if self.context.has_world:
             x, y, _ = self.context.world.nest_pose()
             return x, y
-        return None
+        return self.frame.nest_xy_m if self.frame is not None else None
+
+    @property
+    def knows_nest(self) -> bool:
+        return self.context.has_world or (self.frame is not None and self.frame.nest_xy_m is not None)
+
+
+def operator_start_pose(cfg: RuntimeConfig) -> Pose | None:
+    """``world.start_pose`` (x, y, heading in degrees; world frame) as a ``Pose``, when given."""
+    start = cfg.world.start_pose
+    return None if start is None else Pose(start[0], start[1], math.radians(start[2]))
+
+
+def robot_frame(cfg: RuntimeConfig, context: BackendContext, base: Any) -> Frame:
+    """The frame of a run on ``base``: the same start pose the simulated sound field places it at
+    (``explorer_pose``), else the operator's start pose, else the odometry's own (world unknown)."""
+    in_world = base is None or base.odometry_in_world_frame
+    simulated_start = context.world.start_pose if context.world is not None else None
+    return base_frame(in_world, simulated_start, operator_start_pose(cfg), cfg.nest.start_xy_m,
+                      cfg.nest.motion == "stationary" or cfg.nest.speed_fraction == 0)
 
 
 def check_clock(cfg: RuntimeConfig, clock: Clock, roles: Sequence[str]) -> None:
@@ -130,7 +151,7 @@ def open_robot(cfg: RuntimeConfig, roles: Sequence[str], clock: Clock | None = N
         if "speaker" in roles:
             choice = cfg.backends.speaker
             speaker = stack.enter_context(registry.create("speaker", choice.name, choice.settings, context))
-        yield Robot(cfg, clock, context, base, microphone, speaker)
+        yield Robot(cfg, clock, context, base, microphone, speaker, robot_frame(cfg, context, base))
 
 
 def run_info(cfg: RuntimeConfig, role: str, robot: Robot) -> RunInfo:
@@ -141,4 +162,4 @@ def run_info(cfg: RuntimeConfig, role: str, robot: Robot) -> RunInfo:
                    backends={r: getattr(cfg.backends, r).name for r in ("base", "microphone", "speaker")},
                    config_source=cfg.source, seed=cfg.run.seed, clock=cfg.run.clock,
                    max_turn_probability=cfg.control.base_turn_probability * cfg.control.multiplier_M,
-                   config=to_dict(cfg))
+                   config=to_dict(cfg), frame=robot.frame.describe() if robot.frame is not None else {})

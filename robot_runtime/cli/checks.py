@@ -84,6 +84,18 @@ def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = 
 seed = integer(0)
 
 
+def start_pose(text: str) -> tuple[float, float, float]:
+    """An argparse ``type``: ``X,Y,HEADING_DEG``, three finite numbers."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y,HEADING_DEG (three numbers, metres and degrees)")
+    return values
+
+
 def output_file(path, option: str, *, force: bool = False) -> None:
     """Refuse an output file that cannot be written, or that exists and ``force`` is off."""
     if path is None:

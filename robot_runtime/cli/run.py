@@ -37,7 +37,8 @@ examples:
                                                       the same robot in simulation
 
 the CSV log has one row per control step (and FILE.meta.json its provenance, see docs/outputs.md):
-  time_s, x_m, y_m, heading_rad, nest_x_m, nest_y_m, sample, filtered, gradient, probability,
+  time_s, utc_s, x_m, y_m, heading_rad (world frame when known), odom_x_m, odom_y_m,
+  odom_heading_rad (raw odometry), nest_x_m, nest_y_m, sample, filtered, gradient, probability,
   action, new_turn, speed_m_s, turn_rate_rad_s, bumper, cliff, wheel_drop, stale, lateness_s,
   overruns, events
 an existing --log or --record file is kept unless --force is given.
@@ -58,6 +59,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock", choices=("sim", "wall"), help="sim: as fast as possible; wall: real time")
     add_json(p)
     p.add_argument("--force", action="store_true", help="overwrite existing --log / --record files")
+    p.add_argument("--log", metavar="FILE.csv", help="write one CSV row per control step")
     _telemetry_arguments(p)
 
 
@@ -79,6 +81,19 @@ def _require_telemetry(args) -> None:
     require_telemetry(args, args.command)
 
 
+def add_start_pose(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--start-pose", type=checks.start_pose, metavar="X,Y,HEADING_DEG",
+                   help="where the operator put the explorer, measured from the nest (m, m, degrees "
+                        "from the nest frame's x axis): places the odometry in the world frame, so "
+                        "distances from a stationary nest are known (sets world.start_pose)")
+
+
+def start_pose_override(cfg_nest_xy: tuple[float, float], pose: tuple[float, float, float]) -> str:
+    """The ``world.start_pose`` override of a start pose given relative to the nest."""
+    x, y, h = pose
+    return f"world.start_pose=[{cfg_nest_xy[0] + x!r}, {cfg_nest_xy[1] + y!r}, {h!r}]"
+
+
 def load_config(args) -> config_mod.RuntimeConfig:
     overrides = list(args.overrides)
     if args.duration is not None:
@@ -87,7 +102,10 @@ def load_config(args) -> config_mod.RuntimeConfig:
         overrides.append(f"run.seed={args.seed}")
     if args.clock is not None:
         overrides.append(f"run.clock={args.clock}")
-    return config_mod.load(args.config, overrides)
+    cfg = config_mod.load(args.config, overrides)
+    if getattr(args, "start_pose", None) is not None:
+        cfg = config_mod.load(args.config, [*overrides, start_pose_override(cfg.nest.start_xy_m, args.start_pose)])
+    return cfg
 
 
 def register(sub) -> None:
@@ -96,7 +114,7 @@ def register(sub) -> None:
                                    "by climbing the nest's sound gradient (chemotaxis).",
                        epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     _common(p)
-    p.add_argument("--log", metavar="FILE.csv", help="write one CSV row per control step")
+    add_start_pose(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("nest", help="run the nest robot (speaker on, motion per its config)",
@@ -122,9 +140,14 @@ def _print_summary(title: str, summary: dict, as_json: bool, clock: str) -> None
               ("overruns", "loop overruns", "{}"), ("stale_steps", "steps with a stale microphone", "{}"),
               ("nest_travelled_m", "nest travelled", "{:.1f} m"),
               ("nest_paused_s", "nest paused", "{:.1f} s")]
+    if "frame" in summary:
+        print(f"  {'poses in the frame':<32} {summary['frame']}")
     for key, label, fmt in labels:
         if key in summary:
-            print(f"  {label:<32} {fmt.format(summary[key])}")
+            value = summary[key]  # a distance the run cannot know is said as such ("unknown")
+            print(f"  {label:<32} {value if isinstance(value, str) else fmt.format(value)}")
+    if "distance_note" in summary:
+        print(f"  ({summary['distance_note']})")
     if summary.get("interrupted"):
         print(f"  interrupted by {summary.get('stop_reason')}: the wheels were stopped")
     elif summary.get("stop_reason") not in (None, DURATION):
@@ -212,17 +235,24 @@ def cmd_run(args) -> int:
 
 def cmd_nest(args) -> int:
     from robot_runtime.app.nest_robot import run_nest
+    from robot_runtime.app.observers import CsvLog
     from robot_runtime.cli.progress import RunProgress
 
     cfg = _start(args)
     if cfg.robot.name == "explorer":  # the default name: a nest must not share an explorer's telemetry path
         cfg = replace(cfg, robot=replace(cfg.robot, name="nest"))
+    checks.output_file(args.log, "--log", force=args.force)  # before anything moves
     observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     tel = _telemetry_observer(args)
     if tel is not None:
         observers.append(tel)
+    log = CsvLog(args.log) if args.log else None
+    if log is not None:
+        observers.append(log)
     summary, failure = _run_loop(lambda: run_nest(cfg, observers))
+    if log is not None:
+        summary["log_rows"] = log.rows
     _print_summary(f"nest {cfg.robot.name!r}: {cfg.nest.motion}, v_n = {cfg.nest.speed_fraction:g}",
                    summary, args.json, cfg.run.clock)
-    status = exit_status(summary, _losses(None, tel))
+    status = exit_status(summary, _losses(log, tel))
     return _report_failure(failure) or status
