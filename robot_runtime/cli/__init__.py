@@ -43,6 +43,7 @@ COMMAND_MODULES = [
     "robot_runtime.cli.audio",
     "robot_runtime.cli.swarm",
     "robot_runtime.cli.config_cmd",
+    "robot_runtime.cli.trials",
 ]
 
 EPILOG = """\
@@ -114,8 +115,10 @@ def _stdout_closed() -> bool:
 
 
 def _main(argv: list[str] | None) -> int:
+    from robot_runtime.cli.trials import default_action
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(default_action(sys.argv[1:] if argv is None else [str(a) for a in argv]))
     logs.configure(logs.level_from(args.verbose, args.quiet, args.log_level))
     for note in getattr(args, "deprecation_notes", []):
         logging.getLogger("robot_runtime.cli").warning("%s", note)

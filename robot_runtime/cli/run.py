@@ -94,7 +94,8 @@ def start_pose_override(cfg_nest_xy: tuple[float, float], pose: tuple[float, flo
     return f"world.start_pose=[{cfg_nest_xy[0] + x!r}, {cfg_nest_xy[1] + y!r}, {h!r}]"
 
 
-def load_config(args) -> config_mod.RuntimeConfig:
+def command_overrides(args) -> list[str]:
+    """``--set`` and the options that are shorthands for keys (duration, seed, clock), in that order."""
     overrides = list(args.overrides)
     if args.duration is not None:
         overrides.append(f"run.duration_s={args.duration}")
@@ -102,6 +103,11 @@ def load_config(args) -> config_mod.RuntimeConfig:
         overrides.append(f"run.seed={args.seed}")
     if args.clock is not None:
         overrides.append(f"run.clock={args.clock}")
+    return overrides
+
+
+def load_config(args) -> config_mod.RuntimeConfig:
+    overrides = command_overrides(args)
     cfg = config_mod.load(args.config, overrides)
     if getattr(args, "start_pose", None) is not None:
         cfg = config_mod.load(args.config, [*overrides, start_pose_override(cfg.nest.start_xy_m, args.start_pose)])
