@@ -188,8 +188,8 @@ def cmd_import(args) -> int:
               "provenance": prov}
     (sub / "tracking.json").write_text(json.dumps(provenance.json_safe(report), indent=1) + "\n", encoding="utf-8")
     how = "stated" if args.offset is not None else f"from the start of motion in {len(estimates)} trials"
-    print(f"clock offset {offset:+.3f} s ({how}" + (f", residual {residual:.3f} s, median absolute deviation)" if residual is not None
-                                                     else ")"))
+    spread = "" if residual is None else f", residual {residual:.3f} s (median absolute deviation)"
+    print(f"clock offset {offset:+.3f} s ({how}{spread})")
     for t in per_trial:
         print(f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, odometry drift "
               f"{t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most -> {t['track']}")
