@@ -76,12 +76,17 @@ BASE = {
     "reproduce": ["containment", "--reps", "2", "--out", "{tmp}/results"],
     "swarm": ["--reps", "2", "--set", "swarm.duration_s=10"],
     "design": ["--dw", "14", "--reps", "2", "--duration", "10"],
+    "trials run": ["--out", "{tmp}/trials", "--reps", "1", "--duration", "1", "--yes", "--pause", "0"],
+    "trials import-track": ["{tmp}/no-series", "{tmp}/walkin.csv", "--robot-id", "1", "--nest", "0,0"],
+    "trials analyze": ["{tmp}/no-series"],
 }
 
 #: Options that read a file, by command (a positional argument by its name).
 INPUTS = {("run", "--config"), ("nest", "--config"), ("swarm", "--config"), ("calibrate record", "--config"),
           ("calibrate threshold", "--model"), ("calibrate fit", "files"), ("reproduce", "name"),
-          ("kobuki decode", "--file")}
+          ("kobuki decode", "--file"), ("trials run", "--plan"), ("trials run", "--config"),
+          ("trials import-track", "file"),
+          ("trials import-track", "--layout"), ("trials analyze", "--sim")}
 #: Options that write a file (a folder: OUTPUT_DIRS); "force" when an existing file needs --force,
 #: "kept" when it is never replaced.
 OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest", "--record"): "force",
@@ -89,7 +94,7 @@ OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest"
                 ("calibrate fit", "--out"): "force", ("calibrate fit", "--plot"): "force",
                 ("swarm", "--record"): "force", ("kobuki emulate", "--link"): "kept"}
 OUTPUT_DIRS = {("calibrate record", "--out"), ("reproduce", "--out"), ("swarm", "--out"), ("design", "--out"),
-               ("config init", "dir")}
+               ("config init", "dir"), ("trials run", "--out"), ("trials analyze", "--out")}
 #: Arguments taken as text but read as numbers by the command.
 NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-extra", "flags"),
                 ("kobuki encode gp-output", "bits"), *(("kobuki encode set-gain", n) for n in ("type", "p", "i", "d"))}
@@ -98,7 +103,9 @@ NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-ex
 OTHER = {"--json", "--force", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss", "--weighting",
          "--set", "--telemetry-url", "--recording-id", "--robot-name", "--scheduler", "--initial", "--device",
          "--distribution", "--firmware", "hex", "port", "--format", "name",
-         "-v", "-q", "--log-level", "--start-pose"}
+         "-v", "-q", "--log-level", "--start-pose", "--condition", "--order", "folder", "--robot", "--robot-id",
+         "--nest-id", "--nest", "--preset", "--time-col", "--id-col", "--x-col", "--y-col", "--heading-col",
+         "--length-unit", "--time-unit", "--heading-unit"}
 
 
 def _name(action: argparse.Action) -> str:
@@ -252,7 +259,10 @@ INPUT_KINDS = {
 #: CSV (its YAML-specific cases are just malformed CSV), an experiment file has no sound model to include.
 INPUT_SKIP = {"kobuki decode": {"not-utf8", "too-large", "too-deep", "alias-bomb", "includes-dev-zero"},
               "calibrate fit": {"too-deep", "alias-bomb", "includes-dev-zero"},
-              "calibrate threshold": {"includes-dev-zero"}}
+              "calibrate threshold": {"includes-dev-zero"},
+              # plan, layout and tracker files have no includes; a tracker file and --sim are CSV
+              "trials run": {"includes-dev-zero"}, "trials import-track": {"includes-dev-zero"},
+              "trials analyze": {"includes-dev-zero"}}
 #: An experiment file includes a sound model inside its base.
 INPUT_AS = {("reproduce", "includes-dev-zero"): "{tmp}/experiment-include-zero.yaml"}
 INPUT_CASES = [(c, o, k) for c, o in sorted(INPUTS) for k in INPUT_KINDS if k not in INPUT_SKIP.get(c, ())]

@@ -23,7 +23,7 @@ import time
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.consistency import check_duration
 from robot_runtime.cli import checks, logs
-from robot_runtime.cli.options import add_overrides
+from robot_runtime.cli.options import add_json, add_overrides, print_json
 from robot_runtime.cli.run import EXIT_INTERRUPTED, add_start_pose, command_overrides, load_config
 from robot_runtime.core.errors import ConfigError
 
@@ -73,6 +73,7 @@ def register(sub) -> None:
     r.add_argument("--yes", action="store_true", help="no prompt between trials: go on after --pause")
     r.add_argument("--pause", type=checks.number(0, 3600), metavar="SECONDS",
                    help="with --yes, the wait before each trial (default 10 s on the wall clock, 0 simulated)")
+    add_json(r, "the series' manifest")
     r.set_defaults(func=cmd_run)
     from robot_runtime.cli import trials_analyze, trials_track
 
@@ -171,11 +172,18 @@ def cmd_run(args) -> int:
             logs.wall_clock()
     pending = series.pending()
     total = len(plan.trials)
-    print(f"trial series of {plan.robot!r} in {series.folder}: {len(plan.conditions)} conditions "
+    out = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the JSON document only
+
+    def say(text: str, **kw) -> None:
+        print(text, file=kw.pop("file", out), **kw)
+
+    say(f"trial series of {plan.robot!r} in {series.folder}: {len(plan.conditions)} conditions "
           f"({', '.join(plan.conditions)}) x {plan.reps} reps, {plan.order} order, {plan.duration_s:g} s each; "
           f"{total - len(pending)} of {total} done")
     if not pending:
-        print("the series is complete; nothing to run")
+        say("the series is complete; nothing to run")
+        if args.json:
+            print_json({"folder": str(series.folder), "ended": "complete", "trials": series.rows})
         return 0
     pause = args.pause if args.pause is not None else (10.0 if first.run.clock == "wall" else 0.0)
 
@@ -185,13 +193,16 @@ def cmd_run(args) -> int:
                 f"{plan.duration_s:g} s)")
         with StopSignals():  # nothing moves here: a stop signal ends the command at once
             if args.yes:
-                print(f"{head}: robot {where_text(plan, cfg)}; starting in {pause:g} s", flush=True)
+                say(f"{head}: robot {where_text(plan, cfg)}; starting in {pause:g} s", flush=True)
                 if pause > 0:
                     time.sleep(pause)
                 return True
+            question = (f"{head}: put the robot back {where_text(plan, cfg)}, then press Enter "
+                        "(q then Enter stops the series): ")
             try:
-                answer = input(f"{head}: put the robot back {where_text(plan, cfg)}, then press Enter "
-                               "(q then Enter stops the series): ")
+                if args.json:  # the question on stderr: stdout holds the JSON document only
+                    say(question, end="", flush=True)
+                answer = input("" if args.json else question)
             except EOFError:
                 print("\nno operator input (stdin closed): stopping", file=sys.stderr)
                 return False
@@ -200,7 +211,9 @@ def cmd_run(args) -> int:
     ended = run_series(series, configs, before)
     done = sum(1 for t in plan.trials if t.index in {r["trial"] for r in series.rows if r["status"] == "done"})
     last = series.rows[-1] if series.rows else None
-    print(f"{done} of {total} trials done ({series.manifest_path})")
+    say(f"{done} of {total} trials done ({series.manifest_path})")
+    if args.json:
+        print_json({"folder": str(series.folder), "ended": ended, "trials": series.rows})
     if ended == "complete":
         return 0
     if last is not None and last["status"] == "stopped" and _signal(last["stop_reason"]):

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 from pathlib import Path
 
 from robot_runtime.cli import checks
+from robot_runtime.cli.options import add_json, print_json
 from robot_runtime.core.errors import ConfigError
 
 FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-analysis.json")
@@ -36,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format")
     p.add_argument("--dpi", type=checks.integer(20, 1200), default=200, help="figure resolution")
     p.add_argument("--force", action="store_true", help="replace an earlier analysis in --out")
+    add_json(p, "what was written and left out")
     p.set_defaults(func=cmd_analyze)
 
 
@@ -57,24 +60,25 @@ def cmd_analyze(args) -> int:
     from robot_runtime.swarm import trial_analysis as ta
 
     folder = Path(args.folder)
-    if not folder.is_dir():
-        raise ConfigError(f"{folder} is not a folder", key="FOLDER")
     out = Path(args.out) if args.out else folder / "analysis"
     checks.output_dir(out, "--out")
     existing = [f for f in (*FILES, f"trials-distance.{args.format}") if (out / f).exists()]
     if existing and not args.force:
         raise ConfigError(f"{out} already holds an analysis ({existing[0]}, ...): give --force to replace it",
                           key="--out")
-    series = ta.load_series(folder)
     sim_given = _read_sim(args.sim) if args.sim else None
+    if not folder.is_dir():
+        raise ConfigError(f"{folder} is not a folder", key="FOLDER")
+    series = ta.load_series(folder)
     if not series.trials:
         raise ConfigError(f"{folder} has no trial to analyse: {'; '.join(series.notes) or 'no done trial'}")
+    say = sys.stderr if args.json else sys.stdout
     for note in series.notes:
-        print(f"note: {note}")
+        print(f"note: {note}", file=say)
     trial_curves = ta.curves(series.trials, list(series.conditions))
     if sim_given is None:
         print(f"simulating the hardware arena with the robot's configuration: {len(series.conditions)} "
-              f"conditions x {args.sim_reps} runs ...", flush=True)
+              f"conditions x {args.sim_reps} runs ...", flush=True, file=say)
         sim = ta.simulate(series.plan, series.conditions, args.sim_reps, args.seed)
         sim_rows, sim_prov = ta.sim_curves(sim), sim.provenance
     else:
@@ -105,8 +109,12 @@ def cmd_analyze(args) -> int:
                                           dpi=args.dpi, title=title, source_text=", ".join(sources),
                                           dc_m=dc)
     except Exception as err:  # the tables are on disk: a failed figure is reported, never loses them
-        print(f"robot-runtime: the figure could not be drawn ({err}); the tables are in {out}")
+        print(f"robot-runtime: the figure could not be drawn ({err}); the tables are in {out}", file=sys.stderr)
         return 1
+    if args.json:
+        print_json({"written": [str(p) for p in [*written, out / "trials-analysis.json", fig]],
+                    "distance_sources": sources, "left_out": series.notes, "trials": len(series.trials)})
+        return 0
     for path in [*written, out / "trials-analysis.json", fig]:
         print(f"  wrote {path}")
     return 0

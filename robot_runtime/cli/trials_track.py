@@ -22,7 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from robot_runtime.cli import checks
+from robot_runtime.cli.options import add_json, print_json
 from robot_runtime.core.errors import ConfigError
+
+#: A tracker export can be long (an hour of motion capture at 120 Hz is about 30 MB).
+MAX_TRACK_BYTES = 1 << 30
 
 TRACK_COLUMNS = ("time_s", "timeline_s", "track_x_m", "track_y_m", "track_heading_rad", "nest_x_m", "nest_y_m",
                  "distance_m", "odom_in_track_x_m", "odom_in_track_y_m", "drift_m")
@@ -51,6 +55,7 @@ def register(sub) -> None:
     p.add_argument("--offset", type=checks.number(), metavar="SECONDS",
                    help="series timeline - tracker time (default: estimated from the start of motion)")
     p.add_argument("--force", action="store_true", help="replace earlier track files")
+    add_json(p, "the alignment report (tracking.json)")
     p.set_defaults(func=cmd_import)
 
 
@@ -108,6 +113,11 @@ def cmd_import(args) -> int:
     from robot_runtime.core import provenance
     from robot_runtime.core.files import read_limited
 
+    layout = layout_from(args)
+    text = read_limited(args.file, "tracker file", max_bytes=MAX_TRACK_BYTES).decode("utf-8", errors="replace")
+    reader = csv.DictReader(io.StringIO(text))
+    layout.check(list(reader.fieldnames or []), str(args.file))
+    tracks = tracking.tracks_from_rows(list(reader), layout, str(args.file))
     folder = Path(args.folder)
     robots = sorted(p.parent.name for p in folder.glob("*/plan.json")) if folder.is_dir() else []
     if not robots:
@@ -120,11 +130,6 @@ def cmd_import(args) -> int:
     if (args.nest is None) == (args.nest_id is None):
         raise ConfigError("give the nest's position in the tracker's frame: --nest X,Y (stationary) or "
                           "--nest-id ID (tracked)", key="--nest")
-    layout = layout_from(args)
-    text = read_limited(args.file, "tracker file", max_bytes=1 << 30).decode("utf-8", errors="replace")
-    reader = csv.DictReader(io.StringIO(text))
-    layout.check(list(reader.fieldnames or []), str(args.file))
-    tracks = tracking.tracks_from_rows(list(reader), layout, str(args.file))
     for key, what in ((args.robot_id, "--robot-id"), (args.nest_id, "--nest-id")):
         if key is not None and str(key) not in tracks:
             raise ConfigError(f"robot id {key} matches no row of {args.file} (ids: {', '.join(sorted(tracks)[:10])})",
@@ -187,6 +192,9 @@ def cmd_import(args) -> int:
               "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)],
               "provenance": prov}
     (sub / "tracking.json").write_text(json.dumps(provenance.json_safe(report), indent=1) + "\n", encoding="utf-8")
+    if args.json:
+        print_json({k: v for k, v in report.items() if k != "provenance"})
+        return 0
     how = "stated" if args.offset is not None else f"from the start of motion in {len(estimates)} trials"
     spread = "" if residual is None else f", residual {residual:.3f} s (median absolute deviation)"
     print(f"clock offset {offset:+.3f} s ({how}{spread})")
