@@ -19,7 +19,8 @@ from robot_runtime.cli import checks
 from robot_runtime.cli.options import add_json, print_json
 from robot_runtime.core.errors import ConfigError
 
-FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-analysis.json")
+FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-segments.csv",
+         "trials-analysis.json")
 
 
 def register(sub) -> None:
@@ -81,8 +82,10 @@ def cmd_analyze(args) -> int:
               f"conditions x {args.sim_reps} runs ...", flush=True, file=say)
         sim = ta.simulate(series.plan, series.conditions, args.sim_reps, args.seed)
         sim_rows, sim_prov = ta.sim_curves(sim), sim.provenance
+        sim_segments = ta.sim_segment_rows(sim)
     else:
-        sim_rows, sim_prov = sim_given, {"from": str(args.sim)}
+        sim_rows, sim_prov, sim_segments = sim_given, {"from": str(args.sim)}, []
+    segments = ta.segment_rows(series.trials, list(series.conditions))
     sources = sorted({t.source for t in series.trials})
     prov = provenance.collect(seed=args.seed, reps=args.sim_reps,
                               config={"series": str(folder), "plans": series.plans, "simulation": sim_prov})
@@ -93,6 +96,10 @@ def cmd_analyze(args) -> int:
                                    parquet=False, description="one row per analysed trial")
     written += results.write_table(out / "trials-sim.csv", sim_rows, prov, parquet=False,
                                    description="the simulated curves (give to --sim to reuse)")
+    if segments:
+        written += results.write_table(out / "trials-segments.csv", segments + sim_segments, prov, parquet=False,
+                                       description="moving nest: the explorer's mean distance per metre of the "
+                                                   "nest's journey, trials and simulation")
     doc = {"conditions": series.conditions, "robots": list(series.plans), "distance_sources": sources,
            "trials": len(series.trials), "left_out": series.notes, "provenance": prov}
     (out / "trials-analysis.json").write_text(json.dumps(provenance.json_safe(doc), indent=1) + "\n",
@@ -108,13 +115,20 @@ def cmd_analyze(args) -> int:
         fig = trial_figures.plot_distance(trial_curves + sim_rows, out / "trials-distance", fmt=args.format,
                                           dpi=args.dpi, title=title, source_text=", ".join(sources),
                                           dc_m=dc)
+        figs = [fig]
+        if segments:
+            figs.append(trial_figures.plot_segments(
+                segments + sim_segments, out / "trials-segments", fmt=args.format, dpi=args.dpi,
+                title="Moving nest: the explorer's distance by segment of the nest's journey\n"
+                      "beside the hardware arena simulated (its journey taken at the nest's nominal speed)",
+                source_text=", ".join(sources)))
     except Exception as err:  # the tables are on disk: a failed figure is reported, never loses them
         print(f"robot-runtime: the figure could not be drawn ({err}); the tables are in {out}", file=sys.stderr)
         return 1
     if args.json:
-        print_json({"written": [str(p) for p in [*written, out / "trials-analysis.json", fig]],
+        print_json({"written": [str(p) for p in [*written, out / "trials-analysis.json", *figs]],
                     "distance_sources": sources, "left_out": series.notes, "trials": len(series.trials)})
         return 0
-    for path in [*written, out / "trials-analysis.json", fig]:
+    for path in [*written, out / "trials-analysis.json", *figs]:
         print(f"  wrote {path}")
     return 0

@@ -41,6 +41,7 @@ class TrialSeries:
     t_s: np.ndarray  # block start times
     distance_m: np.ndarray
     source: str
+    nest_from_start_m: np.ndarray | None = None  # the nest's distance from where it started, per block
 
 
 @dataclass
@@ -102,8 +103,9 @@ def trial_distance(folder: Path, row: dict, block: int, logs) -> tuple[np.ndarra
     log = folder / row["log"]
     track = log.with_name(log.stem + ".track.csv")
     if track.exists():
-        cols = read_columns(track, ("time_s", "distance_m"))
-        return cols["time_s"][::block], cols["distance_m"][::block], TRACKER
+        cols = read_columns(track, ("time_s", "distance_m", "nest_x_m", "nest_y_m"))
+        return (cols["time_s"][::block], cols["distance_m"][::block], TRACKER,
+                _from_start(cols["nest_x_m"], cols["nest_y_m"])[::block])
     cols = read_columns(log, ("time_s", "utc_s", "x_m", "y_m", "nest_x_m", "nest_y_m"))
     meta = json.loads(log.with_suffix(".meta.json").read_text(encoding="utf-8"))
     frame = meta.get("frame") or {}
@@ -118,7 +120,15 @@ def trial_distance(folder: Path, row: dict, block: int, logs) -> tuple[np.ndarra
         nx, ny = joined
         source += " (nest from its log)"
     d = np.hypot(cols["x_m"] - nx, cols["y_m"] - ny)
-    return cols["time_s"][::block], d[::block], source
+    return cols["time_s"][::block], d[::block], source, _from_start(nx, ny)[::block]
+
+
+def _from_start(nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(nx)
+    if not ok.any():
+        return np.full_like(nx, np.nan)
+    k = int(np.argmax(ok))
+    return np.hypot(nx - nx[k], ny - ny[k])
 
 
 def load_series(folder: str | Path) -> Series:
@@ -153,8 +163,8 @@ def load_series(folder: str | Path) -> Series:
             if isinstance(got, str):
                 series.notes.append(f"{name}: {got}: left out")
                 continue
-            t, d, source = got
-            series.trials.append(TrialSeries(robot, row["condition"], row["trial"], row["rep"], t, d, source))
+            t, d, source, nest = got
+            series.trials.append(TrialSeries(robot, row["condition"], row["trial"], row["rep"], t, d, source, nest))
     return series
 
 
@@ -173,6 +183,64 @@ def curves(trials: list[TrialSeries], order: list[str] | None = None) -> list[di
             rows.append({"source": "trials", "condition": condition, "t_s": float(group[0].t_s[k]),
                          "mean_m": float(mean[k]), "ci95_m": float(ci[k]), "n": len(group),
                          "distance_source": sources})
+    return rows
+
+
+#: Length of one segment of a moving nest's journey (m) and the least journey that makes a nest "moving".
+SEGMENT_M = 1.0
+
+
+def segment_rows(trials: list[TrialSeries], order: list[str]) -> list[dict]:
+    """The paper's moving-nest panel: the explorer's mean distance while the nest was in each
+    ``SEGMENT_M`` of its journey (its distance from its start), mean and 95 % CI over the trials."""
+    rows = []
+    for condition in order:
+        group = [t for t in trials if t.condition == condition and t.nest_from_start_m is not None
+                 and np.nanmax(t.nest_from_start_m, initial=0.0) >= 2 * SEGMENT_M]
+        if not group:
+            continue
+        n_seg = int(max(np.nanmax(t.nest_from_start_m) for t in group) // SEGMENT_M) + 1
+        per = np.full((len(group), n_seg), np.nan)
+        for i, t in enumerate(group):
+            seg = np.floor(t.nest_from_start_m / SEGMENT_M)
+            for k in range(n_seg):
+                inside = seg == k
+                if inside.any():
+                    per[i, k] = t.distance_m[inside].mean()
+        sources = "; ".join(sorted({t.source for t in group}))
+        for k in range(n_seg):
+            have = per[np.isfinite(per[:, k]), k]
+            if not have.size:
+                continue
+            mean, ci = experiments.mean_ci(have)
+            rows.append({"source": "trials", "condition": condition, "segment_start_m": k * SEGMENT_M,
+                         "segment_end_m": (k + 1) * SEGMENT_M, "mean_m": float(mean), "ci95_m": float(ci),
+                         "n": int(have.size), "distance_source": sources})
+    return rows
+
+
+def sim_segment_rows(sim) -> list[dict]:
+    """The same panel for the simulated moving-nest cases: the nest's journey at each block taken as its
+    nominal speed (v_n v_r t, up to the end of its path; the simulator keeps per-block distances, not
+    the nest's pauses), said in ``distance_source``."""
+    rows = []
+    for cell, res in zip(sim.cells, sim.results, strict=True):
+        cfg = cell.config
+        if not cfg.nest_moving:
+            continue
+        dt = cfg.control.dt_s * cfg.control.block_size
+        t = np.arange(res.mean_distance.shape[1]) * dt
+        journey = np.minimum(cfg.nest_speed_m_s * t, cfg.nest.line_length_m)
+        seg = np.floor(journey / SEGMENT_M)
+        for k in range(int(seg.max()) + 1):
+            inside = seg == k
+            if not inside.any():
+                continue
+            mean, ci = experiments.mean_ci(res.mean_distance[:, inside].mean(axis=1))
+            rows.append({"source": "simulation", "condition": str(cell.labels[0]), "segment_start_m": k * SEGMENT_M,
+                         "segment_end_m": (k + 1) * SEGMENT_M, "mean_m": float(mean), "ci95_m": float(ci),
+                         "n": int(res.mean_distance.shape[0]),
+                         "distance_source": "simulated truth; nest journey at its nominal speed"})
     return rows
 
 

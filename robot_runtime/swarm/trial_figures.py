@@ -50,3 +50,36 @@ def distance_figure(rows: list[dict], *, title: str, source_text: str, dc_m: flo
 
 def plot_distance(rows: list[dict], path: Path, *, fmt: str = "png", dpi: int = 200, **kwargs) -> Path:
     return _save(distance_figure(rows, **kwargs), path, fmt, dpi)
+
+
+def segment_figure(rows: list[dict], *, title: str, source_text: str):
+    """The moving-nest panel: distance by segment of the nest's journey, trials beside simulation."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    for i, condition in enumerate(conditions):
+        colour = COLOURS[i % len(COLOURS)]
+        for source, style, marker in (("trials", "-", "o"), ("simulation", "--", "s")):
+            part = [r for r in rows if r["condition"] == condition and r["source"] == source]
+            if not part:
+                continue
+            x = np.array([(r["segment_start_m"] + r["segment_end_m"]) / 2 for r in part])
+            mean = np.array([r["mean_m"] for r in part])
+            ci = np.nan_to_num(np.array([r["ci95_m"] for r in part], float))
+            n = max(r["n"] for r in part)
+            ax.errorbar(x, mean, yerr=ci, fmt=style, marker=marker, color=colour, capsize=3, lw=1.4, ms=4,
+                        label=f"{condition}: {'trials' if source == 'trials' else 'simulated'} (n = {n})")
+    ax.set_xlabel("segment of the nest's journey: its distance from its start (m)")
+    ax.set_ylabel("explorer's mean distance from the nest (m)")
+    ax.set_ylim(bottom=0)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="upper left", framealpha=0.9)
+    ax.text(0.99, 0.02, f"distance source (trials): {source_text}\nerror bars: 95 % CI of the mean (Student's t)",
+            transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_segments(rows: list[dict], path: Path, *, fmt: str = "png", dpi: int = 200, **kwargs) -> Path:
+    return _save(segment_figure(rows, **kwargs), path, fmt, dpi)
