@@ -223,3 +223,58 @@ def _with_status(text: str, trial: str, status: str) -> str:
             cells[k] = status
             lines[i] = ",".join(cells) + "\n"
     return "".join(lines)
+
+
+def test_the_operator_is_asked_where_to_put_the_robot_and_can_stop(tmp_path):
+    import os
+    import pty
+
+    master, slave = pty.openpty()  # a terminal on stdin: the command asks before every trial
+    out = tmp_path / "asked"
+    try:
+        proc = start_cli("trials", "--condition", "chemotaxis", "--reps", "2", "--duration", "5",
+                         "--start-pose", "1.2,0,180", "--out", out, stdin=slave)
+        try:
+            os.write(master, b"\n")  # go for the first trial
+            assert wait_until(lambda: len(_manifest(out)) == 1 and _manifest(out)[0]["status"] == "done"
+                              if (out / "explorer" / "manifest.csv").exists() else proc.poll() is not None, 60)
+            os.write(master, b"q\n")  # and stop before the second
+            stdout, stderr = proc.communicate(timeout=60)
+        finally:
+            reap(proc)
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert proc.returncode == 1, stderr
+    assert "put the robot back at x = 1.2 m, y = 0 m from the nest, heading 180 deg" in stdout
+    assert "run the same command to continue" in stderr
+    assert [r["status"] for r in _manifest(out)] == ["done"]
+    first = next(csv.DictReader((out / "explorer" / _manifest(out)[0]["log"]).open()))
+    # The simulated robot starts where the operator was told to put it (the nest is at the origin).
+    assert (float(first["x_m"]), float(first["y_m"])) == (1.2, 0.0)
+    assert math.isclose(abs(float(first["heading_rad"])), math.pi)
+
+
+def test_two_explorers_of_one_series_are_analysed_together(tmp_path):
+    out = tmp_path / "two"
+    for name in ("explorer-a", "explorer-b"):
+        res = run_cli("trials", "--set", f"robot.name={name}", "--reps", "1", "--duration", "5", "--yes",
+                      "--seed", "3", "--out", out)
+        assert res.returncode == 0, res.stderr
+    res = run_cli("trials", "analyze", out, "--sim-reps", "2", "--json", timeout=300)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "analysis" / "trials-analysis.json").read_text())
+    assert doc["robots"] == ["explorer-a", "explorer-b"] and doc["trials"] == 4
+    table = list(csv.DictReader((out / "analysis" / "trials-distance.csv").open()))
+    assert {int(r["n"]) for r in table if r["source"] == "trials"} == {2}
+    assert json.loads(res.stdout)["distance_sources"] == ["simulated world"]
+
+
+def test_the_nest_logs_its_steps_in_the_world_frame(tmp_path):
+    res = run_cli("nest", "--duration", "2", "--log", tmp_path / "nest.csv", "--set", "nest.motion=line",
+                  "--set", "nest.speed_fraction=0.5")
+    assert res.returncode == 0, res.stderr
+    meta = json.loads((tmp_path / "nest.meta.json").read_text())
+    assert meta["run"]["role"] == "nest" and meta["frame"]["name"] == "world" and meta["rows"] == 80
+    rows = list(csv.DictReader((tmp_path / "nest.csv").open()))
+    assert rows[-1]["x_m"] == rows[-1]["nest_x_m"] and float(rows[-1]["x_m"]) != float(rows[0]["x_m"])

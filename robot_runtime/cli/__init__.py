@@ -53,6 +53,8 @@ examples:
   robot-runtime run --config turtlebot2     the real explorer robot (a shipped config by name, or a file)
   robot-runtime nest --config nest          the real nest robot (speaker on)
   robot-runtime config init turtlebot2      an editable copy of a shipped config, in this directory
+  robot-runtime trials --config my.yaml --reps 5 --out trials/arena-1
+                                            the paper's robot experiment as a trial series (docs/trials.md)
   robot-runtime COMMAND --help              details of one command
 """
 
