@@ -151,6 +151,15 @@ def run_series(series: Series, configs: dict[int, RuntimeConfig],
             summary = run_explorer(cfg, [log, *observers_for(trial)], clock_for() if clock_for else None)
         except RunFailed as err:
             failure, summary = err, err.summary
+        except BaseException as err:
+            # The robot could not be opened, or a second stop signal aborted at once: the attempt is
+            # recorded as what it was before the error goes on to the command.
+            log.close()
+            aborted = isinstance(err, KeyboardInterrupt)
+            row.update(end_utc=provenance.now_utc(), status=tp.STOPPED if aborted else tp.FAULT,
+                       stop_reason=str(err) or type(err).__name__)
+            series.write_manifest()
+            raise
         finally:
             log.close()
         row.update(end_utc=provenance.now_utc(), stop_reason=summary.get("stop_reason", ""),

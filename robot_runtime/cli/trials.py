@@ -153,8 +153,8 @@ def where_text(plan, cfg) -> str:
     if plan.start_pose is not None:
         x, y, h = plan.start_pose
         return f"at x = {x:g} m, y = {y:g} m from the nest, heading {h:g} deg"
-    if cfg.backends.base.name == "sim":
-        return "(simulated: the simulator places it)"
+    if any(getattr(cfg.backends, role).name == "sim" for role in ("base", "microphone")):
+        return "(simulated: the simulated world sets its start)"
     if cfg.world.start_pose is not None:
         x, y, h = cfg.world.start_pose
         return f"at world.start_pose x = {x:g} m, y = {y:g} m, heading {h:g} deg"
