@@ -122,7 +122,7 @@ def test_wall_clock_run_keeps_time(cli, tmp_path):
 def test_help_teaches(cli):
     result = cli("run", "--help")
     assert result.returncode == 0
-    for text in ("--config", "--duration", "--seed", "--log", "--set", "examples:", "time_s, x_m"):
+    for text in ("--config", "--duration", "--seed", "--log", "--set", "examples:", "time_s, utc_s, x_m"):
         assert text in result.stdout
     top = cli("--help")
     assert "run" in top.stdout and "nest" in top.stdout
