@@ -43,6 +43,7 @@ COMMAND_MODULES = [
     "robot_runtime.cli.audio",
     "robot_runtime.cli.swarm",
     "robot_runtime.cli.config_cmd",
+    "robot_runtime.cli.trials",
 ]
 
 EPILOG = """\
@@ -52,6 +53,8 @@ examples:
   robot-runtime run --config turtlebot2     the real explorer robot (a shipped config by name, or a file)
   robot-runtime nest --config nest          the real nest robot (speaker on)
   robot-runtime config init turtlebot2      an editable copy of a shipped config, in this directory
+  robot-runtime trials --config my.yaml --reps 5 --out trials/arena-1
+                                            the paper's robot experiment as a trial series (docs/trials.md)
   robot-runtime COMMAND --help              details of one command
 """
 
@@ -114,8 +117,10 @@ def _stdout_closed() -> bool:
 
 
 def _main(argv: list[str] | None) -> int:
+    from robot_runtime.cli.trials import default_action
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(default_action(sys.argv[1:] if argv is None else [str(a) for a in argv]))
     logs.configure(logs.level_from(args.verbose, args.quiet, args.log_level))
     for note in getattr(args, "deprecation_notes", []):
         logging.getLogger("robot_runtime.cli").warning("%s", note)
