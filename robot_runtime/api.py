@@ -63,21 +63,28 @@ def load_experiment(experiment: str | Path | Mapping) -> Experiment:
 
 def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None = None, seed: int = 1,
               workers: int = 0, scheduler: str | None = None, chunk_reps: int = 30,
-              out: str | Path | None = None, force: bool = False, fmt: str = "png", dpi: int = 200) -> Study:
+              out: str | Path | None = None, force: bool = False, resume: bool = False, fmt: str = "png",
+              dpi: int = 200) -> Study:
     """Simulate an experiment's sweep; with ``out``, also write its files into ``out/NAME/seed-S/``.
 
     ``reps`` defaults to the experiment's. The experiment and the result folder (when ``out`` is
-    given) are checked before anything is simulated; an existing folder needs ``force=True``.
+    given) are checked before anything is simulated; a folder with finished results needs
+    ``force=True``. With ``out`` every finished chunk is kept as it completes, and the same call
+    on an interrupted folder (``resume=True`` insists on one) runs only what is missing.
     """
     exp, cells = study.prepare(experiment)
     reps = reps or exp.reps
     if reps < 2:
         raise ValueError(f"reps must be at least 2 (a confidence interval needs two runs), got {reps}")
-    folder = None
+    folder = store = None
     if out is not None:
-        folder = results.claim_dir(results.result_dir(out, exp.name, seed), exp.name, force=force, key="out")
+        folder = results.result_dir(out, exp.name, seed)
+        store = study.claim(folder, exp.name, study.identity(exp, cells, seed, reps, chunk_reps), len(cells) * reps,
+                            force=force, resume=resume, key="out")
+    elif resume:
+        raise ValueError("resume=True needs out (the folder of the interrupted study)")
     result = study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
-                            entry="robot_runtime.api.run_study")
+                            store=store, entry="robot_runtime.api.run_study")
     if folder is not None:
         result.write(folder, fmt=fmt, dpi=dpi)
     return result

@@ -5,7 +5,8 @@ a log file never fills with carriage-return updates; where there is no terminal,
 writes one progress line (through the log handler, so a wall-clock run's lines carry the time)
 every ``LINE_EVERY_S`` seconds of wall time instead of staying silent.
 
-- ``bar(total, desc)``: a tqdm bar for counted work (swarm chunks), disabled off a terminal;
+- ``bar(total, desc)``: a tqdm bar for counted work (swarm runs, with the time left), disabled off
+  a terminal; ``initial`` is work an earlier, interrupted start had done (not in the rate);
 - ``RunProgress``: a control-loop observer for ``run`` and ``nest``.
 """
 
@@ -31,11 +32,11 @@ def on_terminal() -> bool:
     return sys.stderr.isatty() and logs.progress_allowed()
 
 
-def bar(total: int, desc: str, unit: str = "chunk"):
+def bar(total: int, desc: str, unit: str = "run", initial: int = 0):
     """A tqdm bar on stderr, disabled (it then draws nothing) when stderr is not a terminal or under -q."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, leave=False, disable=not on_terminal())
+    return tqdm(total=total, desc=desc, unit=unit, initial=initial, leave=False, disable=not on_terminal())
 
 
 class RunProgress(RunObserver):

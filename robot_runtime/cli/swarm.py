@@ -12,7 +12,14 @@
   d_w, found by simulation, beside the paper's rule d_c = d_w - 4 (``--out DIR``: ``design.json``).
 
 Everything is checked before the first run: the experiment files, whether each report can lay
-out its axes, and that no result folder would be overwritten (``--force`` replaces one). All
+out its axes, and that no result folder would be overwritten (``--force`` replaces one).
+
+Every finished chunk of runs is kept in the output folder as it completes (``swarm.checkpoint``;
+``swarm`` and ``design`` only with ``--out``). SIGINT and SIGTERM stop the work, keep what is
+finished, print one line saying how much is done and how to continue, and exit with 130 / 143;
+the same command on the same folder (or with ``--resume``, which insists on something to resume)
+runs only what is missing, with the numbers of an uninterrupted run. A folder of another study,
+configuration, seed or version, a damaged chunk or an edited manifest: one line, exit 2. All
 three take ``--workers N`` (local Dask cluster) or ``--scheduler ADDRESS``; the default runs
 in-process. The same seed gives the same numbers either way. All three need the ``swarm`` extra,
 Dask the ``cluster`` extra, ``swarm --record`` the ``telemetry`` extra: checked before any run.
@@ -24,8 +31,11 @@ this machine before the first run; a write that fails afterwards exits with stat
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -70,6 +80,9 @@ def _require(args) -> None:
 
 def _add_output(p: argparse.ArgumentParser, figures: bool = False) -> None:
     p.add_argument("--force", action="store_true", help="replace results already in the output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted study in the output folder (running the same command "
+                        "again does too; --resume refuses a folder with nothing to resume)")
     if figures:
         p.add_argument("--format", default="png", choices=("png", "pdf", "svg"), dest="fig_format",
                        help="figure file format (default png)")
@@ -88,7 +101,7 @@ def register(sub) -> None:
                    help="output directory (default results/); each experiment writes into OUT/NAME/seed-S/")
     _add_output(p, figures=True)
     _add_scale_out(p)
-    p.set_defaults(func=cmd_reproduce)
+    p.set_defaults(func=_interruptible(cmd_reproduce))
 
     p = sub.add_parser("swarm", help="simulate one swarm configuration", epilog=EXAMPLES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -106,7 +119,7 @@ def register(sub) -> None:
     add_deprecated(p, "--telemetry-record", "--record")
     add_deprecated(p, "--telemetry-run", "--record-run")
     _add_scale_out(p, "master seed (default: the file's run.seed, else 1)")
-    p.set_defaults(func=cmd_swarm)
+    p.set_defaults(func=_interruptible(cmd_swarm))
 
     p = sub.add_parser("design", help="recommend d_c, M and D for a wanted containment radius d_w",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -123,7 +136,44 @@ def register(sub) -> None:
     p.add_argument("--out", default=None, help="also write design.json (every candidate, provenance) here")
     _add_output(p)
     _add_scale_out(p)
-    p.set_defaults(func=cmd_design)
+    p.set_defaults(func=_interruptible(cmd_design))
+
+
+def _interruptible(handler):
+    """Run a study command so that SIGINT / SIGTERM end it with one line and 128 + the signal's number.
+
+    The handler appends each study's checkpoint to ``args.stores`` as it claims its folder, so
+    the line can say how much is kept and where.
+    """
+    from robot_runtime.app.signals import SignalAbort, StopSignals
+
+    @functools.wraps(handler)
+    def run(args) -> int:
+        args.stores = []
+        if not log.isEnabledFor(logging.INFO):
+            # Dask's own info lines (and its workers', which inherit the environment) would bury
+            # ours on stderr; -v shows them. Read when dask is first imported, so set it now.
+            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+        with StopSignals():  # no callback: a stop signal raises SignalAbort at once
+            try:
+                return handler(args)
+            except SignalAbort as err:
+                print(interruption_line(err.signal_name, args.stores, args.command), file=sys.stderr, flush=True)
+                return 128 + signal.Signals[err.signal_name].value
+    return run
+
+
+def interruption_line(signal_name: str, stores: list, command: str) -> str:
+    """``stopped by SIGTERM: 12 of 40 runs done, kept in DIR; ...`` (one line)."""
+    if not stores:
+        return (f"robot-runtime: {command} stopped by {signal_name} before any run was kept"
+                + ("" if command == "reproduce" else " (pass --out DIR to keep finished runs)"))
+    done = sum(s.done_runs for s in stores)
+    total = sum(s.total_runs for s in stores)
+    folders = ", ".join(str(s.folder.parent) for s in stores if s.done_runs) or "nothing finished yet"
+    share = f"{done} of {total}" if total else f"{done}"
+    return (f"robot-runtime: {command} stopped by {signal_name}: {share} runs done, kept in {folders}; "
+            "run the same command again (or add --resume) to continue")
 
 
 def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) -> None:
@@ -157,17 +207,26 @@ def cmd_reproduce(args) -> int:
     for exp, _, _, folder in plans:
         if seen.count(folder) > 1:
             raise ConfigError(f"two experiments are named {exp.name!r}: they would share {folder}")
-        results.claim_dir(folder, exp.name, force=args.force)
-    chunks = sum(len(distributed.make_chunks([c.config for c in cl], args.seed, reps, args.chunk_reps))
-                 for _, cl, reps, _ in plans)
+    stores = []
+    for exp, cl, reps, folder in plans:  # every folder checked before the first is touched
+        ident = study.identity(exp, cl, args.seed, reps, args.chunk_reps)
+        stores.append(study.claim(folder, exp.name, ident, len(cl) * reps, force=args.force,
+                                  resume=args.resume and len(plans) == 1))
+    if args.resume and len(plans) > 1 and not any(s.done_runs for s in stores):
+        raise ConfigError(f"nothing to resume under {args.out}: no interrupted study of seed {args.seed}")
+    args.stores.extend(stores)
+    for store in stores:
+        if store.done_runs:
+            log.info("%s: resuming, %d of %d runs already done", store.folder.parent, store.done_runs,
+                     store.total_runs)
     start_all = time.perf_counter()
     failures = []
     done = []
-    bar = progress.bar(chunks, "reproduce")
+    bar = progress.bar(sum(s.total_runs for s in stores), "reproduce", initial=sum(s.done_runs for s in stores))
     try:
         with distributed.Runner(args.workers, args.scheduler) as runner:
-            for exp, cl, reps, folder in plans:
-                entry, failure = _reproduce_one(exp, cl, reps, folder, args, runner, bar)
+            for (exp, cl, reps, folder), store in zip(plans, stores):
+                entry, failure = _reproduce_one(exp, cl, reps, folder, args, runner, bar, store)
                 done.append(entry)
                 if failure:
                     failures.append(failure)
@@ -183,14 +242,14 @@ def cmd_reproduce(args) -> int:
     return 1 if failures else 0
 
 
-def _reproduce_one(exp, cl, reps, folder, args, runner, bar) -> tuple[dict, str | None]:
+def _reproduce_one(exp, cl, reps, folder, args, runner, bar, store) -> tuple[dict, str | None]:
     """Simulate one experiment and write its files: (what was written, the report's failure or None)."""
     from robot_runtime.swarm import study
     from robot_runtime.swarm.reporting import ReportError
 
     bar.set_description(exp.name)
     result = study.simulate(exp, cl, args.seed, reps, runner=runner, chunk_reps=args.chunk_reps,
-                            progress=bar.update, figure_format=args.fig_format, dpi=args.dpi)
+                            progress=bar.update, store=store, figure_format=args.fig_format, dpi=args.dpi)
     entry = {"experiment": exp.name, "configurations": len(cl), "reps": reps, "elapsed_s": result.wall_time_s,
              "folder": str(folder)}
     try:
@@ -234,7 +293,8 @@ def load_swarm_config(path: str | None, sets: list[str]):
 def cmd_swarm(args) -> int:
     import numpy as np
 
-    from robot_runtime.swarm import distributed, experiments, results, study
+    from robot_runtime.core.errors import ConfigError
+    from robot_runtime.swarm import experiments, study
 
     _require(args)
     if args.record:
@@ -246,19 +306,25 @@ def cmd_swarm(args) -> int:
     _check_memory(cfg, args.reps, args, what="swarm", record_every=4 if args.record else 0)
     telemetry = None
     if args.record:
-        from robot_runtime.core.errors import ConfigError
         from robot_runtime.telemetry.options import make_options
 
         if not 0 <= args.record_run < args.reps:
             raise ConfigError(f"--record-run must be between 0 and {args.reps - 1}, got {args.record_run}")
         # checked before the runs; an existing file is kept unless --force, as the results folder is
         telemetry = make_options(record_path=args.record, overwrite=args.force)
-    out = results.claim_dir(Path(args.out), study.SINGLE_NAME, force=args.force) if args.out else None
     exp, cells = study.single(cfg, source=args.config)
-    bar = progress.bar(len(distributed.make_chunks([cfg], args.seed, args.reps, args.chunk_reps)), "swarm")
+    out = store = None
+    if args.out:
+        out = Path(args.out)
+        store = study.claim(out, study.SINGLE_NAME, study.identity(exp, cells, args.seed, args.reps, args.chunk_reps),
+                            args.reps, force=args.force, resume=args.resume)
+        args.stores.append(store)
+    elif args.resume:
+        raise ConfigError("--resume needs --out (the folder of the interrupted study)")
+    bar = progress.bar(args.reps, "swarm", initial=store.done_runs if store else 0)
     try:
         result = study.simulate(exp, cells, args.seed, args.reps, workers=args.workers, scheduler=args.scheduler,
-                                chunk_reps=args.chunk_reps, progress=bar.update)
+                                chunk_reps=args.chunk_reps, progress=bar.update, store=store)
     finally:
         bar.close()
     res, elapsed = result.results[0], result.wall_time_s
@@ -301,7 +367,7 @@ def cmd_swarm(args) -> int:
 def cmd_design(args) -> int:
     from robot_runtime.core import provenance
     from robot_runtime.core.errors import ConfigError
-    from robot_runtime.swarm import design, results
+    from robot_runtime.swarm import design
 
     _require(args)
     args.seed = 1 if args.seed is None else args.seed
@@ -312,10 +378,23 @@ def cmd_design(args) -> int:
     cfg = design.design_config(args.dw, args.vn, args.duration, args.dw - 0.5, 10.0, 1000.0)
     _check_memory(cfg, args.reps * len(design.DESIGN_CANDIDATES[args.vn > 0]), args, what="design",
                   record_every=0)
-    out = results.claim_dir(Path(args.out), "design", force=args.force) if args.out else None
+    goal = design.goal(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
+                       fraction=args.fraction)
+    out = store = None
+    if args.out:
+        from robot_runtime.swarm import checkpoint, study
+
+        out = Path(args.out)
+        ident = checkpoint.identity("design", goal, seed=args.seed, reps=args.reps, chunk_reps=args.chunk_reps)
+        # The scan's length depends on its results: no total is known beforehand (0).
+        store = study.claim(out, "design", ident, 0, force=args.force, resume=args.resume)
+        args.stores.append(store)
+    elif args.resume:
+        raise ConfigError("--resume needs --out (the folder of the interrupted design)")
     started = provenance.now_utc()
     found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
-                                   fraction=args.fraction, workers=args.workers, scheduler=args.scheduler)
+                                   fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
+                                   chunk_reps=args.chunk_reps, store=store)
     path = None
     if out is not None:
         record = provenance.collect(seed=args.seed, reps=args.reps, config=found["goal"] | {"grid": found["grid"]},
@@ -323,6 +402,7 @@ def cmd_design(args) -> int:
         path = out / "design.json"
         checks.written(lambda: path.write_text(json.dumps({**found, "provenance": record}, indent=1) + "\n",
                                                encoding="utf-8"), str(path))
+        store.mark_finished()
     if args.json:
         print_json({**found, "written": str(path) if path else None})
     else:

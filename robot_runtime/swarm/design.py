@@ -27,14 +27,22 @@ def design_config(dw: float, vn: float, duration_s: float, dc: float, m: float, 
     return swarm_config.load_config(data, source="design")
 
 
+def goal(dw: float, vn: float, *, reps: int, seed: int, duration_s: float, fraction: float) -> dict:
+    """What the search is for (``design.json``'s ``goal``, and what a resumed search must share)."""
+    return {"dw_m": dw, "vn": vn, "fraction": fraction, "reps": reps, "seed": seed,
+            "duration_s": None if vn > 0 else duration_s}
+
+
 def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1, duration_s: float = 1500.0,
-                    fraction: float = 0.95, workers: int = 0, scheduler: str | None = None) -> dict:
+                    fraction: float = 0.95, workers: int = 0, scheduler: str | None = None, chunk_reps: int = 30,
+                    store=None, progress=None) -> dict:
     """Find d_c, M and D keeping ``fraction`` of the robots within ``dw`` (time average), by simulation.
 
     For each (M, D) candidate, d_c is scanned down from d_w - 0.5 m in 0.5 m steps and the first
     (largest) d_c whose fraction within d_w reaches the goal with 95 % confidence (the lower end of
     the interval) is kept; the recommendation is the largest such d_c over all (M, D). The paper's
-    rule d_c = d_w - 4 is simulated beside it.
+    rule d_c = d_w - 4 is simulated beside it. With ``store`` (a ``checkpoint.ChunkStore``) every
+    finished chunk is kept, and a resumed search reads the chunks it had finished.
     """
     from robot_runtime.swarm import distributed
 
@@ -45,7 +53,8 @@ def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1
 
     def evaluate(runner, candidates) -> list[tuple[float, float]]:
         cfgs = [config(*c) for c in candidates]
-        results = distributed.run_sweep(cfgs, seed, reps, runner=runner)
+        results = distributed.run_sweep(cfgs, seed, reps, runner=runner, chunk_reps=chunk_reps, store=store,
+                                        progress=progress)
         return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.swarm.robots)) for r, c in zip(results, cfgs)]
 
     paper_m = 6.0 if moving else 10.0
@@ -64,8 +73,7 @@ def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1
             dc -= 0.5
         rule = evaluate(runner, [(rule_dc, paper_m, 1000.0)])[0] if rule_dc > 0 else None
     found.sort(key=lambda f: (-f["dc_m"], -f["fraction_within"]))
-    out = {"goal": {"dw_m": dw, "vn": vn, "fraction": fraction, "reps": reps, "seed": seed,
-                    "duration_s": None if moving else duration_s},
+    out = {"goal": goal(dw, vn, reps=reps, seed=seed, duration_s=duration_s, fraction=fraction),
            "grid": {"M": list(grid_m), "D": list(grid_d), "dc_step_m": 0.5},
            "recommended": found[0] if found else None, "candidates": found, "paper_rule": None}
     if rule is not None:

@@ -3,6 +3,11 @@
 A chunk is (configuration, seed, config index, some repetitions). Every run draws only from its
 own seeds, so how the repetitions are cut into chunks and where the chunks run never changes a
 number: in-process, ``--workers N`` and ``--scheduler ADDRESS`` give identical results.
+
+With a ``checkpoint.ChunkStore`` every finished chunk is written to the study's folder as soon as
+it is back (in this process, also on Dask), and a chunk already in the store is read instead of
+run, so an interrupted sweep resumes where it stopped with the same numbers. ``progress`` is
+called with the number of runs each finished chunk holds.
 """
 
 from __future__ import annotations
@@ -14,8 +19,8 @@ import numpy as np
 
 from robot_runtime.core.errors import MissingDependencyError, RobotRuntimeError
 from robot_runtime.core.extras import install_command
+from robot_runtime.swarm import checkpoint, engine, world
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import engine, world
 
 
 @dataclass(frozen=True)
@@ -80,37 +85,56 @@ class Runner:
             self._cluster.close()
             self._cluster = None
 
-    def run(self, chunks: list[Chunk], progress: Callable[[int], None] | None = None) -> list:
+    def run(self, chunks: list[Chunk], progress: Callable[[int], None] | None = None,
+            store: checkpoint.ChunkStore | None = None) -> list:
+        outputs: list = [None] * len(chunks)
+        names = [checkpoint.chunk_key(c.config, c.seed, c.config_index, c.reps) for c in chunks] if store else []
+        todo = []
+        for i in range(len(chunks)):
+            if store is not None and store.has(names[i]):
+                outputs[i] = store.load(names[i])  # done before an interruption: not run again
+            else:
+                todo.append(i)
+
+        def finished(i: int, result: world.RunResults) -> None:
+            outputs[i] = result
+            if store is not None:
+                store.save(names[i], result)
+            if progress:
+                progress(len(chunks[i].reps))
+
         if self._client is None:
-            outputs = []
-            for chunk in chunks:
-                outputs.append(run_chunk(chunk))
-                if progress:
-                    progress(1)
+            for i in todo:
+                finished(i, run_chunk(chunks[i]))
             return outputs
         from dask.distributed import as_completed
 
-        futures = self._client.map(run_chunk, chunks, pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        outputs: list = [None] * len(chunks)
-        for future in as_completed(futures):
-            outputs[index[future.key]] = future.result()
-            if progress:
-                progress(1)
+        futures = self._client.map(run_chunk, [chunks[i] for i in todo], pure=False)
+        index = {f.key: i for i, f in zip(todo, futures)}
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as err:  # a worker lost too often (KilledWorker), a task that raised
+                    kept = f"; the {store.done_runs} finished runs are kept in {store.folder}" if store else ""
+                    raise RobotRuntimeError(f"a Dask task failed ({type(err).__name__}: {err}){kept}") from err
+                finished(index[future.key], result)
+        finally:
+            self._client.cancel([f for f in futures if not f.done()])  # an interruption leaves no work queued
         return outputs
 
 
 def run_sweep(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int, *, workers: int = 0,
               scheduler: str | None = None, chunk_reps: int = 30,
-              progress: Callable[[int], None] | None = None, runner: Runner | None = None
-              ) -> list[world.RunResults]:
+              progress: Callable[[int], None] | None = None, runner: Runner | None = None,
+              store: checkpoint.ChunkStore | None = None) -> list[world.RunResults]:
     """Results per configuration (repetitions in order), however and wherever the chunks ran."""
     chunks = make_chunks(configs, seed, reps, chunk_reps)
     if runner is None:
         with Runner(workers, scheduler) as own:
-            outputs = own.run(chunks, progress)
+            outputs = own.run(chunks, progress, store)
     else:
-        outputs = runner.run(chunks, progress)
+        outputs = runner.run(chunks, progress, store)
     per_config: list[list[world.RunResults]] = [[] for _ in configs]
     for chunk, out in zip(chunks, outputs):
         per_config[chunk.config_index].append(out)

@@ -8,10 +8,15 @@ arrays or pandas DataFrames. ``Study.write`` puts the tidy tables on disk first,
 summary, the figures and the markdown, so a failing report never loses the simulation.
 
 ``single`` wraps one configuration (the ``swarm`` command) as a study without axes.
+
+``claim`` readies a study's folder and its checkpoint (``swarm.checkpoint``) before any work: a
+new study starts empty, an interrupted one (same experiment, configuration, seed, repetitions
+and version) is resumed from its finished chunks, anything else is refused with one line.
 """
 
 from __future__ import annotations
 
+import shutil
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -19,10 +24,10 @@ from pathlib import Path
 from typing import Any
 
 from robot_runtime.core import provenance as prov
-from robot_runtime.core.errors import MissingDependencyError
+from robot_runtime.core.errors import ConfigError, MissingDependencyError
 from robot_runtime.core.schema import to_dict
+from robot_runtime.swarm import checkpoint, distributed, experiments, results, world
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import distributed, experiments, results, world
 from robot_runtime.swarm.experiments import Cell, Experiment
 
 #: What the swarm command's study is called (its files: swarm.json, swarm-runs.csv, ...).
@@ -48,6 +53,39 @@ def _config_provenance(exp: Experiment, cell_list: list[Cell]) -> dict:
             "cells": [{"cell": c.index, "labels": list(c.labels), "resolved": to_dict(c.config)} for c in cell_list]}
 
 
+def identity(exp: Experiment, cell_list: list[Cell], seed: int, reps: int, chunk_reps: int) -> dict:
+    """What a resumed study must share with the interrupted one (not the file's path: it may move)."""
+    configs = {"experiment": to_dict(exp), "cells": [to_dict(c.config) for c in cell_list]}
+    return checkpoint.identity(exp.name, configs, seed=seed, reps=reps, chunk_reps=chunk_reps)
+
+
+def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force: bool = False,
+          resume: bool = False, key: str = "--out") -> checkpoint.ChunkStore:
+    """Ready ``folder`` for the study ``stem`` and return its checkpoint (see the module doc).
+
+    ``force`` removes the study's earlier files and chunks first; ``resume`` insists that there is
+    an interrupted study to continue. A finished study is never replaced without ``force``.
+    """
+    folder = Path(folder)
+    chunks = checkpoint.chunk_dir(folder, stem)
+    if force:
+        results.claim_dir(folder, stem, force=True, key=key)
+        shutil.rmtree(chunks, ignore_errors=True)
+        return checkpoint.ChunkStore(chunks, ident, {}, total_runs=total_runs)
+    if (chunks / checkpoint.MANIFEST).exists():
+        store = checkpoint.ChunkStore.open(chunks, ident, total_runs=total_runs, key=key)
+        if store.finished:
+            raise ConfigError(f"{folder} already holds results (this study, finished); pass --force to "
+                              "replace them, or choose another --out or --seed", key=key)
+        # What an interrupted report left is not a result: it is written again from the chunks.
+        results.claim_dir(folder, stem, force=True, key=key)
+        return store
+    if resume:
+        raise ConfigError(f"nothing to resume in {folder}: it holds no interrupted {stem} study", key=key)
+    results.claim_dir(folder, stem, force=False, key=key)
+    return checkpoint.ChunkStore(chunks, ident, {}, total_runs=total_runs)
+
+
 @dataclass
 class Study:
     """The per-run results of a sweep, with what is needed to label them and say how they were made."""
@@ -59,6 +97,7 @@ class Study:
     reps: int
     provenance: dict
     wall_time_s: float = 0.0
+    store: checkpoint.ChunkStore | None = field(default=None, repr=False)
     _summary: dict | None = field(default=None, repr=False)
 
     @property
@@ -116,7 +155,9 @@ class Study:
                                       "mean and 95 % CI half-width (Student's t) over the repetitions")
         summary = self.summary()
         if not self.experiment.axes:
-            return tables + [write_single_json(out / f"{stem}.json", summary, self.provenance)]
+            written = tables + [write_single_json(out / f"{stem}.json", summary, self.provenance)]
+            self._finish()
+            return written
         exp = self.experiment
         recording = snap = None
         if snapshots:
@@ -130,7 +171,12 @@ class Study:
             timing_s=self.wall_time_s, tables=tables, fmt=fmt, dpi=dpi, robots=cfg.swarm.robots,
             targets=cfg.swarm.targets.count, snapshot_title=snapshot_title(self, snap) if snap else "",
             targets_box=targets_box(cfg))
+        self._finish()
         return tables + report
+
+    def _finish(self) -> None:
+        if self.store is not None and self.store.folder.parent.exists():
+            self.store.mark_finished()
 
 
 def snapshot_title(study: Study, cell: Cell) -> str:
@@ -156,17 +202,24 @@ def targets_box(cfg: swarm_config.SwarmConfig) -> tuple | None:
 def simulate(experiment: Experiment, cell_list: list[Cell], seed: int, reps: int, *,
              runner: distributed.Runner | None = None, workers: int = 0, scheduler: str | None = None,
              chunk_reps: int = 30, progress: Callable[[int], None] | None = None,
-             command: list[str] | None = None, **provenance_extra: Any) -> Study:
-    """Simulate every cell ``reps`` times under master ``seed``; the results as a ``Study``."""
+             command: list[str] | None = None, store: checkpoint.ChunkStore | None = None,
+             **provenance_extra: Any) -> Study:
+    """Simulate every cell ``reps`` times under master ``seed``; the results as a ``Study``.
+
+    With ``store`` (from ``claim``) every finished chunk is kept on disk and the chunks already
+    there are not run again.
+    """
     started = prov.now_utc()
+    if store is not None and store.done_runs:
+        provenance_extra["resumed_with_runs_done"] = store.done_runs  # how much an earlier start had finished
     t0 = time.perf_counter()
     res = distributed.run_sweep([c.config for c in cell_list], seed, reps, runner=runner, workers=workers,
-                                scheduler=scheduler, chunk_reps=chunk_reps, progress=progress)
+                                scheduler=scheduler, chunk_reps=chunk_reps, progress=progress, store=store)
     elapsed = time.perf_counter() - t0
     provenance = prov.collect(seed=seed, reps=reps, config=_config_provenance(experiment, cell_list),
                               command=command, started=started, experiment=experiment.name,
                               wall_time_s=round(elapsed, 3), **provenance_extra)
-    return Study(experiment, cell_list, res, int(seed), int(reps), provenance, elapsed)
+    return Study(experiment, cell_list, res, int(seed), int(reps), provenance, elapsed, store)
 
 
 def single(cfg: swarm_config.SwarmConfig, *, name: str = SINGLE_NAME, source: str | None = None
