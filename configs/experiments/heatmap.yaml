@@ -32,3 +32,9 @@ axes:
   - name: D
     key: control.divisor_D
     values: [1, 10, 100, 1000]
+paper:
+  # The paper gives the heat maps as figures without a table; its claims about their shape, stated on the figure.
+  claims:
+    - "Larger M holds more robots, up to about M = 10; M = 50 is worse."
+    - "Larger D helps a little."
+    - "Faster nests lose more robots and prefer smaller M."

@@ -44,7 +44,7 @@ EXPERIMENT_NAMES = resources.EXPERIMENT_NAMES
 
 
 REPORTS = ("containment", "heatmap", "search", "distance", "generic")
-MEASURES = ("within", "found", "mean_distance")
+MEASURES = ("within", "within_fraction", "found", "mean_distance")
 
 #: Figure labels (with units) of the usual axes, by key or by axis name; an axis's ``label`` wins.
 AXIS_LABELS = {
@@ -96,7 +96,8 @@ class Experiment:
     notes: tuple[str, ...] = spec(default_factory=tuple, doc="statements the report prints under its title "
                                   "(e.g. a modelling inference the settings rest on)")
     paper: dict = spec(default_factory=dict, doc="the paper's values, for comparison")
-    snapshot_cell: int = spec(0, ge=0, doc="index of the configuration whose run 0 the snapshots show")
+    snapshot_cell: int | None = spec(None, ge=0, doc="index of the configuration whose run 0 the snapshots "
+                                     "show (default: a typical cell, the median of the sweep's main measure)")
     measure: str = spec("within", choices=MEASURES, doc="generic: robots within each d_r, targets found "
                                                          "at times_s, or the mean distance from the nest")
     source: str | None = field(default=None, compare=False, init=False)
@@ -168,7 +169,7 @@ def check_layout(exp: Experiment, cell_list: list[Cell]) -> None:
         hint = "" if kind == "generic" else "; report: generic plots any measure against one or two axes"
         raise _layout_error(exp, f"report {kind!r} lays out {count} {'axis' if high == 1 else 'axes'}{shape}, "
                                  f"the file has {len(axes)} ({names}){hint}")
-    if kind in ("containment", "heatmap") or (kind == "generic" and exp.measure == "within"):
+    if kind in ("containment", "heatmap") or (kind == "generic" and exp.measure in ("within", "within_fraction")):
         drs = {tuple(c.config.swarm.distances_m) for c in cell_list}
         if len(drs) > 1:
             raise _layout_error(exp, f"report {kind!r} needs the same swarm.distances_m in every cell; "
@@ -282,11 +283,15 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
                     times_s: list[float]) -> list[tuple[str, float | None, float | None, np.ndarray]]:
     """Every measure of one cell as (measure, d_r in m or None, t in s or None, one value per run).
 
-    ``within``: time-averaged robots within each d_r; ``found``: targets found by each time (when
+    ``within``: time-averaged robots within each d_r; ``within_fraction``: the same as a share of
+    the swarm (0 to 1, so swarms of different sizes compare); ``found``: targets found by each time (when
     the cell has targets); ``mean_distance``: the robots' mean distance from the nest over the whole
     run, and over its first and last ``window_s`` (``mean_distance_first``, ``mean_distance_last``).
     """
-    out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(cell.config.swarm.distances_m)]
+    drs = cell.config.swarm.distances_m
+    out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(drs)]
+    out += [("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots)
+            for k, dr in enumerate(drs)]
     if cell.config.swarm.targets.count:
         counts = found_by(res.found_time_s, times_s)
         out += [("found", None, float(t), counts[:, k]) for k, t in enumerate(times_s)]
@@ -299,7 +304,7 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
 
 def generic_points(exp: Experiment, cell_list: list[Cell]) -> tuple[str, list]:
     """The generic report's panels: (their name, their values) for the experiment's measure."""
-    if exp.measure == "within":
+    if exp.measure in ("within", "within_fraction"):
         return "dr", [float(d) for d in cell_list[0].config.swarm.distances_m]
     if exp.measure == "found":
         return "t_s", found_times(exp, cell_list)
@@ -318,7 +323,7 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             if measure != exp.measure:
                 continue
-            at = dr if measure == "within" else t if measure == "found" else "whole run"
+            at = dr if measure in ("within", "within_fraction") else t if measure == "found" else "whole run"
             m, h = mean_ci(samples)
             mean[(points.index(at), *idx)], ci[(points.index(at), *idx)] = m, h
     return {"measure": exp.measure, point_name: points, **dict(zip(names, values)),
@@ -373,6 +378,14 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             rows.append([mean_ci(first), mean_ci(last)])
         out.update(case=case, window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
                    mean=_r([[r[0][0], r[1][0]] for r in rows]), ci95=_r([[r[0][1], r[1][1]] for r in rows]))
+        # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
+        curves = []
+        for c, res in zip(cell_list, results):
+            m, h = mean_ci(res.mean_distance)
+            block_s = c.config.control.block_size * c.config.dt_s
+            curves.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),
+                           "ci95": _r(h)})
+        out["curve"] = curves
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))
     return out

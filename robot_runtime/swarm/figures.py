@@ -1,11 +1,19 @@
 """The figures of a study, drawn for a paper: labelled axes with units, titles, shared scales.
 
+- ``plot_containment``: robots within d_r against d_r, one line per d_c with its 95 % band, as a
+  count (left axis) and a share of the swarm (right axis), the paper's table as open markers;
 - ``plot_heatmaps``: one panel per (first axis, d_r), the grid of the other two axes, one colour
   scale per d_r (0 to the robot count) shared by its row of panels, a labelled colour bar each;
+  every cell shows its mean and 95 % CI half-width, the title n, and the paper's qualitative
+  claims are stated under the panels;
 - ``plot_search``: targets found against time, mean and shaded 95 % CI, the paper's values as
   markers where it gives them;
+- ``plot_distance``: the explorers' mean distance from the nest against time with 95 % bands, the
+  paper's two hardware values drawn over the windows they average;
 - ``plot_generic``: any measure against one axis (x), one line per value of a second axis, error
-  bars of the 95 % CI, one panel per d_r or time;
+  bars of the 95 % CI, one panel per d_r or time; ``within`` gets a share-of-the-swarm axis;
+
+Legends sit outside the axes, so they never cover data.
 - ``plot_snapshots``: one run at four times; the frame follows the work area around the nest's
   whole path and the target area, never lost robots, which are marked at the frame's edge.
 
@@ -67,7 +75,7 @@ def plot_heatmaps(summary: dict, path: Path, *, fmt: str = "png", dpi: int = DEF
     return _save(heatmap_figure(summary, **options), path, fmt, dpi)
 
 
-def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str = ""):
+def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str = "", claims=()):
     plt = _pyplot()
     order = summary["order"]
     panel_name, row_name, col_name = order[0], order[2], order[3]
@@ -87,17 +95,25 @@ def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str 
             ax.set_ylabel(axis_labels.get(row_name, row_name) if a == 0 else "")
             ax.set_title(f"{axis_labels.get(panel_name, panel_name).split(' (')[0]} = {label(pv)}, "
                          f"d_r = {dr:g} m", fontsize=9)
+            half = np.full_like(data, np.nan) if "ci95" not in summary else \
+                np.array([[np.nan if v is None else v for v in row] for row in summary["ci95"][a][b]], float)
             for i in range(data.shape[0]):
                 for j in range(data.shape[1]):
                     if np.isfinite(data[i, j]):
                         shade = cmap(data[i, j] / robots)
                         light = 0.299 * shade[0] + 0.587 * shade[1] + 0.114 * shade[2] > 0.5
-                        ax.text(j, i, f"{data[i, j]:.1f}", ha="center", va="center", fontsize=7,
-                                color="black" if light else "white")
+                        ci = f"\n±{half[i, j]:.1f}" if np.isfinite(half[i, j]) else ""
+                        ax.text(j, i, f"{data[i, j]:.1f}{ci}", ha="center", va="center", fontsize=6,
+                                linespacing=0.95, color="black" if light else "white")
         bar = fig.colorbar(im, ax=list(axes[b]), shrink=0.9, pad=0.01)
         bar.set_label(f"robots within d_r = {dr:g} m\n(mean of runs, of {robots})", fontsize=8)
-    if title:
-        fig.suptitle(title, fontsize=10)
+    n = summary.get("reps")
+    how = f"each cell: mean of n = {n} runs ± 95 % CI half-width (Student's t)" if n else ""
+    if title or how:
+        fig.suptitle("\n".join(t for t in (title, how) if t), fontsize=10)
+    if claims:
+        fig.text(0.01, -0.01, "The paper's qualitative claims: " + " ".join(claims), ha="left", va="top",
+                 fontsize=8, wrap=True)
     return fig
 
 
@@ -109,7 +125,7 @@ def search_figure(summary: dict, *, paper: dict | None = None, targets: int | No
     plt = _pyplot()
     curve = summary["curve"]
     t = np.asarray(curve["t_s"], float)
-    fig, ax = plt.subplots(figsize=(6.6, 4.4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8.6, 4.4), layout="constrained")
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, case in enumerate(summary["case"]):
         colour = colours[k % len(colours)]
@@ -120,21 +136,102 @@ def search_figure(summary: dict, *, paper: dict | None = None, targets: int | No
         ref = (paper or {}).get(case)
         if ref:
             ax.plot(summary["t_s"][:len(ref)], ref, ls="none", marker="o", mfc="white", mec=colour, mew=1.5,
-                    label=f"{case}, paper")
+                    label=f"{case}, paper", clip_on=False)  # a value at the last time sits on the frame
     ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"targets found (of {targets})" if targets else "targets found")
     ax.set_xlim(0, t[-1] if len(t) else None)
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
-    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # beside, not over
+    n = summary.get("reps")
+    ax.set_title((f"{title}\n" if title else "") + (f"mean of n = {n} runs" if n else ""), fontsize=10)
+    return fig
+
+
+def plot_containment(summary: dict, path: Path, *, fmt: str = "png", dpi: int = DEFAULT_DPI, **options) -> Path:
+    return _save(containment_figure(summary, **options), path, fmt, dpi)
+
+
+def _fraction_axis(ax, robots: int, what: str) -> None:
+    """A right-hand axis reading the left one's robot count as a share of a swarm of ``robots``."""
+    sec = ax.secondary_yaxis("right", functions=(lambda c: c / robots, lambda f: f * robots))
+    sec.set_ylabel(what)
+
+
+def containment_figure(summary: dict, *, robots: int, paper: dict | None = None, title: str = ""):
+    """Robots within d_r against d_r, one line per d_c (d_r >= d_c), count and share, paper as markers."""
+    plt = _pyplot()
+    dr = np.asarray(summary["dr"], float)
+    mean, ci = _nan(summary["mean"]), np.nan_to_num(_nan(summary["ci95"]))
+    ref = (paper or {}).get("mean")
+    fig, ax = plt.subplots(figsize=(7.4, 4.8), layout="constrained")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, dc in enumerate(summary["dc"]):
+        colour = colours[j % len(colours)]
+        m, h = mean[:, j], ci[:, j]
+        ax.plot(dr, m, marker="o", ms=3.5, color=colour, label=f"d_c = {dc:g} m")
+        ax.fill_between(dr, m - h, m + h, color=colour, alpha=0.2, lw=0)
+        if ref:
+            p = np.array([np.nan if j >= len(row) or row[j] is None else row[j] for row in ref[:len(dr)]], float)
+            ax.plot(dr[:len(p)], p, ls="none", marker="s", ms=6, mfc="none", mec=colour, mew=1.2)
+    ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
+    if ref:
+        ax.plot([], [], ls="none", marker="s", ms=6, mfc="none", mec="k", label="the paper's table")
+    ax.set_xlabel("d_r: distance from the nest (m)")
+    ax.set_ylabel(f"robots within d_r (of {robots})")
+    ax.set_ylim(0, robots * 1.04)
+    ax.set_xticks(dr, [label(float(d)) for d in dr])
+    _fraction_axis(ax, robots, "share of the swarm within d_r")
+    ax.grid(alpha=0.3)
+    fig.legend(loc="outside lower center", ncol=min(4, len(summary["dc"]) + 2), fontsize=8)
+    ax.set_title((f"{title}\n" if title else "") + f"time average per run, mean of n = {summary.get('reps')} "
+                 "runs; lines start at d_r = d_c", fontsize=10)
+    return fig
+
+
+def plot_distance(summary: dict, path: Path, *, fmt: str = "png", dpi: int = DEFAULT_DPI, **options) -> Path:
+    return _save(distance_figure(summary, **options), path, fmt, dpi)
+
+
+def distance_figure(summary: dict, *, window_s: float, paper: dict | None = None, title: str = ""):
+    """Mean distance from the nest against time per case, 95 % bands; the paper's window means as bars."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.4, 4.8), layout="constrained")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    end = 0.0
+    for k, case in enumerate(summary["case"]):
+        colour = colours[k % len(colours)]
+        curve = summary["curve"][k]
+        t, m = np.asarray(curve["t_s"], float), _nan(curve["mean"])
+        h = np.nan_to_num(_nan(curve["ci95"]))
+        ax.plot(t, m, color=colour, lw=1.0, label=str(case))
+        ax.fill_between(t, m - h, m + h, color=colour, alpha=0.2, lw=0)
+        end = max(end, float(t[-1]) if len(t) else 0.0)
+        ref = (paper or {}).get(case)
+        if ref:
+            stop = float(t[-1]) if len(t) else window_s
+            for (a, b), v in zip(((0.0, window_s), (stop - window_s, stop)), ref):
+                ax.plot([a, b], [v, v], color=colour, lw=3.0, ls=(0, (1, 1)), solid_capstyle="butt")
+            ax.plot([], [], color=colour, lw=3.0, ls=(0, (1, 1)),
+                    label=f"{case}: the paper (hardware), mean of the first / last {window_s:g} s")
+    ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("explorers' mean distance from the nest (m)")
+    ax.set_xlim(0, end or None)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    fig.legend(loc="outside lower center", ncol=2, fontsize=8)
+    ax.set_title((f"{title}\n" if title else "") + f"one sample per control block, mean of n = "
+                 f"{summary.get('reps')} runs", fontsize=10)
     return fig
 
 
 def _measure_label(measure: str, point_name: str, point) -> str:
     if measure == "within":
         return f"robots within d_r = {point:g} m"
+    if measure == "within_fraction":
+        return f"share of the swarm within d_r = {point:g} m"
     if measure == "found":
         return f"targets found by t = {point:g} s"
     return "mean distance from the nest (m)"
@@ -144,8 +241,11 @@ def plot_generic(summary: dict, path: Path, *, fmt: str = "png", dpi: int = DEFA
     return _save(generic_figure(summary, **options), path, fmt, dpi)
 
 
-def generic_figure(summary: dict, *, axis_labels: dict, title: str = ""):
-    """Mean ± 95 % CI of the measure against the first axis; one line per value of the second."""
+def generic_figure(summary: dict, *, axis_labels: dict, title: str = "", robots: int | None = None):
+    """Mean ± 95 % CI of the measure against the first axis; one line per value of the second.
+
+    ``robots``: the swarm size when every cell has the same, for a share axis beside ``within``.
+    """
     plt = _pyplot()
     order = summary["order"]
     point_name, names = order[0], order[1:]
@@ -172,12 +272,20 @@ def generic_figure(summary: dict, *, axis_labels: dict, title: str = ""):
         ax.set_xlabel(axis_labels.get(names[0], names[0]))
         ax.set_ylabel(_measure_label(summary["measure"], point_name, point))
         ax.grid(alpha=0.3)
+        if summary["measure"] == "within" and robots:
+            _fraction_axis(ax, robots, "share of the swarm")
         if point_name != "window":
             ax.set_title(_measure_label(summary["measure"], point_name, point), fontsize=9)
     for p in range(len(points), rows * cols):
         axes[p // cols][p % cols].set_visible(False)
     handles, labels = axes[0][0].get_legend_handles_labels()
-    axes[0][0].legend(handles, labels, fontsize=7, title="error bars: 95 % CI of the mean", title_fontsize=7)
+    n = summary.get("reps")
+    note = "error bars: 95 % CI of the mean" + (f" of n = {n} runs" if n else "")
+    if handles:  # below the panels: a legend inside one would cover its points
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(handles)), fontsize=7,
+                   title=note, title_fontsize=7)
+    else:
+        fig.supxlabel(note, fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

@@ -2,8 +2,9 @@
 
 ``write_report`` takes the summary from ``experiments.summarise`` (already keyed by row and
 column values) and writes, in this order, ``NAME.json`` (statistics, the paper's values,
-``provenance``), then the figures (``figures``: heat maps, search curves, the generic plot,
-snapshots) and ``NAME.md`` (the tables, beside the paper's values where it has them). The tidy
+``provenance``), then the figures (``figures``: each report's main figure, NAME-within for
+containment, NAME-heatmaps, NAME-found for search, NAME-distance for distance, NAME-MEASURE for
+generic; then the snapshots) and ``NAME.md`` (the tables, beside the paper's values where it has them). The tidy
 tables (``results``) are written before any of this by the caller, so a report that fails never
 loses a simulation; a figure that fails is reported after the rest is written.
 """
@@ -78,6 +79,7 @@ def generic_markdown(summary: dict) -> list[str]:
     rows = summary[names[0]]
     cols = summary[names[1]] if len(names) > 1 else [None]
     what = {"within": "Robots within d_r of the nest (time average per run)",
+            "within_fraction": "Share of the swarm within d_r of the nest (time average per run, 0 to 1)",
             "found": "Targets found", "mean_distance": "Mean distance of the robots from the nest (m)"}
     lines = [f"{what[summary['measure']]}, mean ± 95 % CI over runs.", ""]
     for p, point in enumerate(summary[point_name]):
@@ -139,7 +141,7 @@ class ReportError(RobotRuntimeError):
 def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recording | None = None, wall=None,
                  provenance: dict | None = None, timing_s: float | None = None, tables: list[Path] = (),
                  fmt: str = "png", dpi: int = figures.DEFAULT_DPI, robots: int = 10, targets: int = 0,
-                 snapshot_title: str = "", targets_box=None) -> list[Path]:
+                 snapshot_title: str = "", targets_box=None, same_size: bool = True) -> list[Path]:
     """Write NAME.json, the figures and NAME.md into ``out_dir``; return the paths written.
 
     Raises ``ReportError`` after writing everything else if a figure fails.
@@ -168,10 +170,18 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     title = f"{exp.name}: {exp.title}" if exp.title else exp.name
     drawn, failed = [], []
     plots = []
+    if kind == "containment":
+        plots.append(("containment curves", lambda: figures.plot_containment(
+            summary, out_dir / f"{exp.name}-within", robots=robots, paper=exp.paper, title=title, fmt=fmt,
+            dpi=dpi)))
+    if kind == "distance":
+        plots.append(("distance curves", lambda: figures.plot_distance(
+            summary, out_dir / f"{exp.name}-distance", window_s=exp.window_s, paper=exp.paper, title=title,
+            fmt=fmt, dpi=dpi)))
     if kind == "heatmap":
         plots.append(("heat maps", lambda: figures.plot_heatmaps(
             summary, out_dir / f"{exp.name}-heatmaps", axis_labels=axis_labels, robots=robots, title=title,
-            fmt=fmt, dpi=dpi)))
+            claims=list((exp.paper or {}).get("claims") or ()), fmt=fmt, dpi=dpi)))
     if kind == "search":
         plots.append(("search curves", lambda: figures.plot_search(
             summary, out_dir / f"{exp.name}-found", paper=exp.paper, targets=targets, title=title, fmt=fmt,
@@ -179,7 +189,7 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     if kind == "generic":
         plots.append(("generic plot", lambda: figures.plot_generic(
             summary, out_dir / f"{exp.name}-{summary['measure']}", axis_labels=axis_labels, title=title,
-            fmt=fmt, dpi=dpi)))
+            robots=robots if same_size else None, fmt=fmt, dpi=dpi)))
     if recording is not None:
         plots.append(("snapshots", lambda: figures.plot_snapshots(
             recording, out_dir / f"{exp.name}-snapshots", wall, title=snapshot_title or title,

@@ -206,9 +206,9 @@ def measure_array(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[
     reps = [int(r) for r in results[0].reps]
     first = [(dr, t) for m, dr, t, _ in measure_samples(exp, cell_list[0], results[0], times) if m == measure]
     if not first:
-        raise KeyError(f"no measure {measure!r} in this study; measures: within, found (with targets), "
-                       "mean_distance, mean_distance_first, mean_distance_last")
-    point = "dr" if measure == "within" else "t_s" if measure == "found" else None
+        raise KeyError(f"no measure {measure!r} in this study; measures: within, within_fraction, found (with "
+                       "targets), mean_distance, mean_distance_first, mean_distance_last")
+    point = "dr" if measure in ("within", "within_fraction") else "t_s" if measure == "found" else None
     points = [dr if point == "dr" else t for dr, t in first]
     shape = [len(v) for v in axes_values] + [len(reps)] + ([len(points)] if point else [])
     values = np.full(shape, np.nan)

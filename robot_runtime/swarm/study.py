@@ -163,20 +163,43 @@ class Study:
         if snapshots:
             from robot_runtime.swarm import engine
 
-            snap = self.cells[min(exp.snapshot_cell, len(self.cells) - 1)]
+            snap = self.cells[snapshot_index(exp, self.cells, self.results)]
             recording = engine.record_run(snap.config, self.seed, snap.index, 0, every_n_steps=40)
         cfg = (snap or self.cells[0]).config
         report = reporting.write_report(
             exp, summary, out, recording=recording, wall=cfg.world.walls.wall(), provenance=self.provenance,
             timing_s=self.wall_time_s, tables=tables, fmt=fmt, dpi=dpi, robots=cfg.swarm.robots,
             targets=cfg.swarm.targets.count, snapshot_title=snapshot_title(self, snap) if snap else "",
-            targets_box=targets_box(cfg))
+            targets_box=targets_box(cfg), same_size=len({c.config.swarm.robots for c in self.cells}) == 1)
         self._finish()
         return tables + report
 
     def _finish(self) -> None:
         if self.store is not None and self.store.folder.parent.exists():
             self.store.mark_finished()
+
+
+def snapshot_index(exp: Experiment, cell_list: list[Cell], res: list[world.RunResults]) -> int:
+    """The cell the snapshots show: the file's ``snapshot_cell``, else a typical one.
+
+    Typical: the cell whose first measure (robots within the largest d_r for containment and heat
+    maps, targets found by the end for a search, the mean distance otherwise) is the median over
+    the cells, so the snapshots show neither the best nor a degenerate corner of the sweep.
+    """
+    import numpy as np
+
+    if exp.snapshot_cell is not None:
+        return min(exp.snapshot_cell, len(cell_list) - 1)
+    if len(cell_list) < 3:
+        return len(cell_list) - 1 if exp.report in ("distance", "search") else 0
+    if exp.report == "search" or (exp.report == "generic" and exp.measure == "found"):
+        score = [float(np.isfinite(r.found_time_s).sum(axis=1).mean()) for r in res]
+    elif exp.report == "distance" or exp.measure == "mean_distance":
+        score = [float(r.mean_distance.mean()) for r in res]
+    else:
+        score = [float(r.within[:, -1].mean() / c.config.swarm.robots) for r, c in zip(res, cell_list)]
+    order = sorted(range(len(score)), key=lambda i: (score[i], i))
+    return order[len(order) // 2]
 
 
 def snapshot_title(study: Study, cell: Cell) -> str:
