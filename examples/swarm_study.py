@@ -1,4 +1,4 @@
-"""A study of your own from Python: sweep M and the robot count, get labelled results back.
+"""A study of your own from Python: sweep M and the robot count, get xarray results back.
 
 Run from the repository root: ``python examples/swarm_study.py [OUT_DIR]``. The experiment is a
 plain mapping with the same keys as an experiment file (docs/swarm.md); ``report: generic`` plots
@@ -27,17 +27,18 @@ STUDY = {
 
 def main(out: str) -> None:
     study = api.run_study(STUDY, seed=3, out=out)  # checks the layout, simulates, writes out/NAME/seed-3/
-    within = study.array("within")  # dims ("M", "robots", "rep", "dr")
-    mean, ci = within.mean_ci("rep")
-    print(f"{study.name}: {within.dims} {within.values.shape}, {study.wall_time_s:.1f} s")
+    share = study.array("within_fraction")  # an xarray DataArray, dims ("M", "robots", "rep", "dr")
+    mean, ci = api.mean_ci(share, "rep")
+    print(f"{study.name}: {share.dims} {share.shape}, {study.wall_time_s:.1f} s")
     print("share of the swarm within 12 m (mean ± 95 % CI):")
-    for m in within.coords["M"]:
-        cells = []
-        for n in within.coords["robots"]:
-            share = mean.sel(M=m, robots=n, dr=12.0).values / n
-            half = ci.sel(M=m, robots=n, dr=12.0).values / n
-            cells.append(f"N = {n}: {share:.2f} ± {half:.2f}")
+    for m in share.coords["M"].values:
+        cells = [f"N = {n}: {float(mean.sel(M=m, robots=n, dr=12.0)):.2f} ± {float(ci.sel(M=m, robots=n, dr=12.0)):.2f}"
+                 for n in share.coords["robots"].values]
         print(f"  M = {m:>2}: " + ", ".join(cells))
+    table = study.to_dataframe()  # the tidy table of NAME-runs.csv, as pandas
+    at_12 = table[(table.measure == "within_fraction") & (table.dr_m == 12.0)]
+    print(f"tidy table: {len(table)} rows; mean share within 12 m by M:",
+          at_12.groupby("M")["value"].mean().round(2).to_dict())
     print("provenance:", {k: study.provenance[k] for k in ("version", "seed", "reps")})
 
 

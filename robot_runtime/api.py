@@ -5,8 +5,9 @@
     from robot_runtime import api
 
     study = api.run_study("containment", reps=10, seed=1)      # a shipped experiment, a file or a dict
-    within = study.array("within")                             # LabelledArray: dims ("dc", "rep", "dr")
-    mean, ci = within.mean_ci("rep")
+    within = study.array("within")                             # xarray DataArray: dims ("dc", "rep", "dr")
+    mean, ci = api.mean_ci(within, "rep")                      # mean and 95 % CI half-width over the runs
+    ds = study.dataset()                                       # every measure; provenance in ds.attrs
     df = study.to_dataframe()                                  # one row per configuration x run x measure
     study.write("results/containment/seed-1")                  # the same files as `reproduce`
 
@@ -27,12 +28,14 @@ from robot_runtime.app import config as runtime_config
 from robot_runtime.app.records import RunInfo, RunObserver, StepRecord
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm import results, study
+from robot_runtime.swarm.datasets import mean_ci
 from robot_runtime.swarm.experiments import EXPERIMENT_NAMES, Experiment
-from robot_runtime.swarm.results import LabelledArray
+from robot_runtime.swarm.results import LabelledArray  # deprecated: Study.array returns an xarray DataArray
 from robot_runtime.swarm.study import Study
 
 __all__ = ["EXPERIMENT_NAMES", "Experiment", "LabelledArray", "RunInfo", "RunObserver", "StepRecord", "Study",
-           "load_experiment", "load_robot_config", "load_swarm_config", "run_robot", "run_study", "run_swarm"]
+           "load_experiment", "load_robot_config", "load_swarm_config", "mean_ci", "run_robot", "run_study",
+           "run_swarm"]
 
 ConfigSource = str | Path | Mapping | None
 

@@ -17,7 +17,8 @@ STUDY = {"name": "api-study", "report": "generic", "reps": 3,
 def test_run_study_from_a_mapping_gives_labelled_results_equal_to_the_simulator(tmp_path):
     study = api.run_study(STUDY, seed=6, out=tmp_path)
     within = study.array("within")
-    assert within.dims == ("M", "rep", "dr") and within.coords == {"M": [2, 8], "rep": [0, 1, 2], "dr": [2.0, 4.0]}
+    assert within.dims == ("M", "rep", "dr") and within.shape == (2, 3, 2)
+    assert {d: list(within.coords[d].values) for d in within.dims} == {"M": [2, 8], "rep": [0, 1, 2], "dr": [2.0, 4.0]}
     # The same numbers as the simulator itself: cell 1 (M = 8), every run, seed 6.
     direct = engine.simulate(study.cells[1].config, 6, 1, range(3))
     np.testing.assert_array_equal(within.sel(M=8).values, direct.within)
@@ -45,6 +46,8 @@ def test_run_swarm_is_a_study_without_axes():
     assert summary["robots"] == 3 and len(summary["within"]["mean"]) == 9 and "found" in summary
     found = study.array("found")
     assert found.dims == ("rep", "t_s") and found.values.shape == (3, 5)
+    with pytest.warns(DeprecationWarning, match="xarray"):
+        api.LabelledArray(np.zeros(2), ("rep",), {"rep": [0, 1]})
     assert api.load_swarm_config(None, ["swarm.robots=7"]).swarm.robots == 7
 
 

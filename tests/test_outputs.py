@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from robot_runtime import api
 from robot_runtime.core import provenance
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import experiments, figures, results, study
@@ -200,18 +201,44 @@ def test_the_search_report_names_its_largest_difference_from_the_paper(search_st
     assert f"Largest difference from the paper: {worst:.2f} targets" in (tmp_path / "small-search.md").read_text()
 
 
-def test_labelled_arrays_and_dataframes(search_study):
+def test_xarray_results_and_dataframes_match_the_tidy_table(search_study, tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("xarray")
     within = search_study.array("within")
-    assert within.dims == ("case", "rep", "dr") and within.coords["case"] == ["Bounded", "d_c = 2"]
-    assert within.values.shape == (2, 3, 1) and within.coords["rep"] == [0, 1, 2]
+    assert within.dims == ("case", "rep", "dr") and list(within.coords["case"].values) == ["Bounded", "d_c = 2"]
+    assert within.shape == (2, 3, 1) and list(within.coords["rep"].values) == [0, 1, 2]
     np.testing.assert_array_equal(within.sel(case="d_c = 2").values[:, 0], search_study.results[1].within[:, 0])
+    assert json.loads(within.attrs["provenance"])["seed"] == search_study.seed
     found = search_study.array("found")
-    assert found.dims == ("case", "rep", "t_s") and 10.0 in found.coords["t_s"]
-    mean, ci = found.mean_ci("rep")
+    assert found.dims == ("case", "rep", "t_s") and 10.0 in found.coords["t_s"].values
+    mean, ci = api.mean_ci(found, "rep")
     assert mean.dims == ("case", "t_s") and np.all(np.diff(mean.values, axis=1) >= 0)
-    with pytest.raises(KeyError, match="not a value"):
+    with pytest.raises(KeyError):
         within.sel(case="nope")
-    pytest.importorskip("pandas")
+    assert search_study.cells[1].labels["case"] == "d_c = 2" and search_study.cells[1].labels[0] == "d_c = 2"
+    # The dataset, the DataFrame and the CSV are one table: every run's value of every measure.
+    search_study.write(tmp_path, dpi=40, snapshots=False)
+    csv = pd.read_csv(tmp_path / "small-search-runs.csv")
+    frame = search_study.to_dataframe()
+    assert frame["t_s"].dtype == "float64" and frame["dr_m"].dtype == "float64" and frame["rep"].dtype == "int64"
+    pd.testing.assert_frame_equal(frame, csv, check_dtype=False)
+    parquet = pd.read_parquet(tmp_path / "small-search-runs.parquet")
+    assert parquet["t_s"].dtype == "float64" and parquet["t_s"].isna().sum() == csv["t_s"].isna().sum()
+    ds = search_study.dataset()
+    for _, row in csv.iterrows():
+        var = ds[row["measure"]]
+        where = {"case": row["case"], "rep": row["rep"]}
+        if "dr" in var.dims:
+            where["dr"] = row["dr_m"]
+        if "t_s" in var.dims:
+            where["t_s"] = row["t_s"]
+        assert float(var.sel(**where)) == pytest.approx(row["value"], abs=1e-12)
+    import xarray as xr
+
+    nc = xr.open_dataset(tmp_path / "small-search.nc", engine="scipy")
+    np.testing.assert_array_equal(nc["within"].values, ds["within"].values)
+    assert json.loads(nc.attrs["provenance"])["seed"] == search_study.seed
+    nc.close()
     assert set(search_study.to_dataframe(per="cell")["measure"]) >= {"within", "found", "mean_distance"}
 
 

@@ -2,8 +2,9 @@
 
 - ``config init [NAME] [DIR] [--force]``: copy a shipped configuration (``sim``, ``turtlebot2``,
   ``nest``, ``kobuki-emulator``), the udev rule (``udev``), the experiment files
-  (``experiments``) or all of them into DIR (default: here), refusing to overwrite a file
-  unless ``--force``; nothing is written when any target is in the way.
+  (``experiments``), the example scripts and notebook (``examples``) or all of them into DIR
+  (default: here), refusing to overwrite a file unless ``--force``; nothing is written when any
+  target is in the way.
 - ``config-keys`` (also ``config keys``): every key a configuration file takes, the ``swarm``
   section and each backend's own keys included, with the default a run really uses.
 """
@@ -20,7 +21,7 @@ from robot_runtime.core import resources
 from robot_runtime.core.errors import InputError
 from robot_runtime.core.schema import REQUIRED, KeyInfo
 
-INIT_CHOICES = (*resources.CONFIG_NAMES, "udev", "experiments", "all")
+INIT_CHOICES = (*resources.CONFIG_NAMES, "udev", "experiments", "examples", "all")
 
 INIT_EPILOG = """\
 examples:
@@ -28,6 +29,7 @@ examples:
   robot-runtime run --config turtlebot2.yaml
   robot-runtime config init udev /tmp && sudo cp /tmp/99-kobuki.rules /etc/udev/rules.d/
   robot-runtime config init experiments .         then: robot-runtime reproduce experiments/heatmap.yaml
+  robot-runtime config init examples .            then: python examples/swarm_study.py
 """
 
 
@@ -59,8 +61,11 @@ def init_files(name: str) -> list[tuple[Path, Path]]:
     udev = [(resources.shipped_file(resources.UDEV_RULE), Path(resources.UDEV_RULE))]
     experiments = [(resources.shipped_file("experiments", f"{n}.yaml"), Path("experiments", f"{n}.yaml"))
                    for n in resources.EXPERIMENT_NAMES]
+    examples = [(resources.shipped_example(n), Path("examples", n)) for n in resources.EXAMPLE_FILES]
     if name == "all":
-        return configs + udev + experiments
+        return configs + udev + experiments + examples
+    if name == "examples":
+        return examples
     if name == "udev":
         return udev
     if name == "experiments":
@@ -92,7 +97,7 @@ def cmd_init(args) -> int:
     for dst in written:
         print(f"wrote {dst}")
     first = written[0]
-    if first.suffix == ".yaml" and first.parent.name != "experiments":
+    if first.suffix == ".yaml" and first.parent.name not in ("experiments", "examples"):
         print(f"edit it, then: robot-runtime run --config {first}", file=sys.stderr)
     return 0
 

@@ -1,4 +1,4 @@
-"""The files the package ships (configurations, experiment files, the udev rule), found wherever it is installed.
+"""The files the package ships (configurations, experiments, the udev rule, examples), found wherever it is installed.
 
 They live in ``robot_runtime/configs`` (in the repository a link to the top-level ``configs/``;
 in a wheel a real folder) and are found with ``importlib.resources``, so every command works from
@@ -21,6 +21,8 @@ from pathlib import Path
 CONFIG_NAMES = ("sim", "turtlebot2", "nest", "kobuki-emulator")
 #: The shipped experiment files, by name (``experiments/NAME.yaml``).
 EXPERIMENT_NAMES = ("containment", "heatmap", "search-stationary", "search-moving", "hardware-arena")
+#: The shipped examples (``robot_runtime/examples``; ``config init examples`` copies them out).
+EXAMPLE_FILES = ("swarm_study.py", "custom_observer.py", "containment_study.ipynb")
 #: The udev rule that names a Kobuki base /dev/kobuki with a 1 ms FTDI latency.
 UDEV_RULE = "99-kobuki.rules"
 
@@ -35,6 +37,11 @@ def shipped_dir() -> Path:
 def shipped_file(*parts: str) -> Path:
     """One shipped file, e.g. ``shipped_file("sim.yaml")`` or ``shipped_file("experiments", "heatmap.yaml")``."""
     return shipped_dir().joinpath(*parts)
+
+
+def shipped_example(name: str) -> Path:
+    """One shipped example script or notebook."""
+    return Path(os.fspath(resources.files("robot_runtime") / "examples")) / name
 
 
 def _is_name(text: str) -> bool:

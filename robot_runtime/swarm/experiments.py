@@ -128,8 +128,33 @@ class Cell:
     """One configuration of the sweep: its axis labels, its index and its validated config."""
 
     index: int
-    labels: tuple[Any, ...]
+    labels: Labels | tuple[Any, ...]
     config: swarm_config.SwarmConfig
+
+
+class Labels(tuple):
+    """A cell's axis values, in axis order (``labels[0]``) and by axis name (``labels["M"]``)."""
+
+    def __new__(cls, values, names) -> Labels:
+        obj = super().__new__(cls, values)
+        obj.names = tuple(names)
+        return obj
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            if key not in self.names:
+                raise KeyError(f"no axis {key!r}; axes are {', '.join(self.names) or 'none'}")
+            return tuple.__getitem__(self, self.names.index(key))
+        return tuple.__getitem__(self, key)
+
+    def keys(self) -> tuple[str, ...]:
+        return self.names
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(zip(self.names, self))
+
+    def __getnewargs__(self):  # pickled (a Dask task, a copy) with its names
+        return tuple(self), self.names
 
 
 def load_experiment(name_or_path: str | Path) -> Experiment:
@@ -228,7 +253,7 @@ def cells(exp: Experiment) -> list[Cell]:
                 raise
             key = ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, labels))
             raise ConfigError(f"{err} (in the cell {key})") from None
-        out.append(Cell(index, tuple(labels), cfg))
+        out.append(Cell(index, Labels(labels, [a.name for a in exp.axes]), cfg))
     return out
 
 

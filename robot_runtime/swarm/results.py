@@ -7,7 +7,8 @@
   (``NAME-cells.csv``);
 - ``write_table``: CSV (plain ``pandas.read_csv`` reads it), a ``NAME.meta.json`` sidecar with
   the provenance, and Parquet (provenance in the schema metadata) when pyarrow is installed;
-- ``LabelledArray``: one measure as an array with named axes and their values;
+- ``LabelledArray``: deprecated, the study's arrays are xarray ``DataArray`` objects now
+  (``swarm.datasets``); kept one release for code that builds one itself;
 - ``result_dir`` / ``claim_dir``: ``OUT/NAME/seed-S/``, refused when it already holds results,
   unless forced.
 """
@@ -32,6 +33,8 @@ from robot_runtime.swarm import world
 from robot_runtime.swarm.experiments import Cell, Experiment, found_times, mean_ci, measure_samples
 
 MEASURE_COLUMNS = ("measure", "dr_m", "t_s")
+#: Columns that are numbers in every row, NaN where a row has none (CSV: empty; Parquet: NaN).
+FLOAT_COLUMNS = ("dc_m", "dr_m", "t_s", "value", "mean", "ci95")
 
 
 def dotted(mapping: Any, key: str) -> Any:
@@ -70,7 +73,7 @@ def cell_columns(exp: Experiment, cell: Cell) -> dict:
     return cols
 
 
-def _times(exp: Experiment, cell_list: Sequence[Cell]) -> list[float]:
+def measure_times(exp: Experiment, cell_list: Sequence[Cell]) -> list[float]:
     times = found_times(exp, list(cell_list))
     if exp.report == "search":  # the curves' grid too, so the figure is one read_csv away
         from robot_runtime.swarm.experiments import curve_times
@@ -83,7 +86,7 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
              seed: int) -> list[dict]:
     """One row per configuration x repetition x measure."""
     rows = []
-    times = _times(exp, cell_list)
+    times = measure_times(exp, cell_list)
     for cell, res in zip(cell_list, results):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
@@ -96,7 +99,7 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
 def cell_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults]) -> list[dict]:
     """One row per configuration x measure: mean, 95 % CI half-width and the number of runs."""
     rows = []
-    times = _times(exp, cell_list)
+    times = measure_times(exp, cell_list)
     for cell, res in zip(cell_list, results):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
@@ -145,7 +148,9 @@ def write_parquet(path: Path, rows: Sequence[dict], names: Sequence[str], proven
     for n in names:
         column = [row.get(n) for row in rows]
         kinds = {type(v) for v in column if v is not None}
-        if kinds and not kinds <= {int, float, bool} and kinds != {str}:
+        if n in FLOAT_COLUMNS:  # NaN, not null, where a row has no d_r or time: what read_csv gives
+            column = [math.nan if v is None else float(v) for v in column]
+        elif kinds and not kinds <= {int, float, bool} and kinds != {str}:
             column = [None if v is None else str(v) for v in column]  # mixed labels: text
         elif kinds <= {int, float} and float in kinds:
             column = [None if v is None else float(v) for v in column]
@@ -158,7 +163,7 @@ def write_parquet(path: Path, rows: Sequence[dict], names: Sequence[str], proven
 
 @dataclass(frozen=True)
 class LabelledArray:
-    """An array with a name and a list of values for each of its axes (``dims``, ``coords``)."""
+    """Deprecated: an array with named axes. ``Study.array`` returns an xarray ``DataArray`` now."""
 
     values: np.ndarray
     dims: tuple[str, ...]
@@ -166,6 +171,10 @@ class LabelledArray:
     name: str = ""
 
     def __post_init__(self) -> None:
+        import warnings
+
+        warnings.warn("LabelledArray is deprecated: Study.array() returns an xarray DataArray "
+                      "(robot_runtime.api.mean_ci for the mean and interval)", DeprecationWarning, stacklevel=3)
         if len(self.dims) != self.values.ndim:
             raise ValueError(f"{len(self.dims)} names for an array of {self.values.ndim} dimensions")
         for d, n in zip(self.dims, self.values.shape):
@@ -196,33 +205,6 @@ class LabelledArray:
         coords = {d: self.coords[d] for d in dims}
         return LabelledArray(np.asarray(m), dims, coords, self.name), LabelledArray(np.asarray(h), dims, coords,
                                                                                    f"{self.name} ci95")
-
-
-def measure_array(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults],
-                  measure: str) -> LabelledArray:
-    """One measure over the sweep: dims (*axes, "rep"[, "dr" or "t_s"]) with their values."""
-    times = _times(exp, cell_list)
-    axes_values = [axis.labels for axis in exp.axes]
-    reps = [int(r) for r in results[0].reps]
-    first = [(dr, t) for m, dr, t, _ in measure_samples(exp, cell_list[0], results[0], times) if m == measure]
-    if not first:
-        raise KeyError(f"no measure {measure!r} in this study; measures: within, within_fraction, found (with "
-                       "targets), mean_distance, mean_distance_first, mean_distance_last")
-    point = "dr" if measure in ("within", "within_fraction") else "t_s" if measure == "found" else None
-    points = [dr if point == "dr" else t for dr, t in first]
-    shape = [len(v) for v in axes_values] + [len(reps)] + ([len(points)] if point else [])
-    values = np.full(shape, np.nan)
-    for cell, res in zip(cell_list, results):
-        idx = tuple(axes_values[i].index(lab) for i, lab in enumerate(cell.labels))
-        samples = [s for m, _, _, s in measure_samples(exp, cell, res, times) if m == measure]
-        block = np.stack(samples, axis=-1) if point else samples[0]
-        values[idx] = block
-    dims = (*[a.name for a in exp.axes], "rep", *([point] if point else []))
-    coords = {a.name: list(v) for a, v in zip(exp.axes, axes_values)}
-    coords["rep"] = reps
-    if point:
-        coords[point] = points
-    return LabelledArray(values, dims, coords, measure)
 
 
 def result_dir(out: str | Path, name: str, seed: int) -> Path:

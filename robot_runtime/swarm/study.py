@@ -3,9 +3,10 @@
 ``prepare`` loads an experiment (a name, a file or a mapping) and checks, before anything is
 simulated, every configuration of the sweep and that the report can lay out its axes.
 ``simulate`` runs it (in-process or on Dask, identical numbers) into a ``Study``, which holds the
-per-run results with their cells and provenance and gives them back as tidy rows, labelled
-arrays or pandas DataFrames. ``Study.write`` puts the tidy tables on disk first, then the JSON
-summary, the figures and the markdown, so a failing report never loses the simulation.
+per-run results with their cells and provenance and gives them back as tidy rows, xarray
+``DataArray`` / ``Dataset`` objects (``swarm.datasets``) or pandas DataFrames. ``Study.write``
+puts the tidy tables (and NetCDF, with xarray) on disk first, then the JSON summary, the figures
+and the markdown, so a failing report never loses the simulation.
 
 ``single`` wraps one configuration (the ``swarm`` command) as a study without axes.
 
@@ -26,7 +27,7 @@ from typing import Any
 from robot_runtime.core import provenance as prov
 from robot_runtime.core.errors import ConfigError, MissingDependencyError
 from robot_runtime.core.schema import to_dict
-from robot_runtime.swarm import checkpoint, distributed, experiments, results, world
+from robot_runtime.swarm import checkpoint, datasets, distributed, experiments, results, world
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm.experiments import Cell, Experiment
 
@@ -126,20 +127,36 @@ class Study:
         """One row per configuration x measure with mean, 95 % CI and n (``NAME-cells.csv``)."""
         return results.cell_rows(self.experiment, self.cells, self.results)
 
-    def array(self, measure: str = "within") -> results.LabelledArray:
-        """One measure as an array with named axes: (*axes, "rep"[, "dr" or "t_s"])."""
-        return results.measure_array(self.experiment, self.cells, self.results, measure)
+    def array(self, measure: str = "within"):
+        """One measure as an xarray ``DataArray``: dims (*axes, "rep"[, "dr" or "t_s"]), provenance in attrs."""
+        return datasets.measure_dataarray(self.experiment, self.cells, self.results, measure,
+                                          results.measure_times(self.experiment, self.cells), self.provenance)
+
+    def dataset(self):
+        """Every measure as one xarray ``Dataset`` (``dataset().to_dataframe()``: the runs table's values)."""
+        return datasets.study_dataset(self.experiment, self.cells, self.results,
+                                      results.measure_times(self.experiment, self.cells), self.provenance)
 
     def to_dataframe(self, per: str = "run"):
-        """The tidy table as a pandas DataFrame: ``per="run"`` (every run) or ``"cell"`` (statistics)."""
+        """The tidy table as a pandas DataFrame: ``per="run"`` (every run) or ``"cell"`` (statistics).
+
+        Numeric columns are numbers (a measure without a d_r or a time has NaN there, as in the CSV).
+        """
         try:
             import pandas as pd
         except ImportError as err:
-            raise MissingDependencyError("Study.to_dataframe needs pandas: pip install pandas "
+            raise MissingDependencyError("Study.to_dataframe needs pandas: pip install 'robot-runtime[swarm]' "
                                          "(or use run_rows(), cell_rows() or array())") from err
         if per not in ("run", "cell"):
             raise ValueError(f"per must be 'run' or 'cell', got {per!r}")
-        return pd.DataFrame(self.run_rows() if per == "run" else self.cell_rows())
+        frame = pd.DataFrame(self.run_rows() if per == "run" else self.cell_rows())
+        for name in results.FLOAT_COLUMNS:
+            if name in frame:
+                frame[name] = pd.to_numeric(frame[name], errors="coerce").astype("float64")
+        for name in ("cell", "seed", "rep", "n"):
+            if name in frame:
+                frame[name] = frame[name].astype("int64")
+        return frame
 
     def write(self, out_dir: str | Path, *, fmt: str = "png", dpi: int = 200, snapshots: bool = True,
               parquet: bool = True) -> list[Path]:
@@ -154,6 +171,10 @@ class Study:
                                       parquet=parquet, description="one row per configuration x measure: "
                                       "mean and 95 % CI half-width (Student's t) over the repetitions")
         summary = self.summary()
+        if datasets.available():
+            nc = datasets.write_netcdf(self.dataset(), out / f"{stem}.nc")
+            if nc is not None:
+                tables.append(nc)
         if not self.experiment.axes:
             written = tables + [write_single_json(out / f"{stem}.json", summary, self.provenance)]
             self._finish()
@@ -250,7 +271,7 @@ def single(cfg: swarm_config.SwarmConfig, *, name: str = SINGLE_NAME, source: st
     """One configuration as an experiment without axes (what ``swarm`` runs)."""
     exp = Experiment(name=name, report="generic", title="one swarm configuration")
     object.__setattr__(exp, "source", source)
-    return exp, [Cell(0, (), cfg)]
+    return exp, [Cell(0, experiments.Labels((), ()), cfg)]
 
 
 def single_summary(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict:
