@@ -366,3 +366,21 @@ def test_snapshot_frame_follows_the_nest_not_lost_robots(search_study):
     marks = [c for c in last.collections if c.get_label().startswith("robot outside")]
     (x, y), = marks[0].get_offsets()
     assert x == pytest.approx(lo[0]) and y == pytest.approx(lo[1])  # drawn at the frame's edge
+
+
+def test_provenance_names_configuration_sources_without_machine_paths(tmp_path):
+    from robot_runtime.core import resources
+    from robot_runtime.swarm import study
+
+    assert provenance.portable_source(resources.shipped_file("sim.yaml")) == "shipped:sim.yaml"
+    assert provenance.portable_source("my.yaml") == "my.yaml" and provenance.portable_source("(mapping)") == "(mapping)"
+    inside = Path.cwd() / "sub" / "x.yaml"
+    assert provenance.portable_source(str(inside)) == "sub/x.yaml"  # relative to the working directory
+    exp, cells = study.prepare("containment")
+    made = provenance.collect(config=study._config_provenance(exp, cells))
+    assert made["config"]["experiment"]["source"] == "shipped:experiments/containment.yaml"
+    res = run_cli("run", "--duration", "2", "--log", str(tmp_path / "run.csv"))
+    assert res.returncode == 0, res.stderr
+    meta = (tmp_path / "run.meta.json").read_text()
+    assert json.loads(meta)["run"]["config_source"] == "shipped:sim.yaml"
+    assert str(provenance.PACKAGE_ROOT) not in meta and str(resources.shipped_dir()) not in meta

@@ -23,6 +23,7 @@ from typing import Any
 
 from robot_runtime.app.config import RuntimeConfig
 from robot_runtime.app.records import RunInfo
+from robot_runtime.core import provenance
 from robot_runtime.core.clock import Clock, SimClock, WallClock
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.geometry import Pose
@@ -139,6 +140,6 @@ def run_info(cfg: RuntimeConfig, role: str, robot: Robot) -> RunInfo:
                    threshold_level=cfg.threshold_level, work_area_radius_m=cfg.work_area_radius_m,
                    nest_x_m=nest[0], nest_y_m=nest[1],
                    backends={r: getattr(cfg.backends, r).name for r in ("base", "microphone", "speaker")},
-                   config_source=cfg.source, seed=cfg.run.seed, clock=cfg.run.clock,
+                   config_source=provenance.portable_source(cfg.source), seed=cfg.run.seed, clock=cfg.run.clock,
                    max_turn_probability=cfg.control.base_turn_probability * cfg.control.multiplier_M,
-                   config=to_dict(cfg))
+                   config=provenance.portable_config(to_dict(cfg)))

@@ -293,7 +293,7 @@ def record_command(args) -> int:
         "software": f"{provenance.DISTRIBUTION} {provenance.package_version()}"
                     + (f" (git {commit['commit'][:12]}{', dirty' if commit.get('dirty') else ''})" if commit else ""),
         "command": shlex.join(provenance.command_line(None)),
-        "config": cfg.source,
+        "config": provenance.portable_source(cfg.source),  # never this machine's paths
         "base": _describe_backend(cfg.backends.base),
         "microphone": _describe_backend(cfg.backends.microphone),
         "start_distance_m": settings.start_distance_m,

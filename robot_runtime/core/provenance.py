@@ -92,6 +92,41 @@ def command_line(argv: list[str] | None = None) -> list[str]:
     return [*head, *argv[1:]]
 
 
+def portable_source(source: str | Path | None) -> str | None:
+    """Where a configuration came from, without this machine's paths: a shipped file as
+    ``shipped:NAME`` (``shipped:sim.yaml``, ``shipped:experiments/heatmap.yaml``), anything else
+    relative to the working directory; labels that are no path (``(mapping)``) stay as they are."""
+    if source is None:
+        return None
+    text = str(source)
+    if text.startswith("("):
+        return text
+    from robot_runtime.core import resources
+
+    path = Path(text)
+    try:
+        full = path.resolve()
+        return f"shipped:{full.relative_to(resources.shipped_dir().resolve()).as_posix()}"
+    except (OSError, ValueError):
+        pass
+    if not path.is_absolute():
+        return path.as_posix()
+    try:
+        return Path(os.path.relpath(full, Path.cwd())).as_posix()
+    except (OSError, ValueError):  # another drive, or no working directory
+        return path.name
+
+
+def portable_config(data: Any) -> Any:
+    """``data`` with every ``source`` entry made portable (``portable_source``), at any depth."""
+    if isinstance(data, dict):
+        return {k: portable_source(v) if k == "source" and isinstance(v, str | Path) else portable_config(v)
+                for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [portable_config(v) for v in data]
+    return data
+
+
 def now_utc() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -121,7 +156,7 @@ def collect(*, seed: int | None = None, reps: int | None = None, config: Any = N
            "seed": seed, "reps": reps, "command": command_line(command), "started_utc": started or now_utc(),
            "machine": machine()}
     out.update(extra)
-    out["config"] = json_safe(config)
+    out["config"] = portable_config(json_safe(config))  # no machine paths in a result that is shared
     return json_safe(out)
 
 

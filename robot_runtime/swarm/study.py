@@ -50,7 +50,7 @@ def prepare(experiment: str | Path | Mapping | Experiment) -> tuple[Experiment, 
 
 
 def _config_provenance(exp: Experiment, cell_list: list[Cell]) -> dict:
-    return {"experiment": to_dict(exp) | {"source": exp.source},
+    return {"experiment": to_dict(exp) | {"source": prov.portable_source(exp.source)},
             "cells": [{"cell": c.index, "labels": list(c.labels), "resolved": to_dict(c.config)} for c in cell_list]}
 
 
