@@ -172,3 +172,31 @@ def test_swarm_records_one_run_for_the_viewer(tmp_path):
     assert any(e.startswith("targets") for e in entities)
     bad = run_cli("swarm", "--reps", "3", "--record", str(tmp_path / "x.rrd"), "--record-run", "3")
     assert bad.returncode == 2 and "--record-run" in bad.stderr
+
+
+ROBOT = """\
+robot: {speed_m_s: 0.3, motion: {heading_noise_rad_per_sqrt_s: 0.1}}
+control: {turn_mode: rotate, threshold_level: 150}
+sound_model: {A0: 120.0, alpha_per_m: 0.2, Ae: 40.0, sigma: 0.05}
+swarm: {robots: 4, engine: plain}
+"""
+
+
+def test_design_for_the_users_robot_says_which_set_up_it_assumed(tmp_path):
+    from robot_runtime.app.config import read_config_data
+    from robot_runtime.swarm import design
+
+    (tmp_path / "robot.yaml").write_text(ROBOT)
+    cfg = design.design_config(3.0, 0.0, 20.0, 2.0, 6.0, 100.0, base=read_config_data(tmp_path / "robot.yaml"))
+    assert (cfg.robot.speed_m_s, cfg.control.turn_mode, cfg.sound_model.A0, cfg.swarm.robots) == (0.3, "rotate",
+                                                                                                    120.0, 4)
+    assert cfg.work_area_radius_m == 2.0 and cfg.control.multiplier_M == 6.0  # the search's, not the file's A_th
+    res = run_cli("design", "--dw", "3", "--duration", "20", "--reps", "2", "--config", tmp_path / "robot.yaml",
+                  "--set", "swarm.robots=3", "--json", timeout=600)
+    assert res.returncode == 0, res.stderr
+    found = json.loads(res.stdout)
+    assert found["setup"]["robots"] == 3 and found["setup"]["speed_m_s"] == 0.3
+    assert found["setup"]["turn_mode"] == "rotate" and found["setup"]["sound_model"]["A0"] == 120.0
+    assert not found["setup"]["config"].startswith("/")  # no machine path
+    bad = run_cli("design", "--dw", "3", "--config", tmp_path / "robot.yaml", "--set", "robot.speed_m_s=-1")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "speed_m_s" in bad.stderr

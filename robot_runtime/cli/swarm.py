@@ -8,8 +8,10 @@
   config (``configs/sim.yaml``): the same sections and keys, plus ``swarm`` (robot count, contact,
   engine, d_r values, duration, targets); ``backends`` is ignored, ``run.duration_s`` and
   ``run.seed`` are used when ``swarm.duration_s`` / ``--seed`` are not given.
-- ``design --dw METRES [--vn SPEED]``: the d_c, M and D that keep >= 95 % of the robots within
-  d_w, found by simulation, beside the paper's rule d_c = d_w - 4 (``--out DIR``: ``design.json``).
+- ``design --dw METRES [--vn SPEED] [--config FILE] [--set key=value ...]``: the d_c, M and D that
+  keep >= 95 % of the robots within d_w, found by simulation, beside the paper's rule d_c = d_w - 4
+  (``--out DIR``: ``design.json``); for the robot of FILE (its sound model, speed, turn mode, motion
+  noise, robot count), the paper's robot without one; it prints the set-up it assumed.
 
 Everything is checked before the first run: the experiment files, whether each report can lay
 out its axes, and that no result folder would be overwritten (``--force`` replaces one).
@@ -44,6 +46,7 @@ from robot_runtime.app.config import MAX_DURATION_S
 from robot_runtime.cli import checks, progress
 from robot_runtime.cli.options import add_deprecated, add_json, add_overrides, print_json
 from robot_runtime.core import extras
+from robot_runtime.core.errors import ConfigError
 
 log = logging.getLogger("robot_runtime.cli")
 
@@ -54,6 +57,7 @@ examples:
   robot-runtime reproduce my-study.yaml --seed 7 --force
   robot-runtime swarm --config configs/sim.yaml --set control.multiplier_M=6 --set swarm.robots=20
   robot-runtime design --dw 14 --vn 0.125
+  robot-runtime design --dw 6 --config my-robot.yaml --set swarm.robots=5
 """
 
 
@@ -123,6 +127,10 @@ def register(sub) -> None:
 
     p = sub.add_parser("design", help="recommend d_c, M and D for a wanted containment radius d_w",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default=None, metavar="FILE|NAME",
+                   help="design for this robot: a runtime or swarm configuration (its sound model, speed, "
+                        "turn mode, motion noise, robots); default: the paper's robot")
+    add_overrides(p, "robot.speed_m_s=0.3")
     p.add_argument("--dw", type=checks.number(1.0, 1000.0, lo_open=True), required=True,
                    help="radius (m) that must hold >= 95 %% of the robots")
     p.add_argument("--vn", type=checks.number(0.0, 1.0), default=0.0,
@@ -187,7 +195,6 @@ def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) ->
 
 
 def cmd_reproduce(args) -> int:
-    from robot_runtime.core.errors import ConfigError
     from robot_runtime.swarm import distributed, experiments, results, study
 
     _require(args)
@@ -293,7 +300,6 @@ def load_swarm_config(path: str | None, sets: list[str]):
 def cmd_swarm(args) -> int:
     import numpy as np
 
-    from robot_runtime.core.errors import ConfigError
     from robot_runtime.swarm import experiments, study
 
     _require(args)
@@ -364,9 +370,24 @@ def cmd_swarm(args) -> int:
     return 0
 
 
+def _design_base(args) -> tuple[dict | None, str | None, Path | None]:
+    """The raw sections ``design`` starts every candidate from: FILE's with --set, or the defaults."""
+    from robot_runtime.app import config as runtime_config
+    from robot_runtime.core import resources
+
+    if args.config is None:
+        return (runtime_config.apply_overrides({}, args.overrides) if args.overrides else None), None, None
+    path = resources.config_path(args.config)
+    try:
+        data = runtime_config.read_config_data(path, args.overrides)
+    except ConfigError as err:
+        raise runtime_config.blame_overrides(err, args.overrides) from None
+    return data, str(path), path.resolve().parent
+
+
 def cmd_design(args) -> int:
     from robot_runtime.core import provenance
-    from robot_runtime.core.errors import ConfigError
+    from robot_runtime.core.schema import to_dict
     from robot_runtime.swarm import design
 
     _require(args)
@@ -374,8 +395,16 @@ def cmd_design(args) -> int:
     if not 0 < args.fraction < 1:
         raise ConfigError(f"--fraction must be between 0 and 1, got {args.fraction}")
     _check_scale_out(args)
-    # The largest candidate (d_c just below d_w), times the candidates evaluated together.
-    cfg = design.design_config(args.dw, args.vn, args.duration, args.dw - 0.5, 10.0, 1000.0)
+    base, source, base_dir = _design_base(args)
+    # The largest candidate (d_c just below d_w), times the candidates evaluated together; a bad
+    # key or value of FILE or --set is found here, before any run.
+    try:
+        cfg = design.design_config(args.dw, args.vn, args.duration, args.dw - 0.5, 10.0, 1000.0, base=base,
+                                   source=source or "design", base_dir=base_dir)
+    except ConfigError as err:
+        from robot_runtime.app.config import blame_overrides
+
+        raise blame_overrides(err, args.overrides) from None
     _check_memory(cfg, args.reps * len(design.DESIGN_CANDIDATES[args.vn > 0]), args, what="design",
                   record_every=0)
     goal = design.goal(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
@@ -385,7 +414,8 @@ def cmd_design(args) -> int:
         from robot_runtime.swarm import checkpoint, study
 
         out = Path(args.out)
-        ident = checkpoint.identity("design", goal, seed=args.seed, reps=args.reps, chunk_reps=args.chunk_reps)
+        ident = checkpoint.identity("design", {"goal": goal, "robot": to_dict(cfg)}, seed=args.seed, reps=args.reps,
+                                    chunk_reps=args.chunk_reps)
         # The scan's length depends on its results: no total is known beforehand (0).
         store = study.claim(out, "design", ident, 0, force=args.force, resume=args.resume)
         args.stores.append(store)
@@ -394,11 +424,12 @@ def cmd_design(args) -> int:
     started = provenance.now_utc()
     found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
                                    fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
-                                   chunk_reps=args.chunk_reps, store=store)
+                                   chunk_reps=args.chunk_reps, store=store, base=base, source=source,
+                                   base_dir=base_dir)
     path = None
     if out is not None:
-        record = provenance.collect(seed=args.seed, reps=args.reps, config=found["goal"] | {"grid": found["grid"]},
-                                    started=started)
+        record = provenance.collect(seed=args.seed, reps=args.reps, started=started,
+                                    config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)})
         path = out / "design.json"
         checks.written(lambda: path.write_text(json.dumps({**found, "provenance": record}, indent=1) + "\n",
                                                encoding="utf-8"), str(path))
