@@ -405,3 +405,26 @@ def test_run_info_knows_pb_m_and_the_resolved_config():
         info = run_info(cfg, "explorer", robot)
     assert info.max_turn_probability == pytest.approx(0.024)
     assert info.config["control"]["multiplier_M"] == 6 and info.clock == "sim"
+
+
+def test_a_record_file_reads_back_into_pandas_equal_to_the_csv_log(tmp_path):
+    pd = pytest.importorskip("pandas")
+    from robot_runtime.telemetry import readback
+
+    csv_path, rrd_path = tmp_path / "x.csv", tmp_path / "x.rrd"
+    out = run_cli("run", "--duration", "5", "--log", str(csv_path), "--record", str(rrd_path))
+    assert out.returncode == 0, out.stderr
+    log = pd.read_csv(csv_path)
+    entities = readback.read_recording(rrd_path)
+    pose = entities["robots/explorer/pose"]
+    assert list(pose["step"]) == list(range(len(log)))
+    np.testing.assert_allclose(pose["time_s"], log["time_s"], atol=2e-9)
+    np.testing.assert_allclose(pose["Points2D:positions.x"], log["x_m"], atol=1e-5)
+    np.testing.assert_allclose(pose["Points2D:positions.y"], log["y_m"], atol=1e-5)
+    table = readback.scalar_table(rrd_path)
+    assert list(table.index) == list(range(len(log))) and table.columns[0] == "time_s"
+    for entity, column in (("level/sample", "sample"), ("level/filtered", "filtered"),
+                           ("probability", "probability"), ("gradient", "gradient")):
+        np.testing.assert_array_equal(table[f"robots/explorer/{entity}"].to_numpy(), log[column].to_numpy())
+    np.testing.assert_array_equal(table["robots/explorer/safety/stale (0/1)"].to_numpy(), log["stale"].to_numpy())
+    assert "robots/explorer/events" in entities and "TextLog:text" in entities["robots/explorer/events"]

@@ -10,7 +10,8 @@ Public API:
 
 Inside: ``streams`` opens and closes rerun recordings (connect, spawn, save) and runs the
 off-thread sender; ``layout`` says which entity paths carry what; ``blueprint`` is the default
-viewer layout.
+viewer layout; ``readback`` reads a ``.rrd`` recording back into pandas (``read_recording``,
+``scalar_table``).
 
 Importing this package does not import rerun; that happens on the telemetry thread, and only
 when there is a viewer or a file to send to.
