@@ -117,7 +117,7 @@ def test_snapshots_show_a_typical_cell_unless_the_file_names_one(tmp_path):
     spec = dict(CONTAINMENT, axes=[{"name": "dc", "key": "control.work_area_radius_m", "values": [1, 2, 3]}],
                 paper={})
     study = api.run_study(spec, seed=1)
-    score = [r.within[:, -1].mean() for r in study.results]
+    score = [r.within.mean() for r in study.results]
     assert snapshot_index(study.experiment, study.cells, study.results) == int(np.argsort(score, kind="stable")[1])
     named = api.run_study(dict(spec, snapshot_cell=2), seed=1, reps=2)
     assert snapshot_index(named.experiment, named.cells, named.results) == 2

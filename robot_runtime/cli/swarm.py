@@ -215,12 +215,21 @@ def cmd_reproduce(args) -> int:
         if seen.count(folder) > 1:
             raise ConfigError(f"two experiments are named {exp.name!r}: they would share {folder}")
     stores = []
+    several = len(plans) > 1
     for exp, cl, reps, folder in plans:  # every folder checked before the first is touched
         ident = study.identity(exp, cl, args.seed, reps, args.chunk_reps)
         stores.append(study.claim(folder, exp.name, ident, len(cl) * reps, force=args.force,
-                                  resume=args.resume and len(plans) == 1))
-    if args.resume and len(plans) > 1 and not any(s.done_runs for s in stores):
+                                  resume=args.resume and not several, finished_ok=several))
+    if several and all(s.finished for s in stores):
+        raise ConfigError(f"{args.out} already holds the finished results of every experiment of seed {args.seed}; "
+                          "pass --force to replace them, or choose another --out or --seed", key="--out")
+    if args.resume and several and not any(s.done_runs and not s.finished for s in stores):
         raise ConfigError(f"nothing to resume under {args.out}: no interrupted study of seed {args.seed}")
+    for store, (exp, *_rest) in zip(stores, plans):
+        if store.finished:  # `reproduce all` resumed: what finished before is kept as it is
+            log.warning("%s: already finished in %s, kept", exp.name, store.folder.parent)
+    plans = [p for p, s in zip(plans, stores) if not s.finished]
+    stores = [s for s in stores if not s.finished]
     args.stores.extend(stores)
     for store in stores:
         if store.done_runs:

@@ -61,11 +61,13 @@ def identity(exp: Experiment, cell_list: list[Cell], seed: int, reps: int, chunk
 
 
 def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force: bool = False,
-          resume: bool = False, key: str = "--out") -> checkpoint.ChunkStore:
+          resume: bool = False, finished_ok: bool = False, key: str = "--out") -> checkpoint.ChunkStore:
     """Ready ``folder`` for the study ``stem`` and return its checkpoint (see the module doc).
 
     ``force`` removes the study's earlier files and chunks first; ``resume`` insists that there is
-    an interrupted study to continue. A finished study is never replaced without ``force``.
+    an interrupted study to continue. A finished study is never replaced without ``force``: it is
+    refused, or with ``finished_ok`` (``reproduce all`` resumed) returned with ``finished`` set,
+    for the caller to leave as it is.
     """
     folder = Path(folder)
     chunks = checkpoint.chunk_dir(folder, stem)
@@ -75,6 +77,8 @@ def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force:
         return checkpoint.ChunkStore(chunks, ident, {}, total_runs=total_runs)
     if (chunks / checkpoint.MANIFEST).exists():
         store = checkpoint.ChunkStore.open(chunks, ident, total_runs=total_runs, key=key)
+        if store.finished and finished_ok:
+            return store
         if store.finished:
             raise ConfigError(f"{folder} already holds results (this study, finished); pass --force to "
                               "replace them, or choose another --out or --seed", key=key)
@@ -203,9 +207,10 @@ class Study:
 def snapshot_index(exp: Experiment, cell_list: list[Cell], res: list[world.RunResults]) -> int:
     """The cell the snapshots show: the file's ``snapshot_cell``, else a typical one.
 
-    Typical: the cell whose first measure (robots within the largest d_r for containment and heat
-    maps, targets found by the end for a search, the mean distance otherwise) is the median over
-    the cells, so the snapshots show neither the best nor a degenerate corner of the sweep.
+    Typical: the cell whose main measure (the share of the swarm within d_r, averaged over the
+    d_r values, for containment, heat maps and ``within``; targets found by the end for a search;
+    the mean distance otherwise) is the median over the cells, so the snapshots show neither the
+    best nor a degenerate corner of the sweep.
     """
     import numpy as np
 
@@ -218,7 +223,7 @@ def snapshot_index(exp: Experiment, cell_list: list[Cell], res: list[world.RunRe
     elif exp.report == "distance" or exp.measure == "mean_distance":
         score = [float(r.mean_distance.mean()) for r in res]
     else:
-        score = [float(r.within[:, -1].mean() / c.config.swarm.robots) for r, c in zip(res, cell_list)]
+        score = [float(r.within.mean() / c.config.swarm.robots) for r, c in zip(res, cell_list)]
     order = sorted(range(len(score)), key=lambda i: (score[i], i))
     return order[len(order) // 2]
 
