@@ -132,7 +132,8 @@ def search_figure(summary: dict, *, paper: dict | None = None, targets: int | No
         m = _nan(curve["mean"][k])
         h = np.nan_to_num(_nan(curve["ci95"][k]))
         ax.plot(t, m, color=colour, label=str(case))
-        ax.fill_between(t, m - h, m + h, color=colour, alpha=0.2, lw=0)
+        top = float(targets) if targets else np.inf  # a band never claims more targets than there are
+        ax.fill_between(t, np.clip(m - h, 0, top), np.clip(m + h, 0, top), color=colour, alpha=0.2, lw=0)
         ref = (paper or {}).get(case)
         if ref:
             ax.plot(summary["t_s"][:len(ref)], ref, ls="none", marker="o", mfc="white", mec=colour, mew=1.5,
@@ -141,7 +142,7 @@ def search_figure(summary: dict, *, paper: dict | None = None, targets: int | No
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"targets found (of {targets})" if targets else "targets found")
     ax.set_xlim(0, t[-1] if len(t) else None)
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(0, targets * 1.04 if targets else None)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # beside, not over
     n = summary.get("reps")
