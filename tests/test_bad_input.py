@@ -81,7 +81,7 @@ BASE = {
 #: Options that read a file, by command (a positional argument by its name).
 INPUTS = {("run", "--config"), ("nest", "--config"), ("swarm", "--config"), ("calibrate record", "--config"),
           ("calibrate threshold", "--model"), ("calibrate fit", "files"), ("reproduce", "name"),
-          ("kobuki decode", "--file")}
+          ("kobuki decode", "--file"), ("design", "--config")}
 #: Options that write a file (a folder: OUTPUT_DIRS); "force" when an existing file needs --force,
 #: "kept" when it is never replaced.
 OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest", "--record"): "force",
@@ -94,7 +94,8 @@ NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-ex
                 ("kobuki encode gp-output", "bits"), *(("kobuki encode set-gain", n) for n in ("type", "p", "i", "d"))}
 #: Everything else: flags, choices (argparse checks them), --set (walked below) and text options
 #: with their own cases in REPRESENTATIVE.
-OTHER = {"--json", "--force", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss", "--weighting",
+OTHER = {"--json", "--force", "--resume", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss",
+         "--weighting",
          "--set", "--telemetry-url", "--recording-id", "--robot-name", "--scheduler", "--initial", "--device",
          "--distribution", "--firmware", "hex", "port", "--format", "name",
          "-v", "-q", "--log-level"}

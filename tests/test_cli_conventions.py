@@ -126,7 +126,7 @@ def test_progress_bars_only_on_a_terminal():
     reader.join(10)
     os.close(main_fd)
     assert proc.returncode == 0 and "robots within d_r" in out
-    assert b"\r" in b"".join(drawn) and b"chunk" in b"".join(drawn)
+    assert b"\r" in b"".join(drawn) and b"run/s" in b"".join(drawn)  # runs done, with a rate and the time left
 
 
 def _records(n_steps: int, every: int = 40):
