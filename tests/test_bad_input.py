@@ -86,7 +86,7 @@ INPUTS = {("run", "--config"), ("nest", "--config"), ("swarm", "--config"), ("ca
           ("calibrate threshold", "--model"), ("calibrate fit", "files"), ("reproduce", "name"),
           ("kobuki decode", "--file"), ("trials run", "--plan"), ("trials run", "--config"),
           ("trials import-track", "file"),
-          ("trials import-track", "--layout"), ("trials analyze", "--sim")}
+          ("trials import-track", "--layout"), ("trials analyze", "--sim"), ("design", "--config")}
 #: Options that write a file (a folder: OUTPUT_DIRS); "force" when an existing file needs --force,
 #: "kept" when it is never replaced.
 OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest", "--record"): "force",
@@ -100,7 +100,8 @@ NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-ex
                 ("kobuki encode gp-output", "bits"), *(("kobuki encode set-gain", n) for n in ("type", "p", "i", "d"))}
 #: Everything else: flags, choices (argparse checks them), --set (walked below) and text options
 #: with their own cases in REPRESENTATIVE.
-OTHER = {"--json", "--force", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss", "--weighting",
+OTHER = {"--json", "--force", "--resume", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss",
+         "--weighting",
          "--set", "--telemetry-url", "--recording-id", "--robot-name", "--scheduler", "--initial", "--device",
          "--distribution", "--firmware", "hex", "port", "--format", "name",
          "-v", "-q", "--log-level", "--start-pose", "--condition", "--order", "folder", "--robot", "--robot-id",
