@@ -37,6 +37,8 @@ class BaseState:
 
     ``bumper`` means the robot is in contact with something (a contact turn is due);
     ``cliff`` or ``wheel_drop`` mean it must not drive forward until they clear.
+    ``stale`` means the base's own feedback is too old to trust (bumper, cliff and wheel drop are
+    unseen): the loop stops the wheels until it is fresh again.
     ``extra`` carries backend-specific telemetry (battery, link statistics) as plain numbers.
     """
 
@@ -45,6 +47,7 @@ class BaseState:
     cliff: bool = False
     wheel_drop: bool = False
     extra: dict = field(default_factory=dict)
+    stale: bool = False
 
     @property
     def must_not_advance(self) -> bool:
@@ -92,6 +95,10 @@ class Microphone(Device):
     """Delivers one intensity sample per control step (the RMS level of that step's audio)."""
 
     role = "microphone"
+
+    #: The largest level this microphone can physically report; the loop takes a larger one as a
+    #: fault (a stale sample). A backend that knows its scale says so.
+    full_scale: float = math.inf
 
     def read(self) -> Sample | None:
         """Return the next sample of the stream, or ``None`` if none has arrived yet.

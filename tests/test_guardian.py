@@ -483,3 +483,25 @@ def test_emulate_removes_its_link_on_every_stop_signal(tmp_path, signum):
         reap(proc)
         proc.communicate()
     assert not os.path.lexists(link)
+
+
+def test_the_guardian_follows_a_reconnection_late_in_the_reconnect_timeout(kobuki_emulator):
+    """Away 2.5 s of the 3 s timeout (beyond the second back-off step): the run reconnects, drives,
+    and a SIGKILL after that is still caught on the new port."""
+    emu = kobuki_emulator(seed=14)
+    proc = start_run(emu.port)
+    try:
+        wait_until_driving(emu, proc)
+        emu.disconnect(down_s=2.5)
+        assert emu.wait_until(lambda: emu.connected, 10.0)
+        back = time.monotonic()
+        assert emu.wait_until(lambda: any(t > back and speed != 0 for t, speed, _ in list(emu.base_control_log)),
+                              15.0), "the run did not drive again on the new port"
+        killed = time.monotonic()
+        proc.kill()
+        _, err = proc.communicate(timeout=30)
+    finally:
+        reap(proc)
+    zero = first_zero_after(emu, killed)
+    assert zero is not None and zero - killed <= BOUND_S, f"the base is still commanded at {emu.command}"
+    assert "wrote 3 stop frames" in guardian_lines(err)[-1]

@@ -270,3 +270,134 @@ def test_spy_url_records_the_traffic(emulator, tmp_path):
     b.close()
     text = log_file.read_text()
     assert "AA 55" in text.upper() or "aa 55" in text
+
+
+# -- link faults are safety stops (issue 24) --------------------------------------------------
+
+class _Commander:
+    """Commands (v, w) at 20 Hz from a thread, as the control loop would, until stopped."""
+
+    def __init__(self, base, v, w):
+        self.base, self.v, self.w = base, v, w
+        self.stale_seen = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            self.stale_seen |= self.base.state().stale
+            self.base.command(self.v, self.w)
+            time.sleep(0.05)
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5.0)
+
+
+def test_a_feedback_stall_stops_the_wheels_until_feedback_returns(emulator, base, caplog):
+    commander = _Commander(base, 0.2, 0.0)
+    try:
+        assert emulator.wait_until(lambda: emulator.command == (200, 0), 2.0)
+        emulator.stall(3.0)  # commands still arrive, feedback does not
+        stalled = time.monotonic()
+        assert emulator.wait_until(lambda: emulator.command == (0, 0), 2.0), "the base drove on blind"
+        assert time.monotonic() - stalled < 2.5  # stopped inside the stall, not after it
+        assert emulator.wait_until(lambda: commander.stale_seen, 2.0), "state() did not say stale"
+        assert base.stats()["feedback_stops"] == 1
+        # Feedback returns: the host's command is followed again.
+        assert emulator.wait_until(lambda: emulator.command == (200, 0), 10.0)
+        assert not base.state().stale
+    finally:
+        commander.stop()
+    assert any("feedback_stop_s" in m for m in caplog.messages)
+
+
+def test_a_base_back_just_inside_the_reconnect_timeout_is_reconnected(emulator):
+    # The defaults: back-off 0.5, 1, 2 s and a 3 s timeout; the last attempt lands on the deadline.
+    base = make_base(emulator, reconnect_min_s=0.5, reconnect_max_s=5.0, reconnect_timeout_s=3.0)
+    try:
+        emulator.disconnect(down_s=2.6)
+        assert emulator.wait_until(lambda: base.stats()["reconnects"] == 1, 10.0), "the driver gave up"
+        assert emulator.wait_until(lambda: base.stats()["link_up"] == 1, 5.0)
+        base.command(0.2, 0.0)  # still drivable: it did not fail
+        assert emulator.wait_until(lambda: emulator.command == (200, 0), 2.0)
+    finally:
+        base.close()
+
+
+def test_a_base_back_after_the_driver_gave_up_is_sent_a_stop(emulator, caplog):
+    base = make_base(emulator, reconnect_timeout_s=0.5)
+    try:
+        base.command(0.2, 0.0)
+        assert emulator.wait_until(lambda: emulator.command == (200, 0), 2.0)
+        emulator.disconnect()  # the firmware keeps its last command while away
+        assert emulator.wait_until(lambda: _fails(base), 5.0)
+        assert emulator.command == (200, 0)
+        emulator.reconnect()
+        assert emulator.wait_until(lambda: emulator.command == (0, 0), 5.0), "nothing stopped the returned base"
+    finally:
+        base.close()
+    assert any("came back after the run gave up on it: a stop command was sent" in m for m in caplog.messages)
+
+
+def test_the_close_stops_a_base_that_answers_again_at_the_end(emulator, caplog):
+    base = make_base(emulator, reconnect_timeout_s=0.3)
+    base._stop_returned_base = lambda now: base._stop_event.wait(0.05)  # only the close may look
+    try:
+        base.command(0.2, 0.0)
+        assert emulator.wait_until(lambda: emulator.command == (200, 0), 2.0)
+        emulator.disconnect()
+        assert emulator.wait_until(lambda: _fails(base), 5.0)
+        emulator.reconnect()
+    finally:
+        base.close()
+    assert emulator.wait_until(lambda: emulator.command == (0, 0), 2.0)
+    assert any("answered again at the close: a stop command was sent" in m for m in caplog.messages)
+
+
+def _fails(base) -> bool:
+    try:
+        base.state()
+    except Exception:
+        return True
+    return False
+
+
+def test_an_impossible_microphone_level_stops_the_real_driver_and_driving_resumes(emulator, base):
+    from robot_runtime.app.loop import ControlLoop, Decision, Policy
+    from robot_runtime.app.records import RunObserver
+    from robot_runtime.core.clock import WallClock
+    from robot_runtime.drivers.roles import Microphone, Sample
+
+    class Forward(Policy):
+        uses_microphone = True
+
+        def update(self, observation):
+            return Decision(speed_m_s=0.2, action="forward")
+
+    clock = WallClock()
+
+    class NanMic(Microphone):  # NaN from 1 s to 2.5 s of the run
+        def __init__(self):
+            super().__init__()
+            self.t0 = clock.now()
+
+        def _read(self):
+            now = clock.now()
+            return Sample(math.nan if 1.0 <= now - self.t0 < 2.5 else 100.0, now)
+
+    class Watch(RunObserver):
+        def __init__(self):
+            self.seen = []  # (time, stale, what the base follows now)
+
+        def on_step(self, record):
+            self.seen.append((record.time_s, record.stale, emulator.command))
+
+    watch = Watch()
+    summary = ControlLoop(Forward(), base, clock, dt_s=0.025, microphone=NanMic(), observers=[watch]).run(4.0)
+    late_in_fault = [cmd for t, stale, cmd in watch.seen if 1.5 <= t < 2.5]
+    assert late_in_fault and all(cmd == (0, 0) for cmd in late_in_fault)
+    assert any(cmd == (200, 0) for t, _, cmd in watch.seen if t < 1.0)
+    assert any(cmd == (200, 0) for t, _, cmd in watch.seen if t >= 3.0)  # valid samples: it drives again
+    assert summary["invalid_samples"] > 0

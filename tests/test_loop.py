@@ -305,3 +305,79 @@ def test_base_clamps_and_rejects_non_finite():
     base = ScriptedBase()
     assert base.command(5.0, -9.0) == (base.limits.max_speed_m_s, -base.limits.max_turn_rate_rad_s)
     assert base.command(math.nan, 1.0) == (0.0, 0.0)
+
+
+# -- impossible microphone levels and stale base feedback (issue 24, safety) ------------------
+
+class Forward(Policy):
+    """Drives straight on whatever it hears; counts the samples it was fed."""
+
+    uses_microphone = True
+
+    def __init__(self):
+        self.fed = []
+
+    def update(self, observation):
+        self.fed.append(observation.sample.level)
+        return Decision(speed_m_s=0.3, action="forward")
+
+
+class FaultyMic(Microphone):
+    """Reports ``bad`` for the loop-clock interval [start, end), 100.0 otherwise."""
+
+    def __init__(self, clock, bad, start, end, full_scale=math.inf):
+        super().__init__()
+        self.clock, self.bad, self.start, self.end = clock, bad, start, end
+        self.full_scale = full_scale
+
+    def _read(self):
+        now = self.clock.now()
+        return Sample(self.bad if self.start <= now < self.end else 100.0, now)
+
+
+class StillBase(Base):
+    def __init__(self, stale_steps=()):
+        super().__init__()
+        self.sent, self.k, self.stale_steps = [], 0, set(stale_steps)
+
+    def _send_velocity(self, v, w):
+        self.sent.append((v, w))
+
+    def _read_state(self):
+        self.k += 1
+        return BaseState(Pose(), stale=self.k in self.stale_steps)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, -1.0, 1e12, 5000.0])
+def test_an_impossible_microphone_level_is_a_stale_sample(bad, caplog):
+    clock = SimClock()
+    policy, rec = Forward(), Recorder()
+    mic = FaultyMic(clock, bad, 1.0, 2.0, full_scale=1000.0)
+    loop = ControlLoop(policy, StillBase(), clock, dt_s=0.025, microphone=mic, observers=[rec])
+    with caplog.at_level("WARNING", logger="robot_runtime.app.loop"):
+        summary = loop.run(3.0, INFO)
+    during = [r for r in rec.records if 1.0 <= r.time_s < 2.0]
+    assert during and all(r.stale and r.speed_m_s == 0 and r.action == "stopped" for r in during)
+    after = [r for r in rec.records if r.time_s >= 2.0]
+    assert all(not r.stale and r.speed_m_s == 0.3 for r in after)  # driving resumes on valid samples
+    assert all(level == 100.0 for level in policy.fed)  # nothing impossible reached the policy
+    assert summary["invalid_samples"] == len(during) == 40
+    events = [e for r in rec.records for e in r.events]
+    assert sum(e.startswith("microphone level invalid") for e in events) == 1
+    assert "valid microphone levels resumed" in events
+    assert sum("impossible level" in m for m in caplog.messages) == 1
+
+
+def test_stale_base_feedback_stops_the_wheels_and_is_counted(caplog):
+    clock = SimClock()
+    base, rec = StillBase(stale_steps=range(11, 31)), Recorder()
+    loop = ControlLoop(Forward(), base, clock, dt_s=0.025, microphone=SteadyMic(clock), observers=[rec])
+    with caplog.at_level("WARNING", logger="robot_runtime.app.loop"):
+        summary = loop.run(2.0, INFO)
+    stale = rec.records[10:30]
+    assert all(r.stale and r.speed_m_s == 0 for r in stale)
+    assert all(not r.stale and r.speed_m_s == 0.3 for r in rec.records[30:])
+    assert summary["stale_feedback_steps"] == 20
+    events = [e for r in rec.records for e in r.events]
+    assert events.count("base feedback stale: wheels stopped") == 1 and "base feedback resumed" in events
+    assert sum("too old to trust" in m for m in caplog.messages) == 1

@@ -62,6 +62,9 @@ class SoundDeviceMicrophone(Microphone):
         self.block_frames = config.block_frames
         self.sample_rate_hz = config.sample_rate_hz
         self._block_s = self.block_frames / config.sample_rate_hz
+        # Input samples are within full scale (|x| <= 1), so RMS <= 1; twice that leaves room for
+        # the high-pass filter's overshoot. Anything above is a fault, not a sound (the loop's rule).
+        self.full_scale = 2.0 * config.gain
         self._meter = LevelMeter(gain=config.gain, channel=config.channel, max_frames=self.block_frames,
                                  highpass_hz=config.highpass_hz, sample_rate_hz=config.sample_rate_hz)
         self._levels = np.zeros(self.RING)

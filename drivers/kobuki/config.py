@@ -12,6 +12,9 @@ import ``serial``. Keys:
 - ``command_rate_hz``: base-control frames go out after every valid feedback frame (50 Hz in
   lockstep); when feedback stops they still go out at this rate.
 - ``link_timeout_s``: no valid frame for this long -> the link is reported down.
+- ``feedback_stop_s``: no valid frame for this long -> the wheels are commanded to zero until
+  feedback returns (the bumper, cliff and wheel-drop sensors are unseen meanwhile); the default
+  is eight control periods at 40 Hz, ten feedback frames.
 - ``reconnect_min_s`` / ``reconnect_max_s``: back-off between attempts to reopen a vanished port
   (doubling from min to max).
 - ``reconnect_timeout_s``: a port that stays away this long ends the run (the driver fails every
@@ -37,6 +40,8 @@ class KobukiConfig:
     command_rate_hz: float = spec(20.0, ge=10.0, le=100.0,
                                   doc="minimum base-control rate when feedback is missing [Hz]")
     link_timeout_s: float = spec(0.1, gt=0.0, le=5.0, doc="no valid frame for this long = link down [s]")
+    feedback_stop_s: float = spec(0.2, gt=0.0, le=5.0,
+                                  doc="no valid frame for this long = wheels stopped until feedback returns [s]")
     reconnect_min_s: float = spec(0.5, gt=0.0, le=60.0, doc="first delay before reopening a lost port [s]")
     reconnect_max_s: float = spec(5.0, gt=0.0, le=600.0, doc="longest delay between reopen attempts [s]")
     reconnect_timeout_s: float = spec(3.0, gt=0.0, le=3600.0,

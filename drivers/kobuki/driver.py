@@ -1,7 +1,7 @@
 """The ``kobuki`` base backend: a TurtleBot2 Kobuki over its USB serial link, with pyserial.
 
 Config keys (``robot_runtime.drivers.kobuki.config.KobukiConfig``): ``port``, ``dead_man_s``,
-``command_rate_hz``, ``link_timeout_s``, ``reconnect_min_s``, ``reconnect_max_s``,
+``command_rate_hz``, ``link_timeout_s``, ``feedback_stop_s``, ``reconnect_min_s``, ``reconnect_max_s``,
 ``reconnect_timeout_s``, ``start_timeout_s``, ``max_speed_m_s``, ``max_turn_rate_rad_s``,
 ``use_gyro``, ``guardian``.
 
@@ -9,10 +9,14 @@ One reader thread, owned and joined by the driver, does all port I/O: it feeds r
 the streaming decoder, updates odometry and sensors, and answers every valid feedback frame with
 one base-control frame (50 Hz lockstep, as the official driver does; at ``command_rate_hz`` when
 feedback is missing). ``command()`` only records the wish. The firmware keeps its last command
-forever, so the thread sends zero once no command has arrived for ``dead_man_s``; closing sends a
-stop frame before the port closes. When the port vanishes the wheels are commanded to zero, the
-port is reopened with a doubling back-off and odometry is re-initialised (the pose carries on);
-a port away for ``reconnect_timeout_s`` fails the driver.
+forever, so the thread sends zero once no command has arrived for ``dead_man_s``, and while no
+valid feedback frame has arrived for ``feedback_stop_s`` (a stalled base: bumper, cliff and wheel
+drop unseen; ``BaseState.stale`` tells the loop); closing sends a stop frame before the port
+closes. When the port vanishes the wheels are commanded to zero, the port is reopened with a
+doubling back-off (the last attempt on the deadline) and odometry is re-initialised (the pose
+carries on); a port away for ``reconnect_timeout_s`` fails the driver. A base that answers again
+after that is sent a stop (the reader thread keeps looking until the close, and the close tries
+once more), and the log says so.
 
 Opening the port also starts the guardian (``guardian_client``, ``guardian``): a separate process
 holding the same open port that stops the wheels when this process dies or freezes. The reader
@@ -28,6 +32,7 @@ from __future__ import annotations
 import collections
 import errno
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -50,6 +55,8 @@ from robot_runtime.drivers.roles import Base, BaseLimits, BaseState, Pose
 log = logging.getLogger("robot_runtime.drivers.kobuki")
 
 _VERSION_REQUEST_PERIOD_S = 0.2
+#: After the run gave up on a vanished base, how often to look whether it came back (to stop it).
+_RETURN_POLL_S = 0.25
 _READ_TIMEOUT_S = 0.01
 
 FeedbackListener = Callable[[codec.Feedback, float], None]
@@ -117,6 +124,9 @@ class KobukiBase(Base):
         self._lost_at: float | None = None
         self._guardian: GuardianClient | None = None
         self._guardian_gone = False
+        self._returned_stopped = False  # a base that came back after the failure was sent a stop
+        self._feedback_stale = False
+        self.feedback_stops = 0
         # What the host wants sent (speed mm/s, radius mm) and when it last said so.
         self._target = (0, 0)
         self._target_time: float | None = None
@@ -219,10 +229,11 @@ class KobukiBase(Base):
             basic: codec.BasicSensors | None = self._feedback.get("basic")
             pose = Pose(*self._odom.pose)
             extra = self._stats_locked()
+            stale = self._feedback_stale_locked(time.monotonic())
         if basic is None:
-            return BaseState(pose=pose, extra=extra)
+            return BaseState(pose=pose, extra=extra, stale=stale)
         return BaseState(pose=pose, bumper=basic.bumper != 0, cliff=basic.cliff != 0,
-                         wheel_drop=basic.wheel_drop != 0, extra=extra)
+                         wheel_drop=basic.wheel_drop != 0, extra=extra, stale=stale)
 
     def _release(self) -> None:
         self._shutdown()
@@ -285,7 +296,8 @@ class KobukiBase(Base):
             "frames": d.frames, "frames_per_s": float(len(self._frame_times)),
             "feedback_age_s": age, "rejected_total": d.rejected_total, "bytes_skipped": d.bytes_skipped,
             "reconnects": self.reconnects, "disconnects": self.disconnects,
-            "dead_man_stops": self.dead_man_stops, "write_timeouts": self.write_timeouts,
+            "dead_man_stops": self.dead_man_stops, "feedback_stops": self.feedback_stops,
+            "write_timeouts": self.write_timeouts,
             "odometry_reinits": self._odom.reinits,
             "guardian_pid": self._guardian.pid if self._guardian is not None else 0,
             "guardian_stops": self.guardian_stops, "guardian_frames": self.guardian_frames,
@@ -406,12 +418,27 @@ class KobukiBase(Base):
                 log.exception("a Kobuki feedback listener failed")
         return fb.basic is not None
 
+    def _feedback_stale_locked(self, now: float) -> bool:
+        """No valid frame for ``feedback_stop_s``: bumper, cliff and wheel drop are unseen."""
+        return self._last_frame_time is None or now - self._last_frame_time > self.config.feedback_stop_s
+
     def _send_command(self, now: float) -> None:
         with self._lock:
             sr = self._target
             if self._target_time is None or now - self._target_time > self.config.dead_man_s:
                 if sr != (0, 0) and self._sent != (0, 0):
                     self.dead_man_stops += 1
+                sr = (0, 0)
+            stale = self._feedback_stale_locked(now)
+            if stale and not self._feedback_stale:
+                self.feedback_stops += 1
+                log.warning("no valid Kobuki feedback for %.0f ms (feedback_stop_s): wheels commanded to zero "
+                            "until feedback returns", 1000 * self.config.feedback_stop_s)
+            elif self._feedback_stale and not stale:
+                log.warning("Kobuki feedback is back: the wheels follow the host's commands again")
+            self._feedback_stale = stale
+            if stale:
+                # Driving blind is never safe: zero while the base cannot tell us what it senses.
                 sr = (0, 0)
             subs = [codec.base_control(*sr)] + self._outbox
             self._outbox = []
@@ -458,12 +485,7 @@ class KobukiBase(Base):
         now = time.monotonic()
         cfg = self.config
         if self._failure is not None:
-            self._stop_event.wait(0.05)  # nobody will drive this base again; close() is next
-            return
-        if self._lost_at is not None and now - self._lost_at > cfg.reconnect_timeout_s:
-            self._fail(f"the Kobuki on {cfg.port} vanished {now - self._lost_at:.1f} s ago and did not come back "
-                       f"within reconnect_timeout_s = {cfg.reconnect_timeout_s:g} s (USB cable, power switch?); "
-                       "no stop command can reach it: if it was moving when it vanished, it may still be")
+            self._stop_returned_base(now)  # nobody will drive it again, but it may still be moving
             return
         if now < self._next_attempt:
             self._stop_event.wait(min(0.05, self._next_attempt - now))
@@ -471,9 +493,17 @@ class KobukiBase(Base):
         try:
             port = open_port(self.config.port, self._serial)
         except (DeviceStartError, ConfigError) as err:
+            away = now - self._lost_at if self._lost_at is not None else 0.0
+            if away >= cfg.reconnect_timeout_s:
+                self._fail(f"the Kobuki on {cfg.port} vanished {away:.1f} s ago and did not come back "
+                           f"within reconnect_timeout_s = {cfg.reconnect_timeout_s:g} s (USB cable, power switch?); "
+                           "no stop command can reach it: if it was moving when it vanished, it may still be")
+                return
             self._backoff_s = min(self.config.reconnect_max_s, self._backoff_s * 2.0)
-            self._next_attempt = time.monotonic() + self._backoff_s
-            log.debug("Kobuki reconnect failed (%s); next try in %.1f s", err, self._backoff_s)
+            # The last attempt lands on the deadline: a base back at 2.9 s of 3 s is not given up.
+            deadline = self._lost_at + cfg.reconnect_timeout_s if self._lost_at is not None else math.inf
+            self._next_attempt = min(time.monotonic() + self._backoff_s, deadline)
+            log.debug("Kobuki reconnect failed (%s); next try in %.1f s", err, self._next_attempt - now)
             return
         fd = port_fd(port)
         if fd is not None:
@@ -484,6 +514,36 @@ class KobukiBase(Base):
             self._odom.reinit()
             self._lost_at = None
         log.warning("Kobuki port %s is back (reconnect %d)", self.config.port, self.reconnects)
+
+    def _stop_returned_base(self, now: float) -> None:
+        """After the run gave up on a vanished base: if it answers again, send it a stop (once)."""
+        if self._port is not None or self._returned_stopped or now < self._next_attempt:
+            self._stop_event.wait(0.05)
+            return
+        self._next_attempt = now + _RETURN_POLL_S
+        try:
+            port = open_port(self.config.port, self._serial)
+        except (DeviceStartError, ConfigError):
+            return
+        try:
+            self._returned_stopped = self._write_stop(port)
+        finally:
+            try:
+                port.close()
+            except Exception:  # a device that vanishes again can fail its close in many ways
+                pass
+        if self._returned_stopped:
+            log.warning("the Kobuki on %s came back after the run gave up on it: a stop command was sent",
+                        self.config.port)
+
+    def _write_stop(self, port) -> bool:
+        try:
+            port.write(codec.frame(codec.base_control(0, 0)))
+            port.flush()
+        except (self._serial.SerialException, OSError) as err:
+            log.warning("could not send the stop frame to the Kobuki: %s", err)
+            return False
+        return True
 
     def _close_port_quietly(self) -> None:
         port, self._port = self._port, None
@@ -507,11 +567,24 @@ class KobukiBase(Base):
 
     def _send_final_stop(self) -> None:
         port = self._port
-        if port is None:
+        if port is not None:
+            self._write_stop(port)
+            return
+        if self._returned_stopped:
+            return
+        # The base vanished: one last try, in case it answers again now (it may still be moving).
+        try:
+            port = open_port(self.config.port, self._serial)
+        except (DeviceStartError, ConfigError):
             log.warning("Kobuki port %s is not connected: could not send the stop frame", self.config.port)
             return
         try:
-            port.write(codec.frame(codec.base_control(0, 0)))
-            port.flush()
-        except (self._serial.SerialException, OSError) as err:
-            log.warning("could not send the stop frame to the Kobuki: %s", err)
+            if self._write_stop(port):
+                self._returned_stopped = True
+                log.warning("the Kobuki on %s answered again at the close: a stop command was sent",
+                            self.config.port)
+        finally:
+            try:
+                port.close()
+            except Exception:  # see _stop_returned_base
+                pass

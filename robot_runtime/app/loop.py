@@ -11,6 +11,11 @@ plain observations. The safety rules live here, once, whatever the policy says:
 
 - a microphone sample older than ``stale_sample_s`` (or none at all) stops the wheels until fresh
   samples return; the policy is not fed the stale sample (``Policy.on_stale`` is asked instead);
+- a sample whose level no microphone can report (NaN, an infinity, a negative level, one above
+  the microphone's ``full_scale`` or ``LEVEL_CEILING``) is stale in the same way: one warning,
+  counted in ``invalid_samples``; driving resumes when valid samples return;
+- a base whose feedback is too old to trust (``BaseState.stale``: bumper, cliff and wheel drop
+  unseen) stops the wheels the same way, counted in ``stale_feedback_steps``;
 - a cliff or wheel drop stops forward motion (the Base role refuses it) and is reported as an event;
 - SIGINT, SIGTERM and SIGHUP end the run at the next step boundary, a second signal aborts at
   once (``signals.StopSignals``, installed by every run); the summary then says ``interrupted``;
@@ -21,13 +26,15 @@ plain observations. The safety rules live here, once, whatever the policy says:
 
 Observer failures are reported once and the observer is dropped; they never stop the robot.
 Every run returns the same summary shape: ``steps``, ``sim_time_s`` (loop time), ``wall_time_s``,
-``overruns``, ``stale_steps``, ``interrupted``, ``stop_reason`` (``duration``, the policy's own
-reason, a signal name, or what ``request_stop`` was given), extended by ``Policy.summary()``.
+``overruns``, ``stale_steps``, ``invalid_samples``, ``stale_feedback_steps``, ``interrupted``,
+``stop_reason`` (``duration``, the policy's own reason, a signal name, or what ``request_stop``
+was given), extended by ``Policy.summary()``.
 """
 
 from __future__ import annotations
 
 import abc
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -42,6 +49,26 @@ from robot_runtime.drivers.roles import Base, BaseState, Microphone, Sample
 
 #: ``stop_reason`` of a run that lasted its whole duration.
 DURATION = "duration"
+
+#: No microphone's level scale reaches this: a larger level is a broken driver, not a sound.
+LEVEL_CEILING = 1e9
+
+log = logging.getLogger("robot_runtime.app.loop")
+
+
+def invalid_level(level: float, full_scale: float = math.inf) -> str | None:
+    """Why ``level`` cannot be a microphone's reading, or None when it can."""
+    try:
+        level = float(level)
+    except (TypeError, ValueError):
+        return f"{level!r} is not a number"
+    if not math.isfinite(level):
+        return f"{level!r} is not finite"
+    if level < 0.0:
+        return f"{level!r} is negative"
+    if level > min(full_scale, LEVEL_CEILING):
+        return f"{level!r} is above the microphone's full scale ({min(full_scale, LEVEL_CEILING):g})"
+    return None
 
 
 @dataclass(frozen=True)
@@ -106,6 +133,31 @@ class _Safety:
         self.stale = False
         self.blocked = False
         self.heard = False  # a fresh sample has arrived since the run started
+        self.invalid = False
+        self.base_stale = False
+        self.warned_invalid = self.warned_base = False  # one log warning per run for each
+
+    def fault_events(self, invalid: str | None, base_stale: bool) -> list[str]:
+        """Events (and one warning per run) for an impossible level and for stale base feedback."""
+        events = []
+        if invalid is not None and not self.invalid:
+            events.append(f"microphone level invalid ({invalid}): wheels stopped")
+            if not self.warned_invalid:
+                self.warned_invalid = True
+                log.warning("the microphone reported an impossible level (%s): a stale sample, the wheels "
+                            "stop until valid samples return", invalid)
+        elif invalid is None and self.invalid:
+            events.append("valid microphone levels resumed")
+        if base_stale and not self.base_stale:
+            events.append("base feedback stale: wheels stopped")
+            if not self.warned_base:
+                self.warned_base = True
+                log.warning("the base's feedback is too old to trust (bumper, cliff and wheel drop unseen): "
+                            "the wheels stop until fresh feedback returns")
+        elif self.base_stale and not base_stale:
+            events.append("base feedback resumed")
+        self.invalid, self.base_stale = invalid is not None, base_stale
+        return events
 
     def events(self, stale: bool, state: BaseState) -> list[str]:
         events = []
@@ -142,6 +194,8 @@ class ControlLoop:
         self._interrupted = False
         self.steps = 0
         self.stale_steps = 0
+        self.invalid_samples = 0
+        self.stale_feedback_steps = 0
 
     def request_stop(self, reason: str = "requested") -> None:
         """Ask the loop to finish after the current step (safe from a signal handler or an observer)."""
@@ -163,7 +217,7 @@ class ControlLoop:
     def run(self, duration_s: float | None = None, info: RunInfo | None = None) -> dict:
         """Run for ``duration_s`` (None: until the policy is done or a stop); returns the summary."""
         n_steps = None if duration_s is None else int(round(duration_s / self.dt_s))
-        self.steps = self.stale_steps = 0
+        self.steps = self.stale_steps = self.invalid_samples = self.stale_feedback_steps = 0
         self._stop_reason, self._interrupted = None, False
         wall_start = time.perf_counter()
         overruns_before = self.clock.overruns
@@ -198,6 +252,7 @@ class ControlLoop:
         summary = {"steps": self.steps, "sim_time_s": self.steps * self.dt_s,
                    "wall_time_s": time.perf_counter() - wall_start,
                    "overruns": self.clock.overruns - overruns_before, "stale_steps": self.stale_steps,
+                   "invalid_samples": self.invalid_samples, "stale_feedback_steps": self.stale_feedback_steps,
                    "interrupted": self._interrupted, "stop_reason": self._stop_reason or DURATION}
         summary.update(self.policy.summary())
         self._notify("on_finish", summary)
@@ -210,12 +265,20 @@ class ControlLoop:
         now = self.clock.now()
         state = self.base.state()
         sample = self.microphone.read() if self.microphone is not None else None
-        stale = self.microphone is not None and (sample is None
-                                                  or now - sample.timestamp_s > self.stale_sample_s)
-        events = safety.events(stale, state)
+        old = self.microphone is not None and (sample is None
+                                                or now - sample.timestamp_s > self.stale_sample_s)
+        invalid = None
+        if self.microphone is not None and not old:
+            invalid = invalid_level(sample.level, getattr(self.microphone, "full_scale", math.inf))
+            self.invalid_samples += invalid is not None
+        events = safety.events(old, state) + safety.fault_events(invalid, state.stale)
+        # An impossible level is as good as no sample: nothing of it reaches the policy.
+        stale = old or invalid is not None
         observation = Observation(now - t0, state, None if stale else sample)
-        if stale:
-            self.stale_steps += 1
+        if state.stale:
+            self.stale_feedback_steps += 1
+        if stale or state.stale:
+            self.stale_steps += stale
             decision = self.policy.on_stale(observation)
             self.base.stop()
             v = w = 0.0
@@ -233,7 +296,7 @@ class ControlLoop:
             sample=observation.sample.level if observation.sample is not None else math.nan,
             filtered=decision.filtered, gradient=decision.gradient, probability=decision.probability,
             action=action, new_turn=decision.new_turn,
-            bumper=state.bumper, cliff=state.cliff, wheel_drop=state.wheel_drop, stale=stale,
+            bumper=state.bumper, cliff=state.cliff, wheel_drop=state.wheel_drop, stale=stale or state.stale,
             speed_m_s=v, turn_rate_rad_s=w, nest_x_m=nx, nest_y_m=ny,
             lateness_s=max(0.0, now - deadline), overruns=self.clock.overruns - overruns_before,
             events=(*events, *decision.events), extra=state.extra)

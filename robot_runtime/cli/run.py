@@ -120,6 +120,8 @@ def _print_summary(title: str, summary: dict, as_json: bool, clock: str) -> None
               ("max_distance_m", "max distance from nest", "{:.2f} m"),
               ("turns", "turns", "{}"), ("bumps", "bumper contacts", "{}"),
               ("overruns", "loop overruns", "{}"), ("stale_steps", "steps with a stale microphone", "{}"),
+              ("invalid_samples", "impossible microphone levels", "{}"),
+              ("stale_feedback_steps", "steps with stale base feedback", "{}"),
               ("nest_travelled_m", "nest travelled", "{:.1f} m"),
               ("nest_paused_s", "nest paused", "{:.1f} s")]
     for key, label, fmt in labels:
