@@ -76,10 +76,14 @@ def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None
     folder = None
     if out is not None:
         folder = results.claim_dir(results.result_dir(out, exp.name, seed), exp.name, force=force, key="out")
-    result = study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
-                            entry="robot_runtime.api.run_study")
-    if folder is not None:
-        result.write(folder, fmt=fmt, dpi=dpi)
+    try:
+        result = study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler,
+                                chunk_reps=chunk_reps, entry="robot_runtime.api.run_study")
+        if folder is not None:
+            result.write(folder, fmt=fmt, dpi=dpi)
+    finally:
+        if folder is not None:
+            results.release_dir(folder)  # a library call gives its folder back when it is done
     return result
 
 

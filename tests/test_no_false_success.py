@@ -111,8 +111,8 @@ def test_run_with_a_disk_that_fills_up_exits_1_and_says_how_many_rows_the_file_h
 def test_run_log_to_dev_full_is_refused_before_the_robot_moves(capsys):
     status, out, err = run_main(capsys, "run", "--duration", "10", "--log", "/dev/full")
     assert status == 2 and out == ""
-    assert err.strip() == "robot-runtime: configuration error: --log: cannot write the log file /dev/full: " \
-                          "No space left on device"
+    # A device is no place for a log (a real file on a full disk is tested below).
+    assert err.strip() == "robot-runtime: configuration error: --log: '/dev/full' is a device, not a file"
 
 
 def test_an_existing_log_is_kept_unless_force(tmp_path, capsys):

@@ -17,13 +17,10 @@ last command forever), far outside any margin.
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -126,48 +123,47 @@ def test_signal_stops_the_base_and_exits_130(tmp_path, name, signum):
         assert "stopped: interrupted" in out
 
 
+#: ``python -m robot_runtime`` whose CSV log gets stuck in a write after 40 rows, as a log on a
+#: hung network mount would (a FIFO, the old stand-in, is now refused as an output).
+STUCK_LOG_MAIN = """
+import sys, time
+from robot_runtime.app import observers
+real = observers.CsvLog.on_step
+def on_step(self, record):
+    if record.step >= 40:
+        while True:
+            time.sleep(0.01)
+    real(self, record)
+observers.CsvLog.on_step = on_step
+from robot_runtime.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_second_signal_aborts_a_stuck_run_at_once(tmp_path):
-    """A run whose log goes to a pipe nobody reads gets stuck in a write (meanwhile the driver's
-    dead-man timer stops the wheels). The first signal asks for a stop: the loop ends at its next
-    step boundary and stops the wheels, but the log cannot be closed, so the process stays; the
-    second signal aborts at once. (A second signal inside a step is tested in test_loop.py.)"""
-    fifo = tmp_path / "log.csv"
-    os.mkfifo(fifo)
-    # Open the reading end first, without blocking, so the run's log opens at once.
-    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
-    fcntl.fcntl(reader, fcntl.F_SETPIPE_SZ, 4096)  # a small pipe fills within a few seconds
-    drain = threading.Thread(target=_drain, args=(reader,), daemon=True)
+    """A run whose log write never returns (meanwhile the driver's dead-man timer stops the
+    wheels). The first signal asks for a stop: the loop ends at its next step boundary, which
+    never comes, so the process stays; the second signal aborts at once. (A second signal inside
+    a step is also tested in test_loop.py.)"""
     with KobukiEmulator(link=str(tmp_path / "kobuki"), seed=2) as emu:
-        proc = start(command_line("run", emu.port, tmp_path) + ["--log", str(fifo)])
+        args = command_line("run", emu.port, tmp_path) + ["--log", str(tmp_path / "log.csv")]
+        proc = subprocess.Popen([sys.executable, "-c", STUCK_LOG_MAIN, *args], cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
         try:
             wait_until_driving(emu, proc)
-            # Nobody reads the log: the loop blocks in a write, commands stop, and the driver's
-            # dead-man timer brings the emulator's wheels to zero while the process still runs.
+            # The loop blocks in a write, commands stop, and the driver's dead-man timer brings
+            # the emulator's wheels to zero while the process still runs.
             assert emu.wait_until(lambda: emu.command[0] == 0, 60.0), "the loop never got stuck"
             proc.send_signal(signal.SIGTERM)
             time.sleep(0.5)
             assert proc.poll() is None  # still stuck: an orderly stop cannot finish
             sent = time.monotonic()
             proc.send_signal(signal.SIGINT)
-            # The log is closed on the way out: let its last write through.
-            os.set_blocking(reader, True)
-            drain.start()
             ended = wait_for_exit(proc)
         finally:
             reap(proc)
-            if drain.ident is None:
-                os.close(reader)
-            drain.join(5.0)
         out, err = proc.communicate()
         assert proc.returncode == INTERRUPTED, err
         check_stopped_at_exit(emu, ended, sent)
     assert out == ""  # aborted: no summary
     assert "interrupted (second stop signal SIGINT: aborted at once)" in err
-
-
-def _drain(fd: int) -> None:
-    try:
-        while os.read(fd, 65536):
-            pass
-    finally:
-        os.close(fd)

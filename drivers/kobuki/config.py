@@ -27,10 +27,21 @@ import ``serial``. Keys:
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import spec
+
+
+def _spy_file(port: str) -> str | None:
+    """The file a ``spy://...?file=NAME`` URL writes its traffic to, or None."""
+    if not port.startswith("spy://"):
+        return None
+    from urllib.parse import parse_qs, urlsplit
+
+    found = parse_qs(urlsplit(port).query).get("file")
+    return found[-1] if found else None
 
 
 @dataclass(frozen=True)
@@ -57,6 +68,10 @@ class KobukiConfig:
         if not self.port.strip():
             raise ConfigError("port is empty: give a device such as /dev/kobuki or a pyserial URL",
                               key="port")
+        spy_file = _spy_file(self.port)
+        if spy_file is not None and os.path.lexists(spy_file):
+            raise ConfigError(f"the spy:// log file {spy_file!r} already exists: pyserial would write over it; "
+                              "remove it or name a new file", key="port")
         if self.reconnect_max_s < self.reconnect_min_s:
             raise ConfigError(f"reconnect_max_s ({self.reconnect_max_s}) is below reconnect_min_s "
                               f"({self.reconnect_min_s}); make it at least as large", key="reconnect_max_s")

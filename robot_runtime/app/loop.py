@@ -279,7 +279,9 @@ class ControlLoop:
             self.stale_feedback_steps += 1
         if stale or state.stale:
             self.stale_steps += stale
-            decision = self.policy.on_stale(observation)
+            # A blind base with a good sample: the policy is not asked (nothing it decides can be
+            # sent, and a walk-in must not end as if the microphone had failed).
+            decision = self.policy.on_stale(observation) if stale else Decision()
             self.base.stop()
             v = w = 0.0
             action = "stopped"

@@ -122,8 +122,14 @@ def _main(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from robot_runtime.app.signals import StopSignals
+    from robot_runtime.core.files import release_all_outputs
+
     try:
-        status = int(args.func(args) or 0)
+        # Every command, whatever it is doing: SIGTERM and SIGHUP end it as Ctrl-C does (one
+        # line, status 130); the control loop's own scope turns them into a stop at a step boundary.
+        with StopSignals():
+            status = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handling above, not at exit
         return status
     except ConfigError as err:
@@ -151,6 +157,8 @@ def _main(argv: list[str] | None) -> int:
         where = f" ({err.filename})" if err.filename else ""
         print(f"robot-runtime: {err.strerror or err}{where}", file=sys.stderr)
         return 1
+    finally:
+        release_all_outputs()  # the command's output locks (in-process callers run several commands)
 
 
 if __name__ == "__main__":

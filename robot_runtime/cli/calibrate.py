@@ -28,6 +28,7 @@ from robot_runtime.cli import checks, logs
 from robot_runtime.cli.options import add_deprecated, add_json, add_overrides, print_json
 from robot_runtime.cli.run import EXIT_INTERRUPTED
 from robot_runtime.core import extras
+from robot_runtime.core.errors import ConfigError
 
 log = logging.getLogger("robot_runtime.cli")
 
@@ -136,13 +137,20 @@ def _fit(args) -> int:
     from robot_runtime.model.sound_model import SoundModel
 
     extras.require("calibration", "calibrate fit", ("scipy", "matplotlib") if args.plot else ("scipy",))
-    checks.output_file(args.out, "--out", force=args.force)  # before the fit, not after it
-    checks.output_file(args.plot, "--plot", force=args.force)
     paths = _expand(args.files)
+    if args.plot:
+        _check_figure_format(args.plot)
+    # Before the fit, not after it: writable, neither one of the walk-ins nor the other, locked.
+    checks.outputs({"--out": args.out, "--plot": args.plot}, force=args.force,
+                   inputs={f"the walk-in file {p}": p for p in paths})
     runs = read_walkins(paths)
     empty = [r.path for r in runs if len(r) == 0]
     for path in empty:
         log.warning("%s holds no samples", path)
+    for run in runs:
+        if len(run) and "stopped" not in run.metadata:
+            log.warning("%s has no '# stopped:' line at its end: the recording was cut short (killed?); "
+                        "it is fitted as far as it goes", run.path)
     distance = np.concatenate([r.distance_m for r in runs])
     level = np.concatenate([r.level for r in runs])
     options = FitOptions(loss=args.loss, weighting=args.weighting,
@@ -157,17 +165,29 @@ def _fit(args) -> int:
                        sigma=noise.sigma)
     section = fit_section(result, noise, [str(p) for p in paths])
     section["provenance"] = provenance.collect(config={"options": vars(options), "sources": [str(p) for p in paths]})
-    written = [checks.written(lambda: write_sound_model(args.out, model, section), args.out)]
+    written = [checks.written(lambda: write_sound_model(args.out, model, section), args.out, args.out)]
     if args.plot:
         from robot_runtime.calibration.plot import plot_calibration
 
-        written.append(checks.written(lambda: plot_calibration(args.plot, runs, result, noise), args.plot))
+        written.append(checks.written(lambda: plot_calibration(args.plot, runs, result, noise), args.plot,
+                                      args.plot))
     if args.json:
         print_json({"model": model, "fit": section, "written": written})
     else:
         print("\n".join(f"wrote {w}" for w in written))
     return 0
 
+
+
+def _check_figure_format(path) -> None:
+    """``--plot`` must end in a format matplotlib writes (checked before the fit)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise ConfigError(f"{str(path)!r} does not end in an image format matplotlib writes "
+                          f"({', '.join('.' + f for f in sorted(formats))})", key="--plot")
 
 
 def format_fit(result, noise, n_runs: int) -> str:

@@ -6,6 +6,8 @@
   ``--workers -1`` or ``--duration nan`` are usage errors instead of a traceback or a hang.
 - ``output_file(...)`` / ``output_dir(...)``: an output path is tried before the computation
   (its folder exists and takes files; an existing file is kept without ``--force``).
+- ``outputs(...)``: all output files of a command at once: each as ``output_file``, none an input
+  or another output, each locked (one writer per file).
 - ``scheduler(...)``: a Dask scheduler address is well formed and something answers there.
 - ``memory(...)``: refuse a job whose estimated memory cannot fit in what this machine has.
 
@@ -23,7 +25,13 @@ import re
 import socket
 
 from robot_runtime.core.errors import ConfigError, OutputError
-from robot_runtime.core.files import output_dir_problem, output_file_problem
+from robot_runtime.core.files import (
+    OutputBusyError,
+    collision_problem,
+    hold_output,
+    output_dir_problem,
+    output_file_problem,
+)
 
 #: The most worker processes ``--workers`` may start on one machine.
 MAX_WORKERS = 256
@@ -91,6 +99,27 @@ def output_file(path, option: str, *, force: bool = False) -> None:
     problem = output_file_problem(path, force=force)
     if problem:
         raise ConfigError(problem, key=option)
+
+
+def outputs(files: dict, *, force: bool = False, inputs: dict | None = None) -> None:
+    """Every output file of one command, before any work: each can be written (``output_file``),
+    none is one of ``inputs`` or another output, and each is locked for this process, so a second
+    command writing the same file is refused (one line, exit status 2) instead of mixing into it.
+
+    ``files`` maps each output's option (``--log``, ``--log's sidecar``) to its path (None: not
+    given); ``inputs`` maps what each input is (``the configuration file``) to its path.
+    """
+    for option, path in files.items():
+        output_file(path, option, force=force)
+    problem = collision_problem(files, inputs)
+    if problem:
+        raise ConfigError(problem)
+    for option, path in files.items():
+        if path is not None and os.path.realpath(path) != os.devnull:
+            try:
+                hold_output(path)
+            except OutputBusyError as err:
+                raise ConfigError(str(err), key=option) from None
 
 
 def output_dir(path, option: str) -> None:
@@ -171,10 +200,18 @@ def memory(estimate_bytes: float, what: str, hint: str) -> None:
                       f"available here; {hint}")
 
 
-def written(write, what: str):
+def written(write, what: str, path=None):
     """``write()``'s result; an ``OSError`` (disk full, folder removed) becomes an ``OutputError``
-    naming ``what``, so a failed output is one line and exit status 1, never a traceback or 0."""
+    naming ``what``, so a failed output is one line and exit status 1, never a traceback or 0.
+    ``path``, when given, is the file being written: a failed write removes what it left (an
+    empty or cut file must not pass for a result)."""
     try:
         return write()
     except OSError as err:
-        raise OutputError(f"could not write {what}: {err.strerror or err}") from None
+        kept = ""
+        if path is not None and os.path.isfile(path):
+            try:
+                os.unlink(path)
+            except OSError:
+                kept = f"; the incomplete {path} could not be removed"
+        raise OutputError(f"could not write {what}: {err.strerror or err}{kept}") from None

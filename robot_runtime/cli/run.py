@@ -15,6 +15,7 @@ stderr) or an output misses data.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import replace
 
@@ -182,6 +183,16 @@ def _start(args) -> config_mod.RuntimeConfig:
     return cfg
 
 
+def _check_outputs(args, cfg, log=None) -> None:
+    """The log, its sidecar and the recording: writable, none an input or another, each locked."""
+    from robot_runtime.core.provenance import sidecar_path
+
+    files = {"--log": log, "--log's sidecar": sidecar_path(log) if log else None,
+             "--record": getattr(args, "record", None)}
+    inputs = {"the configuration file": cfg.source if cfg.source and os.path.isfile(cfg.source) else None}
+    checks.outputs(files, force=args.force, inputs=inputs)
+
+
 def cmd_run(args) -> int:
     from robot_runtime.app.explorer import run_explorer
     from robot_runtime.app.observers import CsvLog
@@ -190,7 +201,7 @@ def cmd_run(args) -> int:
     cfg = _start(args)
     # An explorer that never completes a block mean never hears the gradient.
     check_duration(cfg.run.duration_s, cfg.control, cfg.source, "run.duration_s")
-    checks.output_file(args.log, "--log", force=args.force)  # before anything moves
+    _check_outputs(args, cfg, log=args.log)  # before anything moves
     tel = _telemetry_observer(args)
     observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     log = CsvLog(args.log) if args.log else None
@@ -219,6 +230,7 @@ def cmd_nest(args) -> int:
     cfg = _start(args)
     if cfg.robot.name == "explorer":  # the default name: a nest must not share an explorer's telemetry path
         cfg = replace(cfg, robot=replace(cfg.robot, name="nest"))
+    _check_outputs(args, cfg)
     observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     tel = _telemetry_observer(args)
     if tel is not None:

@@ -26,7 +26,13 @@ import numpy as np
 
 from robot_runtime.core import provenance as prov
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.files import output_dir_problem
+from robot_runtime.core.files import (
+    FOLDER_LOCK_NAME,
+    OutputBusyError,
+    hold_output,
+    output_dir_problem,
+    release_output,
+)
 from robot_runtime.core.schema import to_dict
 from robot_runtime.swarm import world
 from robot_runtime.swarm.experiments import Cell, Experiment, found_times, mean_ci, measure_samples
@@ -233,8 +239,11 @@ def result_dir(out: str | Path, name: str, seed: int) -> Path:
 def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out") -> Path:
     """Make ``path`` ready for a study's files named ``STEM*``; refuse one that already holds some.
 
-    With ``force`` the old ``STEM*`` files are removed first (nothing else in the folder is
-    touched), so no stale figure or table of an earlier run is left beside the new ones.
+    The folder is locked for the rest of the process (``files.hold_output(..., folder=True)``; a
+    library caller gives it back with ``release_dir``), so a second study writing into the same
+    folder is refused at once instead of mixing its files in. With ``force`` the old ``STEM*``
+    files are removed first (nothing else in the folder is touched), so no stale figure or table
+    of an earlier run is left beside the new ones.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -242,14 +251,27 @@ def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out")
     problem = output_dir_problem(path)  # a folder that can be created and takes files, before any work
     if problem:
         raise ConfigError(problem, key=key)
-    old = sorted(p for p in path.glob(f"{stem}*") if p.is_file()) if path.is_dir() else []
-    if old and not force:
-        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
-                          "or choose another --out or --seed", key=key)
-    for p in old:
-        p.unlink()
+    created = not path.exists()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ConfigError(f"cannot create the results folder {path}: {err.strerror}", key=key) from None
+    try:
+        hold_output(path, folder=True)
+    except OutputBusyError as err:
+        raise ConfigError(str(err), key=key) from None
+    old = sorted(p for p in path.glob(f"{stem}*") if p.is_file() and p.name != FOLDER_LOCK_NAME)
+    if old and not force:
+        release_dir(path)
+        if created:
+            path.rmdir()
+        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
+                          "or choose another --out or --seed", key=key)
+    for p in old:
+        p.unlink()
     return path
+
+
+def release_dir(path: Path) -> None:
+    """Give back the lock ``claim_dir`` took (a library call that has written its folder)."""
+    release_output(path, folder=True)
