@@ -405,3 +405,73 @@ def test_run_info_knows_pb_m_and_the_resolved_config():
         info = run_info(cfg, "explorer", robot)
     assert info.max_turn_probability == pytest.approx(0.024)
     assert info.config["control"]["multiplier_M"] == 6 and info.clock == "sim"
+
+
+# -- closing by progress (issue 24): a slow start or a slow final flush is not a hung viewer ----
+
+class _SlowSession:
+    def __init__(self, close_gate):
+        self.items = []
+        self.close_gate = close_gate
+
+    def handle(self, batch):
+        self.items.extend(batch)
+
+    def close(self):
+        self.close_gate.wait(30)
+
+
+def test_a_sender_still_opening_or_flushing_at_close_is_waited_for_not_abandoned():
+    """A simulated run ends before the worker has even opened its stream (rerun's import, the
+    connection, on a loaded machine): close() must wait for it and deliver every item, however long
+    the opening took, because opening and the final flush are bounded by their own timeouts."""
+    import threading
+
+    from robot_runtime.telemetry.streams import Sender
+
+    opened, close_gate = threading.Event(), threading.Event()
+    session = _SlowSession(close_gate)
+    warnings = []
+    # Half a second between batches, far less than the opening and the final flush take here.
+    sender = Sender(warn=warnings.append, close_timeout_s=0.5)
+    sender.closing_timeout_s = 30.0
+
+    def slow_open():
+        opened.wait(30)  # released only once close() is already waiting
+        return session
+
+    sender.start(slow_open)
+    for k in range(500):
+        sender.put(("step", k))
+    sender.begin_close()
+    releaser = threading.Thread(target=lambda: (time.sleep(1.5), opened.set(), time.sleep(1.5), close_gate.set()))
+    releaser.start()
+    sender.finish_close()
+    releaser.join()
+    assert not sender.abandoned and warnings == []
+    assert session.items == [("step", k) for k in range(500)]
+
+
+def test_a_worker_stuck_between_batches_is_still_given_up():
+    import threading
+
+    from robot_runtime.telemetry.streams import Sender
+
+    stuck = threading.Event()
+
+    class Stuck:
+        def handle(self, batch):
+            stuck.wait(30)
+
+        def close(self):
+            pass
+
+    warnings = []
+    sender = Sender(warn=warnings.append, close_timeout_s=0.2)
+    sender.start(lambda: Stuck())
+    sender.put(("step", 0))
+    try:
+        sender.close()
+        assert sender.abandoned and "no progress" in warnings[-1] and "sending" in warnings[-1]
+    finally:
+        stuck.set()

@@ -45,7 +45,7 @@ class RerunObserver(RunObserver):
 
     def __init__(self, options: TelemetryOptions, *, queue_size: int = 20000, max_block_s: float = 0.05,
                  close_timeout_s: float = 2.0, flush_timeout_s: float = 5.0, viewer_close_timeout_s: float = 0.8,
-                 viewer_flush_timeout_s: float = 0.4,
+                 viewer_flush_timeout_s: float = 2.0,
                  sim_clock_file_block_s: float = SIM_CLOCK_FILE_BLOCK_S):
         self.options = options
         self.sim_clock_file_block_s = sim_clock_file_block_s
@@ -63,6 +63,11 @@ class RerunObserver(RunObserver):
             self._senders[VIEWER] = Sender(warn=self._warn, queue_size=queue_size, max_block_s=max_block_s,
                                            close_timeout_s=viewer_close_timeout_s, name="rerun-viewer",
                                            what="viewer")
+            # The final flush and disconnect are bounded in close_stream (each viewer_flush_timeout_s);
+            # close() waits for them, and a little more for a loaded machine to get round to it.
+            self._senders[VIEWER].closing_timeout_s = 2 * viewer_flush_timeout_s + viewer_close_timeout_s
+        if FILE in self._senders:
+            self._senders[FILE].closing_timeout_s = 2 * flush_timeout_s + close_timeout_s
 
     @property
     def dropped(self) -> int:

@@ -35,6 +35,9 @@ from robot_runtime.telemetry.options import TelemetryOptions, new_recording_id, 
 log = logging.getLogger("robot_runtime.telemetry")
 
 CONNECT_TIMEOUT_S = 0.5
+#: The most a worker may spend opening its stream (importing rerun, the TCP check, the sinks) before
+#: close() gives up on it: local work, which a loaded machine slows down but a viewer cannot hang.
+OPEN_TIMEOUT_S = 30.0
 BATCH_WINDOW_S = 0.2  # live latency the viewer sees, traded for fewer rerun calls
 MAX_BATCH = 512
 
@@ -214,7 +217,9 @@ class Sender:
     ``put`` waits at most ``max_block_s`` for room, so a backlog (a simulated run faster than
     rerun) still reaches the file; when the worker is stuck the items are dropped, with one
     warning, until the queue has drained to half. ``close()`` waits while the worker makes
-    progress, at most ``close_timeout_s`` without any.
+    progress: a stream still opening (local work, at most ``OPEN_TIMEOUT_S``), a batch sent, the
+    final flush under way (``closing_timeout_s``, which covers ``close_stream``'s own bounds);
+    at most ``close_timeout_s`` between two batches.
     """
 
     def __init__(self, *, warn: Callable[[str], None], queue_size: int = 20000, max_block_s: float = 0.05,
@@ -234,6 +239,12 @@ class Sender:
         self._stop_sent = False
         self._finished = False
         self.abandoned = False  # close() gave up on a worker that made no progress
+        # What the worker is doing, for close(): "opening" (importing rerun, connecting: local
+        # work, bounded by open_timeout_s), "sending" (batches: each one is progress), "closing"
+        # (the final flush and disconnect, bounded by their own timeouts in close_stream).
+        self.phase = "idle"
+        self.open_timeout_s = OPEN_TIMEOUT_S
+        self.closing_timeout_s = close_timeout_s
 
     @property
     def started(self) -> bool:
@@ -292,9 +303,16 @@ class Sender:
         self.begin_close()
         if self._thread is None or self._finished:
             return
-        last = -1
-        deadline = time.monotonic() + self.close_timeout_s
-        while self._thread.is_alive() and time.monotonic() < deadline:
+        last = None
+        deadline = allowed = 0.0
+        while self._thread.is_alive():
+            progress = (self.handled, self.phase)
+            if progress != last:  # progress: a batch went out, or the worker moved to its next phase
+                last = progress
+                allowed = self._allowed(self.phase)
+                deadline = time.monotonic() + allowed
+            if time.monotonic() >= deadline:
+                break
             if not self._stop_sent:
                 try:
                     self._queue.put(_STOP, timeout=0.05)
@@ -302,17 +320,23 @@ class Sender:
                 except queue.Full:
                     pass
             self._thread.join(timeout=0.05)
-            if self.handled != last:  # progress: the worker is draining a backlog
-                last = self.handled
-                deadline = time.monotonic() + self.close_timeout_s
         self._finished = True
         if self._thread.is_alive():
             self.abandoned = True
-            self.warn(f"telemetry made no progress for {self.close_timeout_s:g} s while closing; "
+            self.warn(f"telemetry made no progress for {allowed:g} s while {self.phase}; "
                       f"the end of the run may be missing from the {self.what}")
             release_exit_handler()
 
+    def _allowed(self, phase: str) -> float:
+        """How long the worker may take in ``phase`` without progress before close() gives up on it."""
+        if phase in ("idle", "opening"):
+            return self.open_timeout_s  # local work (rerun's import, a TCP check): slow on a busy machine
+        if phase == "closing":
+            return self.closing_timeout_s
+        return self.close_timeout_s
+
     def _work(self, open_session: Callable[[], Session | None]) -> None:
+        self.phase = "opening"
         try:
             session = open_session()
         except Exception as err:
@@ -322,6 +346,7 @@ class Sender:
             self._active = False
             self._drain()
             return
+        self.phase = "sending"
         stop = False
         while not stop:
             batch: list = [self._queue.get()]
@@ -334,7 +359,9 @@ class Sender:
             stop = batch[-1] is _STOP
             self._guarded(session.handle, batch[:-1] if stop else batch)
             self.handled += len(batch)
+        self.phase = "closing"
         self._guarded(session.close)
+        self.phase = "closed"
 
     def _guarded(self, action, *args) -> None:
         # A session handles its own failures; this is the last resort that keeps the worker
