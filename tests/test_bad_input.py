@@ -402,3 +402,15 @@ def test_numbers_in_exponent_form_are_numbers(capsys, files):
     cfg = config_mod.from_mapping(config_mod.apply_overrides({}, ["control.multiplier_M=1e1", "run.seed=2E0",
                                                                  "control.divisor_D=1.0e3", "robot.speed_m_s=.5e0"]))
     assert (cfg.control.multiplier_M, cfg.control.divisor_D, cfg.run.seed, cfg.robot.speed_m_s) == (10, 1000, 2, 0.5)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 24: bad input that got a traceback, a hang or a silent misreading
+# ---------------------------------------------------------------------------------------------
+
+def test_rerun_switched_off_in_the_environment_is_refused_before_the_run(capsys, files, monkeypatch, tmp_path):
+    pytest.importorskip("rerun")
+    monkeypatch.setenv("RERUN", "off")
+    line = assert_refused(run_main(capsys, ["run", "--duration", "5", "--record", str(tmp_path / "x.rrd")], files))
+    assert "RERUN=off" in line and "--record" in line
+    assert not (tmp_path / "x.rrd").exists()

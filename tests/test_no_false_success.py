@@ -308,3 +308,27 @@ def test_decode_file_memory_does_not_grow_with_the_capture(tmp_path, monkeypatch
             monkeypatch.undo()
     print(f"decode of a 0.3 MB capture: peak Python allocations {peak / 1e6:.2f} MB")
     assert peak < 4_000_000  # measured 2.3 MB, the same for 0.25 MB and 2 MB captures (was 40 MB)
+
+
+# -- issue 24 ---------------------------------------------------------------------------------
+
+def test_a_recording_that_holds_nothing_exits_1(tmp_path):
+    """rerun's own off switch, set behind the start-up check's back: the file stays empty or missing."""
+    pytest.importorskip("rerun")
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    record = tmp_path / "run.rrd"
+    code = ("import sys, os\n"
+            "from robot_runtime.telemetry import options\n"
+            "options._check_rerun_enabled = lambda option: None\n"
+            "os.environ['RERUN'] = 'off'\n"
+            "from robot_runtime.cli import main\n"
+            "sys.exit(main(sys.argv[1:]))\n")
+    res = subprocess.run([sys.executable, "-c", code, "run", "--duration", "5", "--record", str(record)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, env={**os.environ})
+    assert res.returncode == 1, res.stderr
+    assert f"robot-runtime: the recording {record} holds nothing" in res.stderr

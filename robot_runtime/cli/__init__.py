@@ -23,7 +23,9 @@ import importlib
 import logging
 import os
 import select
+import signal
 import sys
+import threading
 
 from robot_runtime import __version__
 from robot_runtime.cli import logs
@@ -90,7 +92,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def interrupt_on_stop_signals() -> dict:
+    """Make SIGTERM and SIGHUP interrupt as SIGINT does (``KeyboardInterrupt``), so a stop signal
+    that lands while modules load or arguments are parsed is one line and 130 too; returns the
+    handlers replaced (``python -m robot_runtime`` calls it before it imports anything heavy)."""
+    replaced = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(s) in (signal.SIG_DFL, None):
+                replaced[s] = signal.signal(s, signal.default_int_handler)
+    return replaced
+
+
 def main(argv: list[str] | None = None) -> int:
+    replaced = interrupt_on_stop_signals()
+    try:
+        return _main_quiet_pipe(argv)
+    except KeyboardInterrupt as err:  # before or after the command's own handling (loading, parsing)
+        detail = f" ({err})" if str(err) else ""
+        print(f"robot-runtime: interrupted{detail}", file=sys.stderr)
+        return 130
+    finally:
+        for s, handler in replaced.items():  # an in-process caller gets its own handlers back
+            signal.signal(s, handler)
+
+
+def _main_quiet_pipe(argv):
     try:
         return _main(argv)
     except BrokenPipeError:

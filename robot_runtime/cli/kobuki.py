@@ -68,7 +68,7 @@ def register(sub) -> None:
     p.add_argument("--interval", type=checks.number(0.0, 3600.0, lo_open=True), default=0.5,
                    help="seconds between refreshes (default 0.5)")
     p.add_argument("--count", type=checks.integer(0), default=0,
-                   help="stop after this many refreshes (0: until Ctrl-C)")
+                   help="stop after this many refreshes (0: until Ctrl-C; a stop signal exits with 130)")
     p.set_defaults(func=_monitor)
 
     p = kob.add_parser("emulate", help="run the firmware emulator on a pseudo-terminal")
@@ -271,9 +271,9 @@ def _monitor(args) -> int:
             time.sleep(args.interval)
             print(_monitor_line(base, t0), flush=True)
             n += 1
-    except KeyboardInterrupt:
-        pass
     finally:
+        # Ctrl-C, SIGTERM or SIGHUP: the base is let go, then the command line says "interrupted"
+        # and exits with 130, as every command does after a stop signal.
         base.close()
     return 0
 

@@ -12,6 +12,7 @@ configuration error instead of a silent run without a viewer.
 
 from __future__ import annotations
 
+import os
 import re
 import uuid
 from dataclasses import dataclass
@@ -89,6 +90,18 @@ def entity_name(name: str) -> str:
     return cleaned or "robot"
 
 
+#: Values of rerun's own off switch, the ``RERUN`` environment variable.
+RERUN_OFF = ("0", "false", "no", "off")
+
+
+def _check_rerun_enabled(option: str) -> None:
+    """rerun ignores every call while ``RERUN=off``: a recording would be empty, a viewer blank."""
+    value = os.environ.get("RERUN", "")
+    if value.strip().lower() in RERUN_OFF:
+        raise ConfigError(f"the environment sets RERUN={value}, which switches rerun off: nothing would be "
+                          "recorded or shown; unset RERUN (or set RERUN=on)", key=option)
+
+
 def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str | Path | None = None,
                  recording_id: str | None = None, robot_name: str | None = None,
                  overwrite: bool = False, record_option: str = "--record") -> TelemetryOptions:
@@ -99,6 +112,8 @@ def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str
     """
     if mode not in MODES:
         raise ConfigError(f"{mode!r} is not one of {', '.join(MODES)}", key="--telemetry")
+    if mode != "none" or record_path is not None:
+        _check_rerun_enabled(record_option if record_path is not None else "--telemetry")
     norm_url = parse_url(url)[0]
     record = None
     if record_path is not None:

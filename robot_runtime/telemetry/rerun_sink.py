@@ -105,6 +105,9 @@ class RerunObserver(RunObserver):
             missing.append(f"rerun could not finish the file ({session.close_error})")
         if sender.abandoned:
             missing.append("rerun made no progress while closing, so the end of the run is missing")
+        if self.steps and not missing and _holds_nothing(path):
+            return f"the recording {path} holds nothing: rerun wrote no data for the {self.steps} steps of the run"
+
         if not missing:
             return None
         return f"the recording {path} is incomplete: " + "; ".join(missing)
@@ -175,6 +178,16 @@ class RerunObserver(RunObserver):
         self._sessions[kind] = session
         session.attempt(session.logger.start)
         return session
+
+
+def _holds_nothing(path: str) -> bool:
+    """The file is missing or empty (rerun switched off behind our back, a sink that never wrote)."""
+    import os
+
+    try:
+        return os.path.getsize(path) == 0
+    except OSError:
+        return True
 
 
 class _RunSession:

@@ -1,0 +1,67 @@
+"""Every command ends on SIGTERM as on Ctrl-C (issue 24): one line, status 130, no traceback, whenever
+the signal lands (while modules load, while the port opens, while it streams, on the way out).
+
+A signal in the first moments of the interpreter, before any of the project's code runs, still
+kills it (-15): nothing in the package can be running yet, so the shortest delay here is 0.3 s."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import reap
+from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
+
+pytestmark = pytest.mark.realtime
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _interrupt(args, delay_s: float, signum) -> tuple[int, str]:
+    proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(delay_s)  # when the signal lands; any moment must give the same answer
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        reap(proc)
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
+@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.5])
+def test_kobuki_monitor_ends_on_a_stop_signal_with_one_line_and_130(tmp_path, signum, delay_s):
+    with KobukiEmulator(link=str(tmp_path / "kobuki"), seed=4) as emu:
+        status, err = _interrupt(["kobuki", "monitor", emu.port], delay_s, signum)
+    assert "Traceback" not in err, err
+    assert status == 130, err
+    assert err.strip().splitlines()[-1].startswith("robot-runtime: interrupted"), err
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 1.0])
+def test_run_ends_on_sigterm_while_starting_with_130(delay_s):
+    status, err = _interrupt(["run", "--duration", "600", "--clock", "wall"], delay_s, signal.SIGTERM)
+    assert "Traceback" not in err, err
+    assert status == 130, err
+
+
+def test_sigterm_in_the_shutdown_window_of_run_is_130_not_minus_15():
+    """The summary is printed, the process is on its way out: a SIGTERM then is still a stop signal."""
+    statuses = []
+    for _ in range(4):
+        proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", "run", "--duration", "2", "--json"],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            proc.stdout.readline()  # the summary's first line: the loop is over
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            reap(proc)
+        assert "Traceback" not in err, err
+        statuses.append(proc.returncode)
+    assert all(s in (0, 130) for s in statuses), statuses  # 0: it had already finished
