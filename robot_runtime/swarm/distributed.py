@@ -1,5 +1,10 @@
 """Running a sweep as chunks: in-process (default), on a local Dask cluster, or on a Dask scheduler.
 
+The local cluster (``--workers N``) listens on loopback only, with mutual TLS from temporary
+credentials held in memory (``_private_security``), so no other user of the machine can reach
+its pickle-speaking scheduler or workers; it has no dashboard, and the HTTP servers dask starts
+anyway listen on loopback with no routes.
+
 A chunk is (configuration, seed, config index, some repetitions). Every run draws only from its
 own seeds, so how the repetitions are cut into chunks and where the chunks run never changes a
 number: in-process, ``--workers N`` and ``--scheduler ADDRESS`` give identical results.
@@ -39,6 +44,24 @@ def make_chunks(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: in
     return chunks
 
 
+def _private_security():
+    """Mutual TLS with a throw-away key and certificate that live only in this process's memory.
+
+    The scheduler speaks pickle: anyone who can talk to it runs code as this user. Bound to
+    loopback it is still open to every other account of a shared machine, so the local cluster
+    uses dask's own ``Security.temporary()``: the scheduler and workers accept only peers holding
+    this key, which never touches the disk (workers get it from the nanny, in memory). The
+    dashboard stays off.
+    """
+    from distributed.security import Security
+
+    try:
+        return Security.temporary()
+    except ImportError as err:  # Security.temporary needs the cryptography package
+        raise MissingDependencyError(f"a private local Dask cluster needs the cryptography package: "
+                                     f"{install_command('cluster')}") from err
+
+
 class Runner:
     """Where chunks run: in-process (default), a local Dask cluster (``workers``) or a scheduler.
 
@@ -63,8 +86,17 @@ class Runner:
             if self.scheduler:
                 self._client = Client(self.scheduler, timeout=10)
             else:
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None)
+                import dask
+
+                # dask starts an HTTP server beside every scheduler and worker whatever the
+                # dashboard setting (status pages, metrics, on every interface); with no routes
+                # and bound to loopback it answers nothing to anybody.
+                with dask.config.set({"distributed.scheduler.http.routes": [],
+                                      "distributed.worker.http.routes": []}):
+                    self._cluster = LocalCluster(
+                        n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        security=_private_security(), dashboard_address="127.0.0.1:0",
+                        scheduler_kwargs={"dashboard": False})
                 self._client = Client(self._cluster)
         except (OSError, TimeoutError) as err:
             self.__exit__(None, None, None)
