@@ -13,7 +13,10 @@ a ``RecursionError``), and at most ``MAX_NODES`` values once aliases are expande
 of nine aliases ... is a billion values in a few lines).
 
 Numbers: YAML 1.1 (PyYAML's default) reads ``1e5`` and ``1.0e6`` as strings; here they are
-numbers, as in YAML 1.2 and in every other tool that writes floats.
+numbers, as in YAML 1.2 and in every other tool that writes floats. The forms the two versions
+read differently are refused with their line: ``010`` (octal 8 in 1.1), ``1:00`` (base 60),
+``0b101``, ``1_000``, and the 1.1 booleans ``yes``/``no``/``on``/``off``. A key given twice in one
+mapping is refused with its name (PyYAML would silently keep the last value).
 """
 
 from __future__ import annotations
@@ -69,6 +72,72 @@ class _LimitedLoader(yaml.SafeLoader):
         return node
 
 
+    # -- YAML 1.2 meanings: what 1.1 (PyYAML) would misread is refused with the key's line --------
+
+    def construct_mapping(self, node, deep=False):
+        """Refuse a key given twice: PyYAML silently keeps the last value."""
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    hash(key)
+                except TypeError:
+                    continue  # PyYAML reports an unhashable key itself
+                if key in seen:
+                    raise _Misread(f"line {key_node.start_mark.line + 1}: the key {key!r} is given twice (first on "
+                                   f"line {seen[key] + 1}); a YAML reader would silently keep only the last value")
+                seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node):
+        _refuse_1_1_number(node)
+        return super().construct_yaml_int(node)
+
+    def construct_yaml_float(self, node):
+        _refuse_1_1_number(node)
+        return super().construct_yaml_float(node)
+
+    def construct_yaml_bool(self, node):
+        text = node.value
+        if text.lower() not in ("true", "false"):
+            raise _Misread(f"line {node.start_mark.line + 1}: {text!r} is a boolean in YAML 1.1 but a word in "
+                           "YAML 1.2; write true or false (or quote it to mean the word)")
+        return super().construct_yaml_bool(node)
+
+
+class _Misread(Exception):
+    """A form that YAML 1.1 and 1.2 read differently, or a duplicate key (a ConfigError outside)."""
+
+
+# What YAML 1.1 (PyYAML) reads as numbers but YAML 1.2 does not, or reads differently:
+# 010 (octal 8 in 1.1, 10 in 1.2), 1:00 (sexagesimal 60), 0b101, 1_000.
+_OCTAL_1_1 = re.compile(r"^[-+]?0[0-9_]+$")
+_SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
+
+
+def _refuse_1_1_number(node) -> None:
+    text = str(node.value)
+    where = f"line {node.start_mark.line + 1}: {text!r}"
+    if _SEXAGESIMAL.match(text):
+        raise _Misread(f"{where} is a base-60 number in YAML 1.1 and text in YAML 1.2; write the plain number "
+                       "(1:00 would be 60), or quote it")
+    if _OCTAL_1_1.match(text) and text.lstrip("+-") not in ("0",):
+        raise _Misread(f"{where} is octal in YAML 1.1 (010 = 8) and decimal in YAML 1.2; write it without the "
+                       "leading zero")
+    if text.lower().lstrip("+-").startswith("0b"):
+        raise _Misread(f"{where} is binary only in YAML 1.1; write the decimal number")
+    if "_" in text:
+        raise _Misread(f"{where}: digits with underscores are a number in YAML 1.1 but text in YAML 1.2; "
+                       "write the digits without them")
+
+
+for _tag, _method in (("tag:yaml.org,2002:int", _LimitedLoader.construct_yaml_int),
+                      ("tag:yaml.org,2002:float", _LimitedLoader.construct_yaml_float),
+                      ("tag:yaml.org,2002:bool", _LimitedLoader.construct_yaml_bool)):
+    _LimitedLoader.add_constructor(_tag, _method)
 _LimitedLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_1_2, list("-+0123456789."))
 
 
@@ -79,6 +148,8 @@ def parse_yaml(text: str, source: str) -> Any:
     except _Limited as err:
         raise ConfigError(f"refused: the YAML is {err}; a configuration is much simpler than that",
                           source=source) from None
+    except _Misread as err:
+        raise ConfigError(f"refused: {err}", source=source) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
