@@ -41,6 +41,8 @@ COLUMNS = ("time_s", "distance_m", "level")
 #: The largest walk-in file read (a 40 Hz run of 15 m at 0.1 m/s is about 150 kB).
 MAX_WALKIN_BYTES = 64 << 20
 TITLE = "robot-runtime walk-in run"
+#: No sound model is fitted over more than this: a larger distance is a unit mix-up or a broken file.
+MAX_DISTANCE_M = 1000.0
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,8 @@ def read_walkin(path) -> WalkinRun:
         values = []
         for name, f in zip(COLUMNS, fields):
             try:
+                if "_" in f:  # float() takes 1_000; no tool writes it, and a CSV reader elsewhere would not
+                    raise ValueError
                 v = float(f)
             except ValueError:
                 raise CalibrationError(f"{where}: {name} {f!r} is not a number") from None
@@ -160,6 +164,9 @@ def read_walkin(path) -> WalkinRun:
             values.append(v)
         if values[1] < 0:
             raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
+        if values[1] > MAX_DISTANCE_M:
+            raise CalibrationError(f"{where}: distance_m {fields[1][:20]} is beyond {MAX_DISTANCE_M:g} m: a walk-in "
+                                   "covers metres to tens of metres (is the column in millimetres?)")
         rows.append((values[0], values[1], values[2]))
     if not header_seen:
         raise CalibrationError(f"{p}: no column header {','.join(COLUMNS)!r}: not a walk-in CSV "

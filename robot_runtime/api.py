@@ -25,6 +25,7 @@ from typing import Any
 
 from robot_runtime.app import config as runtime_config
 from robot_runtime.app.records import RunInfo, RunObserver, StepRecord
+from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm import results, study
 from robot_runtime.swarm.experiments import EXPERIMENT_NAMES, Experiment
@@ -69,10 +70,10 @@ def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None
     ``reps`` defaults to the experiment's. The experiment and the result folder (when ``out`` is
     given) are checked before anything is simulated; an existing folder needs ``force=True``.
     """
+    _check_runs(reps=reps, seed=seed, workers=workers, chunk_reps=chunk_reps, reps_optional=True)
+    _check_figures(fmt, dpi)
     exp, cells = study.prepare(experiment)
-    reps = reps or exp.reps
-    if reps < 2:
-        raise ValueError(f"reps must be at least 2 (a confidence interval needs two runs), got {reps}")
+    reps = exp.reps if reps is None else reps
     folder = None
     if out is not None:
         folder = results.claim_dir(results.result_dir(out, exp.name, seed), exp.name, force=force, key="out")
@@ -90,6 +91,7 @@ def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None
 def run_swarm(config: ConfigSource = None, *, overrides: Sequence[str] = (), reps: int = 30, seed: int = 1,
               workers: int = 0, scheduler: str | None = None, chunk_reps: int = 30) -> Study:
     """Simulate one swarm configuration ``reps`` times: a ``Study`` without axes."""
+    _check_runs(reps=reps, seed=seed, workers=workers, chunk_reps=chunk_reps)
     cfg = load_swarm_config(config, overrides)
     exp, cells = study.single(cfg, source=None if isinstance(config, Mapping) else config and str(config))
     return study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
@@ -104,6 +106,9 @@ def run_robot(config: ConfigSource = None, *, overrides: Sequence[str] = (), obs
     ``on_finish(summary)``; they are closed at the end. With the default configuration the
     robot and its nest are simulated and the run is faster than real time.
     """
+    observers = _observers(observers)
+    if seed is not None:
+        _whole("seed", seed, lo=0)
     extra = list(overrides)
     if duration_s is not None:
         extra.append(f"run.duration_s={duration_s}")
@@ -113,9 +118,54 @@ def run_robot(config: ConfigSource = None, *, overrides: Sequence[str] = (), obs
     if role == "explorer":
         from robot_runtime.app.explorer import run_explorer
 
-        return run_explorer(cfg, list(observers))
+        return run_explorer(cfg, observers)
     if role == "nest":
         from robot_runtime.app.nest_robot import run_nest
 
-        return run_nest(cfg, list(observers))
+        return run_nest(cfg, observers)
     raise ValueError(f"role must be 'explorer' or 'nest', got {role!r}")
+
+
+# -- the arguments, checked as the command line checks its options (one line, ConfigError) ------
+
+def _whole(name: str, value, *, lo: int, hi: int | None = None) -> int:
+    """``value`` must be a whole number (an int, not a bool or a float) within [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} must be a whole number, got {value!r} ({type(value).__name__})", key=name)
+    if value < lo or (hi is not None and value > hi):
+        bounds = f"between {lo} and {hi}" if hi is not None else f"at least {lo}"
+        raise ConfigError(f"{name} must be {bounds}, got {value}", key=name)
+    return value
+
+
+def _check_runs(*, reps, seed, workers, chunk_reps, reps_optional: bool = False) -> None:
+    if not (reps_optional and reps is None):
+        _whole("reps", reps, lo=2)  # a confidence interval needs two runs
+    _whole("seed", seed, lo=0)
+    _whole("workers", workers, lo=0)  # -1 used to wait for workers that never came
+    _whole("chunk_reps", chunk_reps, lo=1)
+
+
+def _check_figures(fmt, dpi) -> None:
+    from robot_runtime.swarm.figures import FORMATS
+
+    if fmt not in FORMATS:
+        raise ConfigError(f"fmt must be one of {', '.join(FORMATS)}, got {fmt!r}", key="fmt")
+    if isinstance(dpi, bool) or not isinstance(dpi, int | float) or not 10 <= dpi <= 2400:
+        raise ConfigError(f"dpi must be a number from 10 to 2400, got {dpi!r}", key="dpi")
+
+
+def _observers(observers) -> list:
+    """None is no observers; anything else must be RunObservers."""
+    if observers is None:
+        return []
+    try:
+        found = list(observers)
+    except TypeError:
+        raise ConfigError(f"observers must be a list of RunObserver, got {type(observers).__name__}",
+                          key="observers") from None
+    wrong = [o for o in found if not isinstance(o, RunObserver)]
+    if wrong:
+        raise ConfigError(f"observers must be RunObserver instances, got {type(wrong[0]).__name__}",
+                          key="observers")
+    return found

@@ -104,7 +104,19 @@ def interrupt_on_stop_signals() -> dict:
     return replaced
 
 
+def _printable_streams() -> None:
+    """Under LANG=C (ASCII) a ± or an em dash in a message would be a UnicodeEncodeError: print
+    what cannot be encoded as an escape instead of failing the command."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream.encoding and stream.encoding.lower().replace("-", "") not in ("utf8", "utf16", "utf32"):
+                stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError):  # not a text stream that can be reconfigured
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    _printable_streams()
     replaced = interrupt_on_stop_signals()
     try:
         return _main_quiet_pipe(argv)

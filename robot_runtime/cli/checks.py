@@ -154,6 +154,18 @@ def scheduler(address: str | None, workers: int) -> None:
                           "or drop --scheduler to run here", key="--scheduler") from None
 
 
+def numba_threads() -> None:
+    """``NUMBA_NUM_THREADS``, when set, must be a whole number from 1: Numba fails deep inside the
+    first compiled call on 0 (and ignores other text silently)."""
+    value = os.environ.get("NUMBA_NUM_THREADS")
+    if value is None:
+        return
+    text = value.strip()
+    if not text.isdigit() or int(text) < 1:
+        raise ConfigError(f"the environment sets NUMBA_NUM_THREADS={value!r}: give a whole number of threads from 1 "
+                          "(at most this machine's cores), or unset it")
+
+
 def available_memory_bytes() -> int | None:
     """What this process may still allocate: the smaller of free RAM and its cgroup's limit."""
     found = []

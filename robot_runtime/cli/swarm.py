@@ -64,6 +64,7 @@ def _check_scale_out(args) -> None:
 def _require(args) -> None:
     """The extras this command needs, before any work: the swarm's, and Dask's when asked for."""
     extras.require("swarm", args.command)
+    checks.numba_threads()
     if args.workers or args.scheduler:
         extras.require("cluster", f"{args.command} --workers/--scheduler")
 

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +57,19 @@ AXIS_LABELS = {
     "swarm.robots": "robots per run", "robot.speed_m_s": "v_r (m/s)",
     "control.base_turn_probability": "P_b (per step)",
 }
+
+
+#: What an experiment name may be: it names a folder under ``--out`` and every file in it.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+#: The most configurations one experiment may sweep (each one is a full set of runs).
+MAX_CELLS = 10_000
+
+
+def _same_value(label: Any) -> Any:
+    """Axis values compared as the numbers they are (1 and 1.0 are one value), others as text."""
+    if isinstance(label, int | float) and not isinstance(label, bool):
+        return float(label)
+    return str(label)
 
 
 @dataclass(frozen=True)
@@ -102,6 +117,11 @@ class Experiment:
     source: str | None = field(default=None, compare=False, init=False)
 
     def validate(self) -> None:
+        if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
+            # The name becomes a folder under --out and the stem of every file in it.
+            raise ConfigError(f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
+                              "'-', '_' and '.', starting with a letter or digit (no '/', no empty name)",
+                              key="name")
         for axis in self.axes:
             if not axis.values:
                 raise ConfigError(f"axis {axis.name!r} has no values")
@@ -111,15 +131,35 @@ class Experiment:
                 if isinstance(v, dict) and set(v) - {"value", "set"}:
                     raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', "
                                       f"got {sorted(v)}")
-            labels = [str(lab) for lab in axis.labels]
-            twice = sorted({lab for lab in labels if labels.count(lab) > 1})
+                if isinstance(v, dict) and not isinstance(v.get("set") or {}, dict):
+                    raise ConfigError(f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
+                                      "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
+                                      "0.1}}")
+            labels = [_same_value(lab) for lab in axis.labels]
+            twice = [lab for lab in axis.labels if labels.count(_same_value(lab)) > 1]
             if twice:
-                raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once")
+                raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once "
+                                  "(1 and 1.0 are one value)")
         names = [a.name for a in self.axes]
         if len(set(names)) != len(names):
             raise ConfigError(f"two axes are named {sorted({n for n in names if names.count(n) > 1})[0]!r}")
+        for i, a in enumerate(self.axes):
+            for b in self.axes[i + 1:]:
+                both = [k for k in a.keys if k in b.keys]
+                if both:
+                    raise ConfigError(f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
+                                      "the second axis's value, so the first axis would sweep nothing")
+        bad_times = [t for t in self.times_s if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0)]
+        if bad_times:
+            raise ConfigError(f"times_s holds {bad_times[0]!r}: give times in seconds from 0 to the run's "
+                              "duration", key="times_s")
         if self.report == "search" and not self.times_s:
             raise ConfigError("a search experiment needs times_s")
+        n_cells = math.prod(len(a.values) for a in self.axes)
+        if n_cells > MAX_CELLS:
+            raise ConfigError(f"the sweep has {n_cells:,} cells ({' x '.join(str(len(a.values)) for a in self.axes)}), "
+                              f"{n_cells * self.reps:,} runs at {self.reps} reps: more than the {MAX_CELLS:,} cells "
+                              "one experiment may have; sweep fewer values", key="axes")
 
 
 @dataclass(frozen=True)
@@ -181,12 +221,52 @@ def check_layout(exp: Experiment, cell_list: list[Cell]) -> None:
             raise _layout_error(exp, f"report 'containment' puts d_c in the columns, but axis {what} does not "
                                      f"change it (d_c = {', '.join(f'{d:g}' for d in dcs)} m); sweep "
                                      "control.work_area_radius_m, or use report: generic for other keys")
+    _check_against_cells(exp, cell_list)
     needs_targets = kind == "search" or (kind == "generic" and exp.measure == "found")
     if needs_targets:
         empty = [c for c in cell_list if c.config.swarm.targets.count == 0]
         if empty:
             raise _layout_error(exp, f"report {kind!r} counts targets found, but the cell "
                                      f"{cell_name(exp, empty[0])} has swarm.targets.count = 0")
+
+
+def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
+    """What only the cells can tell: times within the runs, the snapshot cell, the window, the paper's table."""
+    shortest = min(run_length_s(c.config) for c in cell_list)
+    late = [t for t in exp.times_s if t > shortest]
+    if late:
+        raise ConfigError(f"times_s holds {late[0]:g} s, beyond the {shortest:g} s a run lasts", source=exp.source,
+                          key="times_s")
+    if exp.snapshot_cell >= len(cell_list):
+        raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
+                          f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
+    if exp.window_s > shortest:
+        raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
+                          source=exp.source, key="window_s")
+    problem = _paper_shape_problem(exp, cell_list)
+    if problem:
+        raise ConfigError(problem, source=exp.source, key="paper")
+
+
+def _paper_shape_problem(exp: Experiment, cell_list: list[Cell]) -> str | None:
+    """Why the ``paper`` table cannot be compared with this report's table, or None."""
+    paper = exp.paper or {}
+    if exp.report == "containment" and "mean" in paper:
+        rows, cols = len(cell_list[0].config.swarm.distances_m), len(cell_list)
+        mean = paper["mean"]
+        if not (isinstance(mean, list) and len(mean) == rows
+                and all(isinstance(r, list) and len(r) == cols for r in mean)):
+            return (f"paper.mean must be {rows} rows (one per d_r) of {cols} values (one per d_c), "
+                    "null where there is none")
+    if exp.report == "search":
+        times = len(found_times(exp, cell_list))
+        cases = {str(lab) for c in cell_list for lab in c.labels}
+        for case, row in paper.items():
+            if str(case) not in cases:
+                return f"paper has the case {case!r}, which no axis value names ({', '.join(sorted(cases))})"
+            if not (isinstance(row, list) and len(row) == times):
+                return f"paper.{case} must list {times} values, one per time in times_s"
+    return None
 
 
 def cell_name(exp: Experiment, cell: Cell) -> str:

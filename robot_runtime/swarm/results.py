@@ -241,10 +241,13 @@ def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out")
 
     The folder is locked for the rest of the process (``files.hold_output(..., folder=True)``; a
     library caller gives it back with ``release_dir``), so a second study writing into the same
-    folder is refused at once instead of mixing its files in. With ``force`` the old ``STEM*``
-    files are removed first (nothing else in the folder is touched), so no stale figure or table
+    folder is refused at once instead of mixing its files in. With ``force`` the old files of the
+    study (``written_by_study``: ``STEM.*`` and ``STEM-*``) are removed first (nothing else in the
+    folder is touched), so no stale figure or table
     of an earlier run is left beside the new ones.
     """
+    if not stem or "/" in stem or stem in (".", ".."):  # experiment names are checked; this is the last guard
+        raise ConfigError(f"{stem!r} cannot name a study's files", key=key)
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{path} is a file, not a folder for results", key=key)
@@ -260,7 +263,7 @@ def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out")
         hold_output(path, folder=True)
     except OutputBusyError as err:
         raise ConfigError(str(err), key=key) from None
-    old = sorted(p for p in path.glob(f"{stem}*") if p.is_file() and p.name != FOLDER_LOCK_NAME)
+    old = written_by_study(path, stem)
     if old and not force:
         release_dir(path)
         if created:
@@ -270,6 +273,15 @@ def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out")
     for p in old:
         p.unlink()
     return path
+
+
+def written_by_study(path: Path, stem: str) -> list[Path]:
+    """The files a study named ``stem`` writes into ``path``: ``STEM.*`` and ``STEM-*`` (its JSON,
+    Markdown, tables, sidecars and figures), so ``--force`` never removes a file of another name."""
+    if not path.is_dir():
+        return []
+    return sorted(p for p in path.iterdir() if p.is_file() and p.name != FOLDER_LOCK_NAME
+                  and (p.name.startswith(f"{stem}.") or p.name.startswith(f"{stem}-")))
 
 
 def release_dir(path: Path) -> None:
