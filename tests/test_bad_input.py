@@ -414,3 +414,146 @@ def test_rerun_switched_off_in_the_environment_is_refused_before_the_run(capsys,
     line = assert_refused(run_main(capsys, ["run", "--duration", "5", "--record", str(tmp_path / "x.rrd")], files))
     assert "RERUN=off" in line and "--record" in line
     assert not (tmp_path / "x.rrd").exists()
+
+
+def _experiment(tmp_path, text: str) -> str:
+    path = tmp_path / "exp.yaml"
+    path.write_text(text)
+    return str(path)
+
+
+GENERIC = """\
+name: {name}
+report: generic
+reps: 2
+base: {{swarm: {{duration_s: 20, distances_m: [3]}}}}
+axes:
+  - {{name: M, key: control.multiplier_M, values: [2, 6]}}
+"""
+
+EXPERIMENT_CASES = {
+    "name-parent": (GENERIC.format(name="'../../x'"), "plain name"),
+    "name-absolute": (GENERIC.format(name="/tmp/x"), "plain name"),
+    "name-empty": (GENERIC.format(name="''"), "plain name"),
+    "set-not-a-mapping": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+                          "axes:\n  - {name: case, values: [{value: a, set: 5}, {value: b, set: {}}]}\n", "'set'"),
+    "axis-1-and-1.0": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+                       "axes:\n  - {name: M, key: control.multiplier_M, values: [1, 1.0]}\n", "more than once"),
+    "same-key-two-axes": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+                          "axes:\n  - {name: A, key: control.multiplier_M, values: [2, 3]}\n"
+                          "  - {name: B, key: control.multiplier_M, values: [4, 5]}\n", "both set"),
+    "negative-time": ("name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [-5, 10]\n"
+                      "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
+                      "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n", "times_s"),
+    "time-beyond-run": ("name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [10, 50]\n"
+                        "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
+                        "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n", "beyond"),
+    "paper-wrong-shape": ("name: x\nreport: containment\nreps: 2\n"
+                          "base: {swarm: {duration_s: 20, distances_m: [6, 8]}}\n"
+                          "axes:\n  - {name: dc, key: control.work_area_radius_m, values: [6, 8]}\n"
+                          "paper: {mean: [[1, 2, 3]]}\n", "paper.mean"),
+    "snapshot-cell-out-of-range": (GENERIC.format(name="x") + "snapshot_cell: 7\n", "snapshot_cell"),
+    "window-longer-than-run": (GENERIC.format(name="x") + "measure: mean_distance\nwindow_s: 500\n", "window_s"),
+    "a-million-cells": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\naxes:\n"
+                        f"  - {{name: M, key: control.multiplier_M, values: {list(range(1, 1001))}}}\n"
+                        f"  - {{name: D, key: control.divisor_D, values: {list(range(1, 1001))}}}\n",
+                        "1,000,000 cells"),
+    "duplicate-key-top": (GENERIC.format(name="x") + "reps: 3\n", "'reps' is given twice"),
+    "duplicate-key-section": ("name: x\nreport: generic\nreps: 2\nbase:\n  swarm: {duration_s: 20}\n"
+                              "  swarm: {duration_s: 30}\naxes:\n  - {name: M, key: control.multiplier_M, "
+                              "values: [2, 6]}\n", "'swarm' is given twice"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(EXPERIMENT_CASES))
+def test_experiment_files_that_are_meaningless_are_refused(case, capsys, files, tmp_path):
+    text, words = EXPERIMENT_CASES[case]
+    out = tmp_path / "out"
+    line = assert_refused(run_main(capsys, ["reproduce", _experiment(tmp_path, text), "--out", str(out)], files))
+    assert words in line, line
+    assert not out.exists() or not any(out.rglob("*.json"))  # nothing written, inside --out or outside it
+
+
+@pytest.mark.parametrize("text, words", [
+    ("control: {multiplier_M: 010}\n", "octal"),
+    ("run: {duration_s: '1:00'}\ncontrol: {turn_angle_std_deg: 1:00}\n", "base-60"),
+    ("control: {block_size: 1_000}\n", "underscores"),
+    ("backends: {base: {backend: kobuki, guardian: yes}}\n", "boolean"),
+    ("control: {multiplier_M: 5}\ncontrol: {divisor_D: 100}\n", "'control' is given twice"),
+    ("control:\n  multiplier_M: 5\n  multiplier_M: 6\n", "'multiplier_M' is given twice"),
+], ids=["octal", "sexagesimal", "underscores", "yes", "duplicate-top", "duplicate-in-section"])
+def test_yaml_1_1_forms_and_duplicate_keys_are_refused(text, words, capsys, files, tmp_path):
+    config = tmp_path / "c.yaml"
+    config.write_text(text)
+    line = assert_refused(run_main(capsys, ["run", "--config", str(config), "--duration", "5"], files))
+    assert words in line and str(config) in line, line
+
+
+def test_a_set_value_in_a_yaml_1_1_form_is_refused(capsys, files):
+    line = assert_refused(run_main(capsys, ["run", "--set", "control.multiplier_M=010"], files))
+    assert "octal" in line
+
+
+def test_calibrate_fit_out_equal_to_plot_and_plot_not_an_image(capsys, files):
+    walkin = str(files / "walkin.csv")
+    line = assert_refused(run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/same.png",
+                                            "--plot", "{tmp}/same.png"], files))
+    assert "--out and --plot name the same file" in line
+    line = assert_refused(run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/m.yaml",
+                                            "--plot", "{tmp}/fit.txt"], files))
+    assert "--plot" in line and "image format" in line
+
+
+@pytest.mark.parametrize("row, words", [("1.0,1_000,50", "not a number"), ("1.0,5e6,50", "beyond 1000 m")])
+def test_walkin_rows_misread_or_far_beyond_the_model_are_refused(row, words, capsys, files, tmp_path):
+    path = tmp_path / "w.csv"
+    path.write_text((files / "walkin.csv").read_text() + row + "\n")
+    line = assert_refused(run_main(capsys, ["calibrate", "fit", str(path), "--out", str(tmp_path / "m.yaml")], files))
+    assert words in line and "line" in line
+
+
+@pytest.mark.parametrize("value", ["0", "abc", "-2"])
+def test_numba_num_threads_that_numba_cannot_use_is_refused(value, capsys, files, monkeypatch):
+    monkeypatch.setenv("NUMBA_NUM_THREADS", value)
+    line = assert_refused(run_main(capsys, ["swarm", "--reps", "2", "--set", "swarm.duration_s=5"], files))
+    assert "NUMBA_NUM_THREADS" in line
+
+
+def test_an_ascii_terminal_without_utf8_mode_gets_the_report_not_a_traceback():
+    import os
+
+    from conftest import run_cli
+
+    env = {**os.environ, "LANG": "C", "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0",
+           "PYTHONIOENCODING": ""}
+    res = run_cli("swarm", "--reps", "2", "--set", "swarm.duration_s=5", env=env)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    assert "\\xb1" in res.stdout  # the ± escaped, since the terminal cannot show it
+
+
+@pytest.mark.parametrize("call, words", [
+    ("run_study('containment', reps=2.5)", "reps must be a whole number"),
+    ("run_study('containment', reps='10')", "reps must be a whole number"),
+    ("run_study('containment', reps=0)", "reps must be at least 2"),
+    ("run_study('containment', reps=2, seed=1.5)", "seed must be a whole number"),
+    ("run_study('containment', reps=2, workers=-1)", "workers must be at least 0"),
+    ("run_study('containment', reps=2, fmt='bmp')", "fmt must be one of"),
+    ("run_study('containment', reps=2, dpi=0)", "dpi must be"),
+    ("run_swarm(reps=1)", "reps must be at least 2"),
+    ("run_robot(observers=[object()])", "observers must be RunObserver"),
+], ids=["reps-float", "reps-str", "reps-0", "seed-float", "workers-negative", "fmt", "dpi-0", "one-rep-swarm",
+        "observers-wrong"])
+def test_api_arguments_are_checked_with_one_line(call, words):
+    from robot_runtime import api  # noqa: F401 - the calls below name it
+    from robot_runtime.core.errors import ConfigError
+
+    with pytest.raises(ConfigError) as raised:
+        eval(f"api.{call}")  # noqa: S307 - the test's own literal calls
+    assert words in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_api_observers_none_is_no_observers():
+    from robot_runtime import api
+
+    summary = api.run_robot({"run": {"duration_s": 5}}, observers=None)
+    assert summary["steps"] == 200

@@ -240,7 +240,8 @@ def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
     if exp.snapshot_cell >= len(cell_list):
         raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
                           f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
-    if exp.window_s > shortest:
+    uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
+    if uses_window and exp.window_s > shortest:
         raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
                           source=exp.source, key="window_s")
     problem = _paper_shape_problem(exp, cell_list)
