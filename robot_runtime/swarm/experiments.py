@@ -187,6 +187,9 @@ def experiment_from_mapping(data: Any, *, source: str | None = None) -> Experime
     """
     exp = build(Experiment, data, source=source)
     object.__setattr__(exp, "source", source)
+    # The default window is clipped to the run by the measure; one the file asks for must fit.
+    # (an attribute, not a field: it is no setting, so no table or provenance record shows it)
+    object.__setattr__(exp, "_window_given", isinstance(data, dict) and "window_s" in data)
     check_layout(exp, cells(exp))
     return exp
 
@@ -241,7 +244,7 @@ def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
         raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
                           f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
     uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
-    if uses_window and exp.window_s > shortest:
+    if uses_window and getattr(exp, "_window_given", False) and exp.window_s > shortest:
         raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
                           source=exp.source, key="window_s")
     problem = _paper_shape_problem(exp, cell_list)
