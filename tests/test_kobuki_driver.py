@@ -314,11 +314,13 @@ def test_a_feedback_stall_stops_the_wheels_until_feedback_returns(emulator, base
 
 
 def test_a_base_back_just_inside_the_reconnect_timeout_is_reconnected(emulator):
-    # The defaults: back-off 0.5, 1, 2 s and a 3 s timeout; the last attempt lands on the deadline.
-    base = make_base(emulator, reconnect_min_s=0.5, reconnect_max_s=5.0, reconnect_timeout_s=3.0)
+    # Attempts 1, 3 s after the loss, and the next one (7 s) would be past the 6 s timeout: the
+    # last attempt lands on the deadline instead, so a base back at 4 s is taken back (2 s margin
+    # for a loaded machine; the defaults, 0.5 s doubling and 3 s, have the same shape).
+    base = make_base(emulator, reconnect_min_s=1.0, reconnect_max_s=10.0, reconnect_timeout_s=6.0)
     try:
-        emulator.disconnect(down_s=2.6)
-        assert emulator.wait_until(lambda: base.stats()["reconnects"] == 1, 10.0), "the driver gave up"
+        emulator.disconnect(down_s=4.0)
+        assert emulator.wait_until(lambda: base.stats()["reconnects"] == 1, 15.0), "the driver gave up"
         assert emulator.wait_until(lambda: base.stats()["link_up"] == 1, 5.0)
         base.command(0.2, 0.0)  # still drivable: it did not fail
         assert emulator.wait_until(lambda: emulator.command == (200, 0), 2.0)

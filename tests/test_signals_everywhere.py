@@ -2,7 +2,8 @@
 the signal lands (while modules load, while the port opens, while it streams, on the way out).
 
 A signal in the first moments of the interpreter, before any of the project's code runs, still
-kills it (-15): nothing in the package can be running yet, so the shortest delay here is 0.3 s."""
+kills it (-15): nothing in the package can be running yet, so the delays count from the moment the
+process catches SIGTERM (``/proc/PID/status``), which is the first line of ``python -m robot_runtime``."""
 
 from __future__ import annotations
 
@@ -15,17 +16,29 @@ from pathlib import Path
 import pytest
 
 from conftest import reap
+from robot_runtime.core.clock import wait_until
 from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
 
 pytestmark = pytest.mark.realtime
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _catches_sigterm(pid: int) -> bool:
+    """The process has installed a SIGTERM handler (its first line of code has run)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    return False
+
+
 def _interrupt(args, delay_s: float, signum) -> tuple[int, str]:
     proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(delay_s)  # when the signal lands; any moment must give the same answer
+        # From the moment python -m robot_runtime runs its first line (it catches SIGTERM then);
+        # before that the interpreter is still starting and no code of the package can act.
+        assert wait_until(lambda: proc.poll() is not None or _catches_sigterm(proc.pid), 60.0)
+        time.sleep(delay_s)  # when the signal lands after that; any moment must give the same answer
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -34,7 +47,7 @@ def _interrupt(args, delay_s: float, signum) -> tuple[int, str]:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
-@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.5])
+@pytest.mark.parametrize("delay_s", [0.0, 0.3, 1.0, 2.5])
 def test_kobuki_monitor_ends_on_a_stop_signal_with_one_line_and_130(tmp_path, signum, delay_s):
     with KobukiEmulator(link=str(tmp_path / "kobuki"), seed=4) as emu:
         status, err = _interrupt(["kobuki", "monitor", emu.port], delay_s, signum)
@@ -43,7 +56,7 @@ def test_kobuki_monitor_ends_on_a_stop_signal_with_one_line_and_130(tmp_path, si
     assert err.strip().splitlines()[-1].startswith("robot-runtime: interrupted"), err
 
 
-@pytest.mark.parametrize("delay_s", [0.3, 1.0])
+@pytest.mark.parametrize("delay_s", [0.0, 0.3, 1.0])
 def test_run_ends_on_sigterm_while_starting_with_130(delay_s):
     status, err = _interrupt(["run", "--duration", "600", "--clock", "wall"], delay_s, signal.SIGTERM)
     assert "Traceback" not in err, err

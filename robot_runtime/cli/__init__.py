@@ -127,6 +127,17 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for s, handler in replaced.items():  # an in-process caller gets its own handlers back
             signal.signal(s, handler)
+        if argv is None:
+            _ignore_stop_signals_while_exiting()
+
+
+def _ignore_stop_signals_while_exiting() -> None:
+    """The command is over (the process's own entry, not an in-process call): a stop signal now
+    finds nothing to stop. The interpreter's finalisation puts Python-set handlers back to the
+    default (die of the signal: status -15 after a finished job), but leaves ignored ones alone."""
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(s, signal.SIG_IGN)
 
 
 def _main_quiet_pipe(argv):
