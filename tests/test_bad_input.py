@@ -557,3 +557,13 @@ def test_api_observers_none_is_no_observers():
 
     summary = api.run_robot({"run": {"duration_s": 5}}, observers=None)
     assert summary["steps"] == 200
+
+
+def test_walkins_recorded_with_different_microphones_are_not_fitted_together(capsys, files, tmp_path):
+    text = (files / "walkin.csv").read_text()
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text("# microphone: sim\n" + text)
+    b.write_text("# microphone: audio (gain=1000.0)\n" + text)
+    line = assert_refused(run_main(capsys, ["calibrate", "fit", str(a), str(b), "--out", str(tmp_path / "m.yaml")],
+                                   files))
+    assert "different microphones" in line and str(b) in line

@@ -144,6 +144,7 @@ def _fit(args) -> int:
     checks.outputs({"--out": args.out, "--plot": args.plot}, force=args.force,
                    inputs={f"the walk-in file {p}": p for p in paths})
     runs = read_walkins(paths)
+    _check_one_microphone(runs)
     empty = [r.path for r in runs if len(r) == 0]
     for path in empty:
         log.warning("%s holds no samples", path)
@@ -177,6 +178,21 @@ def _fit(args) -> int:
         print("\n".join(f"wrote {w}" for w in written))
     return 0
 
+
+
+def _check_one_microphone(runs) -> None:
+    """Levels are on the scale of the microphone and its gain: walk-ins recorded with different
+    microphone settings cannot be fitted as one model (one line, before the fit)."""
+    seen: dict[str, str] = {}
+    for run in runs:
+        mic = run.metadata.get("microphone")
+        if mic is not None:
+            seen.setdefault(mic, run.path)
+    if len(seen) > 1:
+        (a, pa), (b, pb) = list(seen.items())[:2]
+        raise CalibrationError(f"the walk-ins were recorded with different microphones, so their levels are on "
+                               f"different scales: {pa} with {a!r}, {pb} with {b!r}; fit each microphone's "
+                               "runs on their own")
 
 
 def _check_figure_format(path) -> None:
