@@ -115,6 +115,17 @@ def _printable_streams() -> None:
             pass
 
 
+def caused_by_interrupt(err: BaseException) -> bool:
+    """``err`` was raised because of a ``KeyboardInterrupt`` (its cause or context, at any depth)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     _printable_streams()
     replaced = interrupt_on_stop_signals()
@@ -123,6 +134,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as err:  # before or after the command's own handling (loading, parsing)
         detail = f" ({err})" if str(err) else ""
         print(f"robot-runtime: interrupted{detail}", file=sys.stderr)
+        return 130
+    except RuntimeError as err:
+        if not caused_by_interrupt(err):
+            raise
+        # Python wraps an interrupt that lands while a class is being made (a module loading) in
+        # a RuntimeError ("Error calling __set_name__"): still a stop signal.
+        print("robot-runtime: interrupted", file=sys.stderr)
         return 130
     finally:
         for s, handler in replaced.items():  # an in-process caller gets its own handlers back

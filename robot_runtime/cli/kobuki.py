@@ -68,7 +68,7 @@ def register(sub) -> None:
     p.add_argument("--interval", type=checks.number(0.0, 3600.0, lo_open=True), default=0.5,
                    help="seconds between refreshes (default 0.5)")
     p.add_argument("--count", type=checks.integer(0), default=0,
-                   help="stop after this many refreshes (0: until Ctrl-C; a stop signal exits with 130)")
+                   help="stop after this many refreshes (0: until Ctrl-C, SIGTERM or SIGHUP, status 0)")
     p.set_defaults(func=_monitor)
 
     p = kob.add_parser("emulate", help="run the firmware emulator on a pseudo-terminal")
@@ -260,7 +260,12 @@ def _monitor(args) -> int:
 
     extras.require("robot", "kobuki monitor", ("serial",))
     logs.wall_clock()
-    base = KobukiBase(KobukiConfig(port=args.port))
+    # Ctrl-C (or SIGTERM, SIGHUP: the command line makes them interrupt alike) is how a monitor
+    # ends: the base is let go and the status is 0, whether it had connected yet or not.
+    try:
+        base = KobukiBase(KobukiConfig(port=args.port))
+    except KeyboardInterrupt:  # the driver has closed the port and its guardian already
+        return 0
     t0 = time.monotonic()
     try:
         hw, fw = base.hw_version, base.fw_version
@@ -271,9 +276,9 @@ def _monitor(args) -> int:
             time.sleep(args.interval)
             print(_monitor_line(base, t0), flush=True)
             n += 1
+    except KeyboardInterrupt:
+        pass
     finally:
-        # Ctrl-C, SIGTERM or SIGHUP: the base is let go, then the command line says "interrupted"
-        # and exits with 130, as every command does after a stop signal.
         base.close()
     return 0
 
