@@ -131,6 +131,7 @@ from robot_runtime.app import observers
 real = observers.CsvLog.on_step
 def on_step(self, record):
     if record.step >= 40:
+        open(str(self.path) + ".stuck", "w").close()  # tells the test the loop is stuck now
         while True:
             time.sleep(0.01)
     real(self, record)
@@ -152,8 +153,11 @@ def test_second_signal_aborts_a_stuck_run_at_once(tmp_path):
         try:
             wait_until_driving(emu, proc)
             # The loop blocks in a write, commands stop, and the driver's dead-man timer brings
-            # the emulator's wheels to zero while the process still runs.
-            assert emu.wait_until(lambda: emu.command[0] == 0, 60.0), "the loop never got stuck"
+            # the emulator's wheels to zero while the process still runs. (Zero alone is no sign:
+            # on a loaded machine a feedback gap stops the wheels too; the stub says when it is stuck.)
+            stuck = tmp_path / "log.csv.stuck"
+            assert emu.wait_until(lambda: stuck.exists() or proc.poll() is not None, 60.0), "the loop never got stuck"
+            assert emu.wait_until(lambda: emu.command[0] == 0, 60.0), "the dead-man timer did not stop the wheels"
             proc.send_signal(signal.SIGTERM)
             time.sleep(0.5)
             assert proc.poll() is None  # still stuck: an orderly stop cannot finish
