@@ -24,7 +24,9 @@ import importlib
 import logging
 import os
 import select
+import signal
 import sys
+import threading
 
 from robot_runtime import __version__
 from robot_runtime.cli import logs
@@ -94,7 +96,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def interrupt_on_stop_signals() -> dict:
+    """Make SIGTERM and SIGHUP interrupt as SIGINT does (``KeyboardInterrupt``), so a stop signal
+    that lands while modules load or arguments are parsed is one line and 130 too; returns the
+    handlers replaced (``python -m robot_runtime`` calls it before it imports anything heavy)."""
+    replaced = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(s) in (signal.SIG_DFL, None):
+                replaced[s] = signal.signal(s, signal.default_int_handler)
+    return replaced
+
+
+def _printable_streams() -> None:
+    """Under LANG=C (ASCII) a ± or an em dash in a message would be a UnicodeEncodeError: print
+    what cannot be encoded as an escape instead of failing the command."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream.encoding and stream.encoding.lower().replace("-", "") not in ("utf8", "utf16", "utf32"):
+                stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError):  # not a text stream that can be reconfigured
+            pass
+
+
+def caused_by_interrupt(err: BaseException) -> bool:
+    """``err`` was raised because of a ``KeyboardInterrupt`` (its cause or context, at any depth)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
+    _printable_streams()
+    replaced = interrupt_on_stop_signals()
+    try:
+        return _main_quiet_pipe(argv)
+    except KeyboardInterrupt as err:  # before or after the command's own handling (loading, parsing)
+        detail = f" ({err})" if str(err) else ""
+        print(f"robot-runtime: interrupted{detail}", file=sys.stderr)
+        return 130
+    except RuntimeError as err:
+        if not caused_by_interrupt(err):
+            raise
+        # Python wraps an interrupt that lands while a class is being made (a module loading) in
+        # a RuntimeError ("Error calling __set_name__"): still a stop signal.
+        print("robot-runtime: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        for s, handler in replaced.items():  # an in-process caller gets its own handlers back
+            signal.signal(s, handler)
+        if argv is None:
+            _ignore_stop_signals_while_exiting()
+
+
+def _ignore_stop_signals_while_exiting() -> None:
+    """The command is over (the process's own entry, not an in-process call): a stop signal now
+    finds nothing to stop. The interpreter's finalisation puts Python-set handlers back to the
+    default (die of the signal: status -15 after a finished job), but leaves ignored ones alone."""
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(s, signal.SIG_IGN)
+
+
+def _main_quiet_pipe(argv):
     try:
         return _main(argv)
     except BrokenPipeError:
@@ -128,8 +196,14 @@ def _main(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from robot_runtime.app.signals import StopSignals
+    from robot_runtime.core.files import release_all_outputs
+
     try:
-        status = int(args.func(args) or 0)
+        # Every command, whatever it is doing: SIGTERM and SIGHUP end it as Ctrl-C does (one
+        # line, status 130); the control loop's own scope turns them into a stop at a step boundary.
+        with StopSignals():
+            status = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handling above, not at exit
         return status
     except ConfigError as err:
@@ -157,6 +231,8 @@ def _main(argv: list[str] | None) -> int:
         where = f" ({err.filename})" if err.filename else ""
         print(f"robot-runtime: {err.strerror or err}{where}", file=sys.stderr)
         return 1
+    finally:
+        release_all_outputs()  # the command's output locks (in-process callers run several commands)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ stderr) or an output misses data.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import replace
 
@@ -144,6 +145,8 @@ def _print_summary(title: str, summary: dict, as_json: bool, clock: str) -> None
               ("max_distance_m", "max distance from nest", "{:.2f} m"),
               ("turns", "turns", "{}"), ("bumps", "bumper contacts", "{}"),
               ("overruns", "loop overruns", "{}"), ("stale_steps", "steps with a stale microphone", "{}"),
+              ("invalid_samples", "impossible microphone levels", "{}"),
+              ("stale_feedback_steps", "steps with stale base feedback", "{}"),
               ("nest_travelled_m", "nest travelled", "{:.1f} m"),
               ("nest_paused_s", "nest paused", "{:.1f} s")]
     if "frame" in summary:
@@ -209,6 +212,16 @@ def _start(args) -> config_mod.RuntimeConfig:
     return cfg
 
 
+def _check_outputs(args, cfg, log=None) -> None:
+    """The log, its sidecar and the recording: writable, none an input or another, each locked."""
+    from robot_runtime.core.provenance import sidecar_path
+
+    files = {"--log": log, "--log's sidecar": sidecar_path(log) if log else None,
+             "--record": getattr(args, "record", None)}
+    inputs = {"the configuration file": cfg.source if cfg.source and os.path.isfile(cfg.source) else None}
+    checks.outputs(files, force=args.force, inputs=inputs)
+
+
 def cmd_run(args) -> int:
     from robot_runtime.app.explorer import run_explorer
     from robot_runtime.app.observers import CsvLog
@@ -217,7 +230,7 @@ def cmd_run(args) -> int:
     cfg = _start(args)
     # An explorer that never completes a block mean never hears the gradient.
     check_duration(cfg.run.duration_s, cfg.control, cfg.source, "run.duration_s")
-    checks.output_file(args.log, "--log", force=args.force)  # before anything moves
+    _check_outputs(args, cfg, log=args.log)  # before anything moves
     tel = _telemetry_observer(args)
     observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     log = CsvLog(args.log) if args.log else None
@@ -247,7 +260,7 @@ def cmd_nest(args) -> int:
     cfg = _start(args)
     if cfg.robot.name == "explorer":  # the default name: a nest must not share an explorer's telemetry path
         cfg = replace(cfg, robot=replace(cfg.robot, name="nest"))
-    checks.output_file(args.log, "--log", force=args.force)  # before anything moves
+    _check_outputs(args, cfg, log=args.log)  # before anything moves
     observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     tel = _telemetry_observer(args)
     if tel is not None:

@@ -27,7 +27,13 @@ import numpy as np
 
 from robot_runtime.core import provenance as prov
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.files import output_dir_problem
+from robot_runtime.core.files import (
+    FOLDER_LOCK_NAME,
+    OutputBusyError,
+    hold_output,
+    output_dir_problem,
+    release_output,
+)
 from robot_runtime.core.schema import to_dict
 from robot_runtime.swarm import world
 from robot_runtime.swarm.experiments import Cell, Experiment, found_times, mean_ci, measure_samples
@@ -215,23 +221,56 @@ def result_dir(out: str | Path, name: str, seed: int) -> Path:
 def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out") -> Path:
     """Make ``path`` ready for a study's files named ``STEM*``; refuse one that already holds some.
 
-    With ``force`` the old ``STEM*`` files are removed first (nothing else in the folder is
-    touched), so no stale figure or table of an earlier run is left beside the new ones.
+    The folder is locked for the rest of the process (``files.hold_output(..., folder=True)``; a
+    library caller gives it back with ``release_dir``), so a second study writing into the same
+    folder is refused at once instead of mixing its files in. With ``force`` the old files of the
+    study (``written_by_study``: ``STEM.*`` and ``STEM-*``) are removed first (nothing else in the
+    folder is touched), so no stale figure or table
+    of an earlier run is left beside the new ones.
     """
+    if not stem or "/" in stem or stem in (".", ".."):  # experiment names are checked; this is the last guard
+        raise ConfigError(f"{stem!r} cannot name a study's files", key=key)
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{path} is a file, not a folder for results", key=key)
     problem = output_dir_problem(path)  # a folder that can be created and takes files, before any work
     if problem:
         raise ConfigError(problem, key=key)
-    old = sorted(p for p in path.glob(f"{stem}*") if p.is_file()) if path.is_dir() else []
-    if old and not force:
-        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
-                          "or choose another --out or --seed", key=key)
-    for p in old:
-        p.unlink()
+    created = not path.exists()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ConfigError(f"cannot create the results folder {path}: {err.strerror}", key=key) from None
+    lock_dir(path, key=key)
+    old = written_by_study(path, stem)
+    if old and not force:
+        release_dir(path)
+        if created:
+            path.rmdir()
+        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
+                          "or choose another --out or --seed", key=key)
+    for p in old:
+        p.unlink()
     return path
+
+
+def lock_dir(path: Path, *, key: str = "--out") -> None:
+    """Hold the lock of the existing results folder ``path`` for the process; busy: one-line ``ConfigError``."""
+    try:
+        hold_output(path, folder=True)
+    except OutputBusyError as err:
+        raise ConfigError(str(err), key=key) from None
+
+
+def written_by_study(path: Path, stem: str) -> list[Path]:
+    """The files a study named ``stem`` writes into ``path``: ``STEM.*`` and ``STEM-*`` (its JSON,
+    Markdown, tables, sidecars and figures), so ``--force`` never removes a file of another name."""
+    if not path.is_dir():
+        return []
+    return sorted(p for p in path.iterdir() if p.is_file() and p.name != FOLDER_LOCK_NAME
+                  and (p.name.startswith(f"{stem}.") or p.name.startswith(f"{stem}-")))
+
+
+def release_dir(path: Path) -> None:
+    """Give back the lock ``claim_dir`` took (a library call that has written its folder)."""
+    release_output(path, folder=True)

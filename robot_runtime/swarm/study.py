@@ -71,6 +71,8 @@ def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force:
     """
     folder = Path(folder)
     chunks = checkpoint.chunk_dir(folder, stem)
+    if folder.is_dir():  # a second study writing here is refused before it reads the manifest
+        results.lock_dir(folder, key=key)
     if force:
         results.claim_dir(folder, stem, force=True, key=key)
         shutil.rmtree(chunks, ignore_errors=True)
