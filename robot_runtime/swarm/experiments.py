@@ -266,7 +266,7 @@ def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
     if late:
         raise ConfigError(f"times_s holds {late[0]:g} s, beyond the {shortest:g} s a run lasts", source=exp.source,
                           key="times_s")
-    if exp.snapshot_cell >= len(cell_list):
+    if exp.snapshot_cell is not None and exp.snapshot_cell >= len(cell_list):
         raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
                           f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
     uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
