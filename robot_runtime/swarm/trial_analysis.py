@@ -263,6 +263,8 @@ def sim_experiment(plan: dict, conditions: dict[str, dict], reps: int) -> dict:
     exp["axes"] = [{"name": "case", "values": [{"value": name, "set": dict(keys)}
                                                for name, keys in conditions.items()]}]
     exp["reps"] = reps
+    if "window_s" in exp:  # the shipped window (100 s) cannot be longer than a short series' trials
+        exp["window_s"] = min(float(exp["window_s"]), float(plan["duration_s"]))
     exp["title"] = f"{exp['title']}, with the robot's configuration ({cfg.get('robot', {}).get('name', '')})"
     exp.pop("paper", None)
     exp.pop("snapshot_cell", None)
