@@ -1,12 +1,14 @@
-"""Benchmark of the swarm simulator on this machine: prints the figures quoted in docs/swarm.md.
+"""Benchmark of the swarm simulator on this machine: prints the figures quoted in the README and docs/swarm.md.
 
 1. robot-steps per second of the compiled path on the containment workload (10 robots x 30 runs
-   x 1500 s at 40 Hz), median of a few repeats after a warm-up compile; once with motion noise
-   off (the paper's kinematic model) and once on (``robot.motion``: heading noise 0.3 rad/sqrt(s),
-   speed noise 0.1, linear acceleration limit 0.3 m/s^2);
+   x 1500 s at 40 Hz), median of a few repeats after a warm-up compile, three times: motion noise
+   off (the paper's kinematic model); the reproduction files' motion noise (``robot.motion`` of
+   ``configs/experiments/containment.yaml``, read from the file: heading noise only); and full
+   motion realism (heading noise 0.3 rad/sqrt(s), speed noise 0.1, linear acceleration limit
+   0.3 m/s^2); with the ratio of each noisy figure to the noise-off one;
 2. the same for the plain step-by-step controller path (a shorter run, scaled), for comparison;
-3. the wall time of ``reproduce all --reps 30`` (a subprocess, so compile-cache loading counts);
-4. peak resident memory of that subprocess.
+3. the wall time of ``reproduce all`` as shipped (each file's runs; a subprocess, so loading the
+   compile cache counts) and its peak resident memory.
 
 Run from the repository root: ``python benchmarks/bench_swarm.py [--repeats 5] [--skip-all]``.
 """
@@ -28,7 +30,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-NOISE_ON = {"heading_noise_rad_per_sqrt_s": 0.3, "speed_noise_rel": 0.1, "max_linear_accel_m_s2": 0.3}
+FULL_REALISM = {"heading_noise_rad_per_sqrt_s": 0.3, "speed_noise_rel": 0.1, "max_linear_accel_m_s2": 0.3}
+
+
+def reproduction_noise() -> dict:
+    """The motion keys the reproduction files set (those of the containment experiment)."""
+    from robot_runtime.swarm import experiments
+
+    return dict(experiments.load_experiment("containment").base.get("robot", {}).get("motion", {}))
 
 
 def robot_steps_per_s(repeats: int, motion: dict | None = None) -> tuple[float, list[float]]:
@@ -60,7 +69,7 @@ def plain_steps_per_s() -> float:
 
 def reproduce_all() -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as out:
-        cmd = [sys.executable, "-m", "robot_runtime", "reproduce", "all", "--reps", "30", "--out", out]
+        cmd = [sys.executable, "-m", "robot_runtime", "reproduce", "all", "--out", out]
         t0 = time.perf_counter()
         subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
@@ -88,14 +97,21 @@ def main() -> int:
     print(f"machine: {cpu_model()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, "
           f"numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, Python "
           f"{platform.python_version()}")
-    for name, motion in (("motion noise off", None), ("motion noise on", NOISE_ON)):
+    repro = reproduction_noise()
+    off = None
+    for name, motion in (("motion noise off", None),
+                         (f"the reproduction files' motion noise {repro}", repro),
+                         (f"full motion realism {FULL_REALISM}", FULL_REALISM)):
         median, rates = robot_steps_per_s(args.repeats, motion)
+        off = off or median
+        ratio = "" if median is off else f", {median / off:.2f} x noise off"
         print(f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz), {name}: "
-              f"{median:.3g} robot-steps/s (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)})")
+              f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)})")
     print(f"plain controller path (same workload, 60 s): {plain_steps_per_s():.3g} robot-steps/s")
     if not args.skip_all:
         wall, peak = reproduce_all()
-        print(f"reproduce all --reps 30: {wall:.1f} s wall time, peak memory {peak:.0f} MB")
+        print(f"reproduce all as shipped (each file's runs and motion noise): {wall:.1f} s wall time, "
+              f"peak memory {peak:.0f} MB")
     return 0
 
 

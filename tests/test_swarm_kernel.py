@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -118,10 +119,18 @@ def test_kernel_compiles_the_shared_rules_themselves():
             float(model.level(d, volume)), rel=1e-15)
 
 
+@nb.njit
+def _geometric_draws(seed, p, n):
+    out = np.empty(n, np.int64)
+    s = np.uint64(seed)
+    for k in range(n):
+        out[k], s = streams.geometric(s, p)
+    return out
+
+
 @pytest.mark.parametrize("p", [0.0025, 0.025, 0.5])
 def test_geometric_turn_times_have_the_bernoulli_rate(p):
-    state = np.array([12345], dtype=np.uint64)
-    draws = np.array([streams.geometric(state, 0, p) for _ in range(20000)])
+    draws = _geometric_draws(12345, p, 20000)
     assert draws.min() >= 1
     assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p ** 2 / len(draws))
 

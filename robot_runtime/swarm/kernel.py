@@ -38,11 +38,20 @@ the ziggurat (``streams.ziggurat``, one 64-bit draw for most) from a second Spli
 robot (purpose MOTION), so with it on the turn and block draws are those of the run without it;
 with it off the kernel takes its original path, number for number. ``tests/test_swarm_kernel.py``
 checks this path against the plain controller path.
+
+How to read it: ``KernelParams`` holds one configuration's numbers by name. One robot's step is
+``_robot_step``: ``_sense`` (the level at the robot), ``_decide`` (the controller's state machine,
+once for both motion branches: lay it beside ``model/controller.py``), ``_move`` (``_move_ideal``
+or ``_move_realistic``, then the walls); all three take and return scalars and tuples, so Numba
+inlines them with no reference counting and a robot's state stays in registers. ``_steps`` runs
+one block of steps of every robot, ``_interact`` what couples robots after a step (contact, the
+nest's advance, target checks), ``_run_one`` one run and ``_run_batch`` the runs in parallel.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -77,29 +86,59 @@ level_from_attenuation = _sound["level_from_attenuation"]
 mean_level = _sound["mean_level"]
 in_front = compile_shared(nest, ["in_front"], inline=True)["in_front"]
 
-# Float parameters (fp) and integer parameters (ip) of one configuration, by index.
-(DT, SPEED, RADIUS, THRESH, PB, MM, DD, SIGMA, A0, ALPHA, AE, TURN_MEAN, TURN_STD, WCX, WCY, WR,
- WX0, WY0, WX1, WY1, NEST_R, PAUSE, TURN_RATE, VOLUME, HEADING_NOISE, SPEED_NOISE, MAX_LIN_ACC,
- MAX_ANG_ACC) = range(28)
-N_FP = 28
-N_STEPS, BLOCK, WALL_KIND, ROBOT_CONTACT, NEST_MOVES, STEP_MAJOR, NO_SKIP, ROTATE, REALISM = range(9)
+class KernelParams(NamedTuple):
+    """One configuration's numbers as the kernel takes them (built by ``_params`` from the config).
+
+    Every controller number comes from the same ``ControllerParams`` the plain path uses.
+    """
+
+    n_steps: int
+    block: int                # samples per block (B)
+    dt: float
+    speed: float              # commanded forward speed v_r
+    step_len: float           # v_r dt
+    reach: float              # the longest step a robot can take (the target-check skip's bound)
+    radius: float             # robot body radius
+    threshold: float
+    p_base: float
+    multiplier: float
+    divisor: float
+    turn_mean: float
+    turn_std: float
+    rotate: bool              # turn_mode rotate (else instant)
+    turn_rate: float
+    sigma: float              # sound noise of one sample
+    a0: float
+    alpha: float
+    ae: float
+    volume: float
+    wall_kind: int            # motion.WALL_NONE, WALL_CIRCLE or WALL_RECTANGLE
+    wall_cx: float            # motion.wall_numbers: (cx, cy, radius, xmin, ymin, xmax, ymax), flat (a
+    wall_cy: float            # tuple inside the tuple cannot cross Numba's parallel loop)
+    wall_r: float
+    wall_xmin: float
+    wall_ymin: float
+    wall_xmax: float
+    wall_ymax: float
+    nest_r: float
+    pause: float
+    nest_moves: bool
+    robot_contact: bool
+    realism: bool             # robot.motion active
+    heading_noise: float
+    speed_noise: float
+    max_lin: float            # inf: no limit
+    max_ang: float
+    limited: bool             # an acceleration limit is set
+    step_major: bool          # tests: step all robots together even when they do not interact
+    no_skip: bool             # tests: check targets every step
 
 
 @nb.njit(cache=CACHE, inline="always")
-def _turn_draw(state, i, turn_mean, turn_std):
-    """One random turn's angle from stream ``i``, wrapped to the shorter way round."""
-    return wrap_angle(turn_angle(streams.box_muller(state, i), turn_mean, turn_std))
-
-
-@nb.njit(cache=CACHE, inline="always")
-def _rotation(rot_left, i, due, state, turn_mean, turn_std, turn_rate, dt):
-    """Rotate turns: (rotating, this step's turn rate); a due turn starts only when none is under way."""
-    if rot_left[i] == 0.0:
-        if not due:
-            return False, 0.0
-        rot_left[i] = _turn_draw(state, i, turn_mean, turn_std)
-    rate, rot_left[i] = rotation_step(rot_left[i], turn_rate, dt)
-    return True, rate
+def _turn_draw(ks, prm):
+    """One random turn's angle, wrapped to the shorter way round: (angle, new stream state)."""
+    z, ks = streams.box_muller(ks)
+    return wrap_angle(turn_angle(z, prm.turn_mean, prm.turn_std)), ks
 
 
 @nb.njit(cache=CACHE, inline="always")
@@ -123,6 +162,138 @@ def _rotate(c, s, angle):
     return c * ca - s * sa, s * ca + c * sa
 
 
+# --- sense, decide, move: one robot, one step, scalars in and out -------------------------------
+
+@nb.njit(cache=CACHE, inline="always")
+def _sense(x, y, nest_x, nest_y, last_d, last_e, anchor, prm):
+    """The sample's mean level at the robot: (distance to the nest, exp(-alpha d), level).
+
+    exp(-alpha d) is updated by its Taylor series in the step's change of distance: with
+    |alpha dd| <= 0.01 the 5th-order term is < 1e-12 relative (about 2e-16 at the paper's speeds),
+    i.e. as exact as exp itself; a block start (``anchor``) or a big jump re-anchors on exp.
+    """
+    dx = x - nest_x
+    dy = y - nest_y
+    d = math.sqrt(dx * dx + dy * dy)
+    xx = prm.alpha * (d - last_d)
+    if anchor or abs(xx) > 0.01:
+        e = attenuation(d, prm.alpha)
+    else:
+        e = last_e * (1.0 - xx * (1.0 - xx * (0.5 - xx * (1.0 / 6.0 - xx * (1.0 / 24.0)))))
+    return d, e, level_from_attenuation(e, prm.a0, prm.ae, prm.volume)
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _complete_block(sum_a, sum_a2, prev, ks, prm):
+    """A completed block: its noisy mean (one Gaussian draw), then the shared rule: (P, block mean, state).
+
+    The mean of B samples A_i (1 - e_i), e_i ~ N(0, sigma), is mean(A_i) - sigma sqrt(sum A_i^2) / B z.
+    """
+    z, ks = streams.box_muller(ks)
+    mean = sum_a / prm.block - prm.sigma * math.sqrt(sum_a2) / prm.block * z
+    _, p = block_decision(mean, prev, prm.threshold, prm.p_base, prm.multiplier, prm.divisor)
+    return p, mean, ks
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _decide(step, j, level, contact, ctl, ks, prm):
+    """The controller's step (``model.controller``) for one robot: (forward?, heading change, ctl, state).
+
+    ``ctl`` is the robot's controller state (block sum, block sum of squares, previous block mean,
+    held P, next turn step, rotation left). 1. The sample joins the block; a completed block gives a
+    new held P. 2. Unless the robot is still rotating, it turns when its turn is due (the next step
+    of the Bernoulli process ``u < P``, drawn as a geometric gap; a new P redraws it) or on contact.
+    3. ``instant``: the whole turn within this step; ``rotate``: the wrapped angle at the turn rate,
+    no new turn until it ends. Forward otherwise.
+    """
+    sum_a, sum_a2, prev, p, next_turn, rot_left = ctl
+    sum_a += level
+    sum_a2 += level * level
+    if j == prm.block - 1:
+        p, prev, ks = _complete_block(sum_a, sum_a2, prev, ks, prm)
+        sum_a = sum_a2 = 0.0
+        gap, ks = streams.geometric(ks, p)
+        next_turn = step - 1 + gap
+    due = next_turn == step
+    if due:
+        gap, ks = streams.geometric(ks, p)
+        next_turn = step + gap
+    forward, angle = True, 0.0
+    if prm.rotate:
+        if rot_left == 0.0 and (due or contact):
+            rot_left, ks = _turn_draw(ks, prm)
+        if rot_left != 0.0:
+            rate, rot_left = rotation_step(rot_left, prm.turn_rate, prm.dt)
+            forward, angle = False, rate * prm.dt
+    elif due or contact:
+        angle, ks = _turn_draw(ks, prm)
+        forward = False
+    return forward, angle, (sum_a, sum_a2, prev, p, next_turn, rot_left), ks
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _move_ideal(pose, forward, angle, prm):
+    """The paper's kinematics (``motion``): turn by ``angle`` in place, or one step straight on."""
+    x, y, h, c, s = pose
+    if forward:
+        x, y = drive_straight(x, y, c, s, prm.step_len)
+    else:
+        h = turn(h, angle)
+        c, s = math.cos(h), math.sin(h)
+    return x, y, h, c, s
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _move_realistic(pose, held, forward, angle, anchor, ms, prm):
+    """The same command through ``motion.realize`` (limits, noise), the noise turn, then the arc.
+
+    Returns (pose, held speed and rate, motion stream state). A straight step turns the kept cosine
+    and sine by the noise angle (``_rotate``); ``anchor`` (a block start) recomputes them first.
+    """
+    x, y, h, c, s = pose
+    if anchor:
+        c, s = math.cos(h), math.sin(h)
+    z_h = z_v = 0.0
+    if prm.heading_noise > 0.0:
+        z_h, ms = streams.ziggurat(ms)
+    if prm.speed_noise > 0.0:
+        z_v, ms = streams.ziggurat(ms)
+    speed_cmd = prm.speed if forward else 0.0
+    rate_cmd = 0.0 if forward else angle / prm.dt
+    if prm.limited:
+        v, w, kick, held_v, held_w = realize(speed_cmd, rate_cmd, held[0], held[1], prm.dt, prm.heading_noise,
+                                             prm.speed_noise, prm.max_lin, prm.max_ang, z_h, z_v)
+        held = (held_v, held_w)
+    else:
+        # No limits: ``realize`` is ``perturb`` of the commands themselves.
+        v, kick = perturb(speed_cmd, prm.dt, prm.heading_noise, prm.speed_noise, z_h, z_v)
+        w = rate_cmd
+    h = turn(h, kick)
+    if w == 0.0:
+        # ``arc`` at rate 0: this straight step on the turned heading.
+        c, s = _rotate(c, s, kick)
+        x, y = drive_straight(x, y, c, s, v * prm.dt)
+    else:
+        x, y, h = arc(x, y, h, v, w, prm.dt)
+        c, s = math.cos(h), math.sin(h)
+    return (x, y, h, c, s), held, ms
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _move(pose, held, forward, angle, anchor, ms, prm):
+    """One step of motion, then the walls: (pose, held speed and rate, contact, motion stream state)."""
+    if prm.realism:
+        pose, held, ms = _move_realistic(pose, held, forward, angle, anchor, ms, prm)
+    else:
+        pose = _move_ideal(pose, forward, angle, prm)
+    x, y, h, c, s = pose
+    wall = (prm.wall_cx, prm.wall_cy, prm.wall_r, prm.wall_xmin, prm.wall_ymin, prm.wall_xmax, prm.wall_ymax)
+    x, y, contact = confine(x, y, prm.wall_kind, wall, prm.radius)
+    return (x, y, h, c, s), held, contact, ms
+
+
+# --- targets, the nest, recording ---------------------------------------------------------------
+
 @nb.njit(cache=CACHE)
 def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
     """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and one run's robots.
@@ -136,269 +307,211 @@ def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
 
 
 @nb.njit(cache=CACHE, inline="always")
-def _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs, gnx, gny, radius, step_len, dt):
-    """Mark targets within one robot radius of robot ``i`` found (so removed); return safe steps.
-
-    Targets sit in the grid cell of their centre. Besides finding targets, the search bounds the
-    distance from the robot to the nearest remaining one (targets in the 3 x 3 cells around it, or
-    the border of those cells); a robot moves at most ``step_len`` per step (a wall only pulls it
-    back), so for that many steps minus one no target can come within reach and the check can be
-    skipped without changing any result.
-    """
-    px = x[i]
-    py = y[i]
-    cx = int(math.floor((px - gx0) / gcs))
-    cy = int(math.floor((py - gy0) / gcs))
+def _cell_bound(px, py, cx, cy, grid):
+    """The distance from (px, py) to the border of the 3 x 3 cells around its cell (cx, cy)."""
+    gx0, gy0, gcs, gnx, gny = grid
     if cx < 0 or cy < 0 or cx >= gnx or cy >= gny:
         ox = max(gx0 - px, 0.0, px - (gx0 + gnx * gcs))
         oy = max(gy0 - py, 0.0, py - (gy0 + gny * gcs))
-        bound = math.sqrt(ox * ox + oy * oy)
-    else:
-        bound = min(px - (gx0 + (cx - 1) * gcs), gx0 + (cx + 2) * gcs - px,
-                    py - (gy0 + (cy - 1) * gcs), gy0 + (cy + 2) * gcs - py)
-        r2 = radius * radius
-        for ny in range(max(cy - 1, 0), min(cy + 2, gny)):
-            for nx in range(max(cx - 1, 0), min(cx + 2, gnx)):
-                cell = ny * gnx + nx
-                for m in range(cstart[cell], cstart[cell + 1]):
-                    t = citems[m]
-                    if math.isinf(found[t]):
-                        ex = px - targ[t, 0]
-                        ey = py - targ[t, 1]
-                        d2 = ex * ex + ey * ey
-                        if d2 <= r2:
-                            found[t] = (step + 1) * dt
-                        else:
-                            bound = min(bound, math.sqrt(d2))
-    safe = (bound - radius) / step_len - 1.0
+        return math.sqrt(ox * ox + oy * oy), False
+    return min(px - (gx0 + (cx - 1) * gcs), gx0 + (cx + 2) * gcs - px,
+               py - (gy0 + (cy - 1) * gcs), gy0 + (cy + 2) * gcs - py), True
+
+
+@nb.njit(cache=CACHE)
+def _find_targets(px, py, step, found, tg, prm):
+    """Mark targets within one robot radius of (px, py) found (so removed); return the safe steps.
+
+    Targets sit in the grid cell of their centre (``tg``: targets, cell starts, cell items, grid).
+    Besides finding targets, the search bounds the distance from the robot to the nearest
+    remaining one (targets in the 3 x 3 cells around it, or the border of those cells); a robot
+    moves at most ``prm.reach`` per step (a wall only pulls it back), so for that many steps minus
+    one no target can come within reach and the check can be skipped without changing any result.
+    """
+    targ, cstart, citems, grid = tg
+    gx0, gy0, gcs, gnx, gny = grid
+    cx = int(math.floor((px - gx0) / gcs))
+    cy = int(math.floor((py - gy0) / gcs))
+    bound, inside = _cell_bound(px, py, cx, cy, grid)
+    r2 = prm.radius * prm.radius
+    rows = range(max(cy - 1, 0), min(cy + 2, gny)) if inside else range(0)  # outside the grid: none near
+    for ny in rows:
+        for nx in range(max(cx - 1, 0), min(cx + 2, gnx)):
+            cell = ny * gnx + nx
+            for m in range(cstart[cell], cstart[cell + 1]):
+                t = citems[m]
+                if math.isinf(found[t]):
+                    ex = px - targ[t, 0]
+                    ey = py - targ[t, 1]
+                    d2 = ex * ex + ey * ey
+                    if d2 <= r2:
+                        found[t] = (step + 1) * prm.dt
+                    else:
+                        bound = min(bound, math.sqrt(d2))
+    safe = (bound - prm.radius) / prm.reach - 1.0
     return int(min(safe, 1e9)) if safe > 0.0 else 0
 
 
 @nb.njit(cache=CACHE)
-def _run_one(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, citems, grid,
-             within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
-    n = x0.shape[0]
-    T = ip[N_STEPS]
-    B = ip[BLOCK]
-    dt = fp[DT]
-    K = targ.shape[0]
-    L = track.shape[0]
-    radius = fp[RADIUS]
-    wall_kind, robot_contact, nest_moves = ip[WALL_KIND], ip[ROBOT_CONTACT], ip[NEST_MOVES]
-    # Robots interact (per step) only through a moving nest or robot contact; otherwise each robot
-    # runs a whole block on its own, which keeps its state in registers.
-    coupled = nest_moves or robot_contact or ip[STEP_MAJOR]
-    no_skip = ip[NO_SKIP]  # tests: check targets every step
-    nest_r, pause = fp[NEST_R], fp[PAUSE]
-    rotate, turn_rate = ip[ROTATE], fp[TURN_RATE]
-    rot_left = np.zeros(n)
-    state = seeds.copy()
-    mstate = mseeds.copy()  # motion noise: its own streams, so the other draws stay as they were
-    realism = ip[REALISM]
-    heading_noise, speed_noise, max_lin, max_ang = fp[HEADING_NOISE], fp[SPEED_NOISE], fp[MAX_LIN_ACC], fp[MAX_ANG_ACC]
-    limited = max_lin < math.inf or max_ang < math.inf
-    held_v = np.zeros(n)  # speed and turn rate after the acceleration limits; robots start at rest
-    held_w = np.zeros(n)
-    x = x0.copy()
-    y = y0.copy()
-    h = h0.copy()
-    c = np.cos(h)
-    s = np.sin(h)
-    prev = np.full(n, np.nan)
-    p = np.full(n, fp[PB])
-    next_turn = np.empty(n, np.int64)
-    for i in range(n):
-        next_turn[i] = -1 + streams.geometric(state, i, p[i])
-    sum_a = np.zeros(n)
-    sum_a2 = np.zeros(n)
-    last_d = np.zeros(n)
-    last_e = np.ones(n)
-    skip = np.zeros(n, np.int64)
-    contact = np.zeros(n, np.bool_)
-    hist = np.zeros(edges.shape[0] + 1)
-    nk = 0
-    gx0, gy0, gcs, gnx, gny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
-    step_len, a0, alpha, ae, sigma, volume = fp[SPEED] * dt, fp[A0], fp[ALPHA], fp[AE], fp[SIGMA], fp[VOLUME]
-    # The longest step a robot can take (the target-check skip's bound).
-    reach = step_len * (1.0 + motion.SPEED_NOISE_CLIP) if realism and speed_noise > 0.0 else step_len
-    thresh, pb, mm, dd, turn_mean, turn_std = fp[THRESH], fp[PB], fp[MM], fp[DD], fp[TURN_MEAN], fp[TURN_STD]
-    wall = (fp[WCX], fp[WCY], fp[WR], fp[WX0], fp[WY0], fp[WX1], fp[WY1])
-    n_edges = edges.shape[0]
-    for b0 in range(0, T, B):
-        b1 = min(T, b0 + B)
-        # Coupled: step-major (all robots, then contact, nest and targets); else robot-major.
-        n_outer, n_inner = (b1 - b0, n) if coupled else (n, b1 - b0)
-        for o in range(n_outer):
-            for u in range(n_inner):
-                if coupled:
-                    step, i = b0 + o, u
-                else:
-                    step, i = b0 + u, o
-                nxp = track[nk, 0]
-                nyp = track[nk, 1]
+def _interact(step, nk, x, y, contact, skip, found, track, tg, prm):
+    """After a step of all robots (step-major): robot contact, the nest's advance, the target checks.
+
+    Returns the nest's new track index.
+    """
+    if prm.robot_contact:
+        separate_robots(x, y, contact, 2.0 * prm.radius)
+    if prm.nest_moves and nk < track.shape[0] - 1:
+        if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, prm.nest_r,
+                                 prm.radius, prm.pause):
+            nk += 1
+    if tg[0].shape[0] > 0:
+        for i in range(x.shape[0]):
+            # Robot contact can push a robot further than one step: no skipping then.
+            if skip[i] > 0 and not (prm.robot_contact or prm.no_skip):
+                skip[i] -= 1
+            else:
+                skip[i] = _find_targets(x[i], y[i], step, found, tg, prm)
+    return nk
+
+
+@nb.njit(cache=CACHE)
+def _record(frame, i, pose, nest_xy, rec):
+    """One robot's pose (and, with robot 0, the nest's position) into the recording's frame."""
+    rec_xy, rec_h, rec_nest = rec
+    rec_xy[frame, i, 0] = pose[0]
+    rec_xy[frame, i, 1] = pose[1]
+    rec_h[frame, i] = pose[2]
+    if i == 0:
+        rec_nest[frame, 0] = nest_xy[0]
+        rec_nest[frame, 1] = nest_xy[1]
+
+
+# --- the run: every robot, block by block -------------------------------------------------------
+
+@nb.njit(cache=CACHE, inline="always")
+def _robot_step(step, j, rs, nest_x, nest_y, prm):
+    """Sense, decide, move: one robot's step (``rs``: its state, see ``_steps``); returns (state, distance)."""
+    pose, sound, ctl, held, contact, ks, ms = rs
+    d, e, level = _sense(pose[0], pose[1], nest_x, nest_y, sound[0], sound[1], j == 0, prm)
+    forward, angle, ctl, ks = _decide(step, j, level, contact, ctl, ks, prm)
+    pose, held, contact, ms = _move(pose, held, forward, angle, j == 0, ms, prm)
+    return (pose, (d, e), ctl, held, contact, ks, ms), d
+
+
+# Rows of the per-robot float state ``rob`` (robots in columns).
+X, Y, H, COS, SIN, LAST_D, LAST_E, SUM_A, SUM_A2, PREV, P, ROT_LEFT, HELD_V, HELD_W = range(14)
+N_ROB = 14
+
+
+@nb.njit(cache=CACHE)
+def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track, tg, edges, rec_every, rec, prm):
+    """One block of steps [b0, b1) of every robot; returns the nest's track index after it.
+
+    Robots interact (per step) only through a moving nest or robot contact (``coupled``): then all
+    robots take a step, then ``_interact``. Otherwise each robot runs the whole block on its own,
+    its state a local tuple (pose, sound, controller state, held speed and rate, contact, and its
+    two stream states), which keeps it in registers.
+    """
+    hist, found, mdist = out
+    n = rob.shape[1]
+    coupled = prm.nest_moves or prm.robot_contact or prm.step_major
+    for o in range(b1 - b0 if coupled else n):
+        for i in range(n) if coupled else range(o, o + 1):
+            s0, s1 = (b0 + o, b0 + o + 1) if coupled else (b0, b1)
+            rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+                  (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+                  (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+            for step in range(s0, s1):
                 if rec_every > 0 and step % rec_every == 0:
-                    f = step // rec_every
-                    rec_xy[f, i, 0] = x[i]
-                    rec_xy[f, i, 1] = y[i]
-                    rec_h[f, i] = h[i]
-                    if i == 0:
-                        rec_nest[f, 0] = nxp
-                        rec_nest[f, 1] = nyp
-                # Sense: the sample's mean level, and the containment statistic.
-                j = step - b0
-                if realism and j == 0:
-                    # Re-anchor the rotated cosine and sine (rounding would drift over a whole run).
-                    c[i] = math.cos(h[i])
-                    s[i] = math.sin(h[i])
-                dx = x[i] - nxp
-                dy = y[i] - nyp
-                d = math.sqrt(dx * dx + dy * dy)
-                # exp(-alpha d) updated by its Taylor series in the step's change of distance: with
-                # |alpha dd| <= 0.01 the 5th-order term is < 1e-12 relative (about 2e-16 at the
-                # paper's speeds), i.e. as exact as exp itself; a block start or a big jump re-anchors.
-                xx = alpha * (d - last_d[i])
-                if j == 0 or abs(xx) > 0.01:
-                    e = attenuation(d, alpha)
-                else:
-                    e = last_e[i] * (1.0 - xx * (1.0 - xx * (0.5 - xx * (1.0 / 6.0 - xx * (1.0 / 24.0)))))
-                last_d[i] = d
-                last_e[i] = e
-                a = level_from_attenuation(e, a0, ae, volume)
-                sum_a[i] += a
-                sum_a2[i] += a * a
-                k = 0
-                while k < n_edges and d >= edges[k]:
+                    _record(step // rec_every, i, rs[0], track[nk], rec)
+                rs, d = _robot_step(step, step - b0, rs, track[nk, 0], track[nk, 1], prm)
+                k = 0  # the containment statistic: the distance's bin (a loop: no call per step)
+                while k < edges.shape[0] and d >= edges[k]:
                     k += 1
                 hist[k] += 1.0
-                if j == 0:
-                    mdist[step // B] += d / n
-                # Decide: a completed block gives a new held P (the shared rule) and a new turn time.
-                if j == B - 1:
-                    mean = sum_a[i] / B - sigma * math.sqrt(sum_a2[i]) / B * streams.box_muller(state, i)
-                    _, p[i] = block_decision(mean, prev[i], thresh, pb, mm, dd)
-                    prev[i] = mean
-                    sum_a[i] = 0.0
-                    sum_a2[i] = 0.0
-                    next_turn[i] = step - 1 + streams.geometric(state, i, p[i])
-                scheduled = next_turn[i] == step
-                if scheduled:
-                    next_turn[i] = step + streams.geometric(state, i, p[i])
-                # Move (``motion``): a turn (instant: the heading jumps within the step; rotate: in
-                # place at the turn rate, no new turn until it ends), speed 0 meanwhile; or one step
-                # straight on, on the cached cosine and sine of the heading; then the walls. With
-                # motion realism, the same commands go through ``motion.realize`` and the arc.
-                if realism:
-                    speed_cmd, rate_cmd = fp[SPEED], 0.0
-                    if rotate:
-                        rotating, rate = _rotation(rot_left, i, scheduled or contact[i], state, turn_mean,
-                                                   turn_std, turn_rate, dt)
-                        if rotating:
-                            rate_cmd, speed_cmd = rate, 0.0
-                    elif scheduled or contact[i]:
-                        rate_cmd = _turn_draw(state, i, turn_mean, turn_std) / dt
-                        speed_cmd = 0.0
-                    z_h = z_v = 0.0
-                    if heading_noise > 0.0:
-                        z_h, mstate[i] = streams.ziggurat(mstate[i])
-                    if speed_noise > 0.0:
-                        z_v, mstate[i] = streams.ziggurat(mstate[i])
-                    if limited:
-                        v, w, kick, held_v[i], held_w[i] = realize(speed_cmd, rate_cmd, held_v[i], held_w[i], dt,
-                                                                   heading_noise, speed_noise, max_lin, max_ang,
-                                                                   z_h, z_v)
-                    else:
-                        # No limits: ``realize`` is ``perturb`` of the commands themselves.
-                        v, kick = perturb(speed_cmd, dt, heading_noise, speed_noise, z_h, z_v)
-                        w = rate_cmd
-                    h[i] = turn(h[i], kick)
-                    if w == 0.0:
-                        # ``arc`` at rate 0 is this straight step on the turned heading.
-                        c[i], s[i] = _rotate(c[i], s[i], kick)
-                        x[i], y[i] = drive_straight(x[i], y[i], c[i], s[i], v * dt)
-                    else:
-                        x[i], y[i], h[i] = arc(x[i], y[i], h[i], v, w, dt)
-                        c[i] = math.cos(h[i])
-                        s[i] = math.sin(h[i])
-                elif rotate:
-                    rotating, rate = _rotation(rot_left, i, scheduled or contact[i], state, turn_mean, turn_std,
-                                               turn_rate, dt)
-                    if rotating:
-                        h[i] = turn(h[i], rate * dt)
-                        c[i] = math.cos(h[i])
-                        s[i] = math.sin(h[i])
-                    else:
-                        x[i], y[i] = drive_straight(x[i], y[i], c[i], s[i], step_len)
-                elif scheduled or contact[i]:
-                    h[i] = turn(h[i], _turn_draw(state, i, turn_mean, turn_std))
-                    c[i] = math.cos(h[i])
-                    s[i] = math.sin(h[i])
-                else:
-                    x[i], y[i] = drive_straight(x[i], y[i], c[i], s[i], step_len)
-                if wall_kind == motion.WALL_NONE:
-                    # Nothing to confine; calling ``confine`` anyway measurably slows the wall-less
-                    # workloads (the paper's containment runs).
-                    contact[i] = False
-                else:
-                    x[i], y[i], contact[i] = confine(x[i], y[i], wall_kind, wall, radius)
-                if K > 0 and not coupled:
-                    if skip[i] > 0 and not no_skip:
+                if step == b0:
+                    mdist[step // prm.block] += d / n
+                if tg[0].shape[0] > 0 and not coupled:
+                    if skip[i] > 0 and not prm.no_skip:
                         skip[i] -= 1
                     else:
-                        skip[i] = _find_targets(i, step, x, y, found, targ, cstart, citems, gx0, gy0, gcs,
-                                                gnx, gny, radius, reach, dt)
-            if coupled:
-                if robot_contact:
-                    separate_robots(x, y, contact, 2.0 * radius)
-                if nest_moves and nk < L - 1:
-                    if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, nest_r,
-                                             radius, pause):
-                        nk += 1
-                if K > 0:
-                    for i in range(n):
-                        # Robot contact can push a robot further than one step: no skipping then.
-                        if skip[i] > 0 and not (robot_contact or no_skip):
-                            skip[i] -= 1
-                        else:
-                            skip[i] = _find_targets(i, b0 + o, x, y, found, targ, cstart, citems, gx0, gy0,
-                                                    gcs, gnx, gny, radius, reach, dt)
-    total = 0.0
-    for k in range(edges.shape[0]):
-        total += hist[k]
-        within[k] = total / T
+                        skip[i] = _find_targets(rs[0][0], rs[0][1], step, found, tg, prm)
+            ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+             (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+             (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+        if coupled:
+            nk = _interact(b0 + o, nk, rob[X], rob[Y], contact, skip, found, track, tg, prm)
+    return nk
+
+
+@nb.njit(cache=CACHE)
+def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, found, mdist, nest_end, rec_every, rec):
+    """One run: its robots' state, the blocks, then the containment statistic and the nest's end.
+
+    ``targets``: the run's targets, their cell starts and items, and the grid (an array of
+    (x0, y0, cell size, nx, ny)), as ``target_grid`` makes them.
+    """
+    targ, cstart, citems, g = targets
+    tg = (targ, cstart, citems, (g[0], g[1], g[2], int(g[3]), int(g[4])))
+    n = x0.shape[0]
+    rob = np.zeros((N_ROB, n))
+    rob[X], rob[Y], rob[H] = x0, y0, h0
+    rob[COS], rob[SIN] = np.cos(h0), np.sin(h0)
+    rob[LAST_E] = 1.0
+    rob[PREV] = np.nan
+    rob[P] = prm.p_base
+    state = seeds.copy()
+    mstate = mseeds.copy()  # motion noise: its own streams, so the other draws stay as they were
+    next_turn = np.empty(n, np.int64)
+    for i in range(n):
+        gap, state[i] = streams.geometric(state[i], prm.p_base)
+        next_turn[i] = gap - 1
+    contact = np.zeros(n, np.bool_)
+    skip = np.zeros(n, np.int64)
+    hist = np.zeros(edges.shape[0] + 1)
+    nk = 0
+    for b0 in range(0, prm.n_steps, prm.block):
+        nk = _steps(b0, min(prm.n_steps, b0 + prm.block), rob, next_turn, contact, state, mstate, skip, nk,
+                    (hist, found, mdist), track, tg, edges, rec_every, rec, prm)
+    within[:] = np.cumsum(hist[:-1]) / prm.n_steps
     nest_end[0] = track[nk, 0]
     nest_end[1] = track[nk, 1]
 
 
 @nb.njit(cache=CACHE, parallel=True)
-def _run_batch(x0, y0, h0, seeds, mseeds, track, fp, ip, edges, targ, cstart, citems, grid,
+def _run_batch(x0, y0, h0, seeds, mseeds, track, prm, edges, targ, cstart, citems, grid,
                within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
     for r in nb.prange(x0.shape[0]):
-        _run_one(x0[r], y0[r], h0[r], seeds[r], mseeds[r], track, fp, ip, edges, targ[r], cstart[r], citems[r], grid,
-                 within[r], found[r], mdist[r], nest_end[r], rec_every, rec_xy, rec_h, rec_nest)
+        _run_one(x0[r], y0[r], h0[r], seeds[r], mseeds[r], track, prm, edges, (targ[r], cstart[r], citems[r], grid),
+                 within[r], found[r], mdist[r], nest_end[r], rec_every, (rec_xy, rec_h, rec_nest))
 
 
-def _params(cfg: swarm_config.SwarmConfig) -> tuple[np.ndarray, np.ndarray]:
-    # Every controller number comes from the same ControllerParams the plain path uses.
+def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bool = False) -> KernelParams:
     p, rb, sm = cfg.controller_params(), cfg.robot, cfg.sound_model
     wall_kind, wall = motion.wall_numbers(cfg.world.walls.wall())
-    fp = np.zeros(N_FP)
-    fp[[DT, SPEED, RADIUS, THRESH, PB, MM, DD]] = (p.dt_s, p.speed_m_s, rb.radius_m, p.threshold_level, p.p_base,
-                                                  p.multiplier_m, p.divisor_d)
-    fp[[SIGMA, A0, ALPHA, AE, VOLUME]] = sm.sigma, sm.A0, sm.alpha_per_m, sm.Ae, cfg.nest.volume
-    fp[[TURN_MEAN, TURN_STD]] = p.turn_mean_rad, p.turn_std_rad
-    fp[[WCX, WCY, WR, WX0, WY0, WX1, WY1]] = wall
-    fp[[NEST_R, PAUSE, TURN_RATE]] = cfg.nest.radius_m, cfg.nest.pause_distance_m, p.turn_rate_rad_s
-    fp[[HEADING_NOISE, SPEED_NOISE, MAX_LIN_ACC, MAX_ANG_ACC]] = rb.motion.numbers()
-    ip = np.array([cfg.n_steps, p.block_size, wall_kind, int(cfg.swarm.robot_contact),
-                   int(cfg.nest_moving), 0, 0, int(p.turn_mode == "rotate"), int(rb.motion.active)], dtype=np.int64)
-    return fp, ip
+    heading_noise, speed_noise, max_lin, max_ang = (float(v) for v in rb.motion.numbers())
+    realism = bool(rb.motion.active)
+    step_len = float(p.speed_m_s * p.dt_s)
+    reach = step_len * (1.0 + motion.SPEED_NOISE_CLIP) if realism and speed_noise > 0.0 else step_len
+    return KernelParams(
+        n_steps=int(cfg.n_steps), block=int(p.block_size), dt=float(p.dt_s), speed=float(p.speed_m_s),
+        step_len=step_len, reach=float(reach), radius=float(rb.radius_m), threshold=float(p.threshold_level),
+        p_base=float(p.p_base), multiplier=float(p.multiplier_m), divisor=float(p.divisor_d),
+        turn_mean=float(p.turn_mean_rad), turn_std=float(p.turn_std_rad), rotate=p.turn_mode == "rotate",
+        turn_rate=float(p.turn_rate_rad_s), sigma=float(sm.sigma), a0=float(sm.A0), alpha=float(sm.alpha_per_m),
+        ae=float(sm.Ae), volume=float(cfg.nest.volume), wall_kind=int(wall_kind),
+        **dict(zip(("wall_cx", "wall_cy", "wall_r", "wall_xmin", "wall_ymin", "wall_xmax", "wall_ymax"),
+                   (float(v) for v in wall))), nest_r=float(cfg.nest.radius_m), pause=float(cfg.nest.pause_distance_m),
+        nest_moves=bool(cfg.nest_moving), robot_contact=bool(cfg.swarm.robot_contact), realism=realism,
+        heading_noise=heading_noise, speed_noise=speed_noise, max_lin=max_lin, max_ang=max_ang,
+        limited=bool(max_lin < math.inf or max_ang < math.inf), step_major=bool(step_major), no_skip=bool(no_skip))
 
 
 def target_grid(targets: np.ndarray, cell_m: float = 2.0):
     """Per-run cell lists (CSR) of the targets by the cell of their centre, on one grid for all runs."""
     R, K = targets.shape[:2]
     if K == 0:
-        return (np.zeros((R, 2), np.int64), np.zeros((R, 1), np.int64), np.array([0.0, 0.0, 1.0, 0.0, 0.0]))
+        return np.zeros((R, 2), np.int64), np.zeros((R, 1), np.int64), np.array([0.0, 0.0, 1.0, 0.0, 0.0])
     lo = targets.reshape(-1, 2).min(axis=0) - cell_m
     hi = targets.reshape(-1, 2).max(axis=0) + cell_m
     nx, ny = (int(v) for v in np.ceil((hi - lo) / cell_m))
@@ -422,9 +535,7 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
                       for r in reps], dtype=np.uint64).reshape(R, N)
     mseeds = np.array([world.run_seed(seed, config_index, r, world.MOTION).generate_state(N, np.uint64)
                        for r in reps], dtype=np.uint64).reshape(R, N)
-    fp, ip = _params(cfg)
-    ip[STEP_MAJOR] = int(step_major)
-    ip[NO_SKIP] = int(no_skip)
+    prm = _params(cfg, step_major, no_skip)
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
     track = np.column_stack([track, np.cos(track[:, 2]), np.sin(track[:, 2])])  # heading trig once
@@ -436,7 +547,7 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     nest_end = np.zeros((R, 2))
     frames = (T + rec_every - 1) // rec_every if rec_every else 0
     rec_xy, rec_h, rec_nest = np.zeros((frames, N, 2)), np.zeros((frames, N)), np.zeros((frames, 2))
-    _run_batch(init.x, init.y, init.heading, seeds, mseeds, track, fp, ip, edges, init.targets, cstart, citems, grid,
+    _run_batch(init.x, init.y, init.heading, seeds, mseeds, track, prm, edges, init.targets, cstart, citems, grid,
                within, found, mdist, nest_end, int(rec_every), rec_xy, rec_h, rec_nest)
     results = world.RunResults(within, found, mdist, nest_end, reps)
     recording = None

@@ -1,7 +1,10 @@
 """The compiled kernel's random streams: one SplitMix64 generator per robot, and the draws made from it.
 
-A stream is one ``uint64`` of state in an array (one slot per robot), so every robot draws on its
-own stream and a run gives the same numbers alone, in any batch, on any thread or worker.
+A stream is one ``uint64`` of state (the kernel keeps one per robot and purpose), so every robot
+draws on its own stream and a run gives the same numbers alone, in any batch, on any thread or
+worker. Every draw takes the state and returns (value, new state): a function that takes the
+state array would, inlined by Numba, reference-count the array at every call, which costs more
+than the draw.
 
 Two normal samplers, both exact in distribution:
 
@@ -72,23 +75,18 @@ def _mix(s):
 
 
 @nb.njit(cache=CACHE, inline="always")
-def next_u64(state, i):
-    """The next 64 random bits of stream ``i`` (SplitMix64)."""
-    s = state[i] + _GOLDEN
-    state[i] = s
-    return _mix(s)
+def uniform(s):
+    """Uniform on (0, 1] from a stream's state ``s``: returns (uniform, new state)."""
+    s += _GOLDEN
+    return ((_mix(s) >> _S11) + _ONE) * (1.0 / 9007199254740992.0), s
 
 
 @nb.njit(cache=CACHE, inline="always")
-def uniform(state, i):
-    """Uniform on (0, 1] from stream ``i``."""
-    return ((next_u64(state, i) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
-
-
-@nb.njit(cache=CACHE)
-def box_muller(state, i):
-    """A standard normal from stream ``i`` by Box and Muller (the block means and turn angles)."""
-    return math.sqrt(-2.0 * math.log(uniform(state, i))) * math.cos(2.0 * math.pi * uniform(state, i))
+def box_muller(s):
+    """A standard normal by Box and Muller (the block means and turn angles): returns (normal, new state)."""
+    u1, s = uniform(s)
+    u2, s = uniform(s)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2), s
 
 
 @nb.njit(cache=CACHE, inline="always")
@@ -109,21 +107,19 @@ def _ziggurat_box(r):
 def _ziggurat_edge(s, layer, x):
     """The ziggurat's slow part: ``x`` fell outside the sure part of ``layer``; loop until a draw is accepted.
 
-    Returns (normal, new state), as ``ziggurat``.
+    Returns (normal, new state).
     """
     while True:
         if layer == 0:
             # The tail beyond R (Marsaglia 1964): R + e1 / R, accepted when 2 e2 > (e1 / R)^2.
             while True:
-                s += _GOLDEN
-                t = -math.log(((_mix(s) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)) * _ZIG_INV_R
-                s += _GOLDEN
-                if -2.0 * math.log(((_mix(s) >> _S11) + _ONE) * (1.0 / 9007199254740992.0)) > t * t:
+                u1, s = uniform(s)
+                u2, s = uniform(s)
+                t = -math.log(u1) * _ZIG_INV_R
+                if -2.0 * math.log(u2) > t * t:
                     return (-(ZIG_R + t) if x < 0.0 else ZIG_R + t), s
-        s += _GOLDEN
-        y = ZIG_FI[layer] + (ZIG_FI[layer - 1] - ZIG_FI[layer]) * (((_mix(s) >> _S11) + _ONE)
-                                                                   * (1.0 / 9007199254740992.0))
-        if y < math.exp(-0.5 * x * x):
+        u, s = uniform(s)
+        if ZIG_FI[layer] + (ZIG_FI[layer - 1] - ZIG_FI[layer]) * u < math.exp(-0.5 * x * x):
             return x, s
         s += _GOLDEN
         layer, rabs, x = _ziggurat_box(_mix(s))
@@ -136,9 +132,7 @@ def ziggurat(s):
     """A standard normal by the ziggurat from a stream's state ``s``: returns (normal, new state).
 
     The motion noise (one draw per robot and step). One 64-bit draw gives the layer, the sign and
-    a 52-bit magnitude (``_ziggurat_box``). It takes the state, not the state array: Numba's
-    inlining of a function that takes an array keeps a reference count of it on every call,
-    which would cost more than the draw.
+    a 52-bit magnitude (``_ziggurat_box``).
     """
     s += _GOLDEN
     layer, rabs, x = _ziggurat_box(_mix(s))
@@ -147,12 +141,13 @@ def ziggurat(s):
     return x, s
 
 
-@nb.njit(cache=CACHE)
-def geometric(state, i, p):
-    """Trials up to and including the first success, success probability ``p`` per trial."""
+@nb.njit(cache=CACHE, inline="always")
+def geometric(s, p):
+    """Trials up to and including the first success, success probability ``p`` per trial: (trials, new state)."""
     if p >= 1.0:
-        return 1
+        return 1, s
     if p <= 0.0:
-        return NEVER
-    g = math.floor(math.log(uniform(state, i)) / math.log1p(-p))
-    return NEVER if g >= NEVER else int(g) + 1
+        return NEVER, s
+    u, s = uniform(s)
+    g = math.floor(math.log(u) / math.log1p(-p))
+    return (NEVER if g >= NEVER else int(g) + 1), s
