@@ -40,7 +40,8 @@ def reproduction_noise() -> dict:
     return dict(experiments.load_experiment("containment").base.get("robot", {}).get("motion", {}))
 
 
-def robot_steps_per_s(repeats: int, motion: dict | None = None) -> tuple[float, list[float]]:
+def robot_steps_per_s(repeats: int, motion: dict | None = None) -> tuple[float, list[float], float]:
+    """(median robot-steps per wall second, each repeat's, median per CPU-second) of the compiled path."""
     from robot_runtime.swarm import config as swarm_config
     from robot_runtime.swarm import engine
 
@@ -48,12 +49,13 @@ def robot_steps_per_s(repeats: int, motion: dict | None = None) -> tuple[float, 
                                     "control": {"work_area_radius_m": 10}, "robot": {"motion": motion or {}}})
     engine.simulate(cfg, 1, 0, range(2))  # warm-up: compile or load the cache
     steps = 30 * cfg.swarm.robots * cfg.n_steps
-    rates = []
+    rates, cpu_rates = [], []
     for r in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         engine.simulate(cfg, 100 + r, 0, range(30))
         rates.append(steps / (time.perf_counter() - t0))
-    return statistics.median(rates), rates
+        cpu_rates.append(steps / (time.process_time() - c0))  # per CPU-second, all threads
+    return statistics.median(rates), rates, statistics.median(cpu_rates)
 
 
 def plain_steps_per_s() -> float:
@@ -67,14 +69,21 @@ def plain_steps_per_s() -> float:
     return 30 * cfg.swarm.robots * cfg.n_steps / (time.perf_counter() - t0)
 
 
-def reproduce_all() -> tuple[float, float]:
+def reproduce_all() -> tuple[float, float, float]:
+    """(wall time, CPU time, peak memory in MB) of ``reproduce all`` in a subprocess.
+
+    The CPU time (user + system, all threads) is what a shared machine's load does not inflate
+    much: on an otherwise idle machine the wall time is about it divided by the cores in use.
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     with tempfile.TemporaryDirectory() as out:
         cmd = [sys.executable, "-m", "robot_runtime", "reproduce", "all", "--out", out]
         t0 = time.perf_counter()
         subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    return wall, peak_mb
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return wall, cpu, after.ru_maxrss / 1024.0
 
 
 def cpu_model() -> str:
@@ -102,16 +111,17 @@ def main() -> int:
     for name, motion in (("motion noise off", None),
                          (f"the reproduction files' motion noise {repro}", repro),
                          (f"full motion realism {FULL_REALISM}", FULL_REALISM)):
-        median, rates = robot_steps_per_s(args.repeats, motion)
-        off = off or median
-        ratio = "" if median is off else f", {median / off:.2f} x noise off"
+        median, rates, cpu = robot_steps_per_s(args.repeats, motion)
+        off = off or (median, cpu)
+        ratio = "" if motion is None else f", {median / off[0]:.2f} x noise off ({cpu / off[1]:.2f} per CPU-second)"
         print(f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz), {name}: "
-              f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)})")
+              f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)}; "
+              f"{cpu:.3g} per CPU-second)")
     print(f"plain controller path (same workload, 60 s): {plain_steps_per_s():.3g} robot-steps/s")
     if not args.skip_all:
-        wall, peak = reproduce_all()
+        wall, cpu, peak = reproduce_all()
         print(f"reproduce all as shipped (each file's runs and motion noise): {wall:.1f} s wall time, "
-              f"peak memory {peak:.0f} MB")
+              f"{cpu:.1f} s CPU time, peak memory {peak:.0f} MB (load average now {os.getloadavg()[0]:.1f})")
     return 0
 
 

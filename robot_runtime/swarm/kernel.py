@@ -73,7 +73,7 @@ confine_circle = _walls["confine_circle"]
 confine_rectangle = _walls["confine_rectangle"]
 _motion = compile_shared(motion, ["turn", "drive_straight", "confine", "limit_change", "perturb", "realize", "arc"],
                          _walls, inline=True)
-separate_robots = compile_shared(motion, ["separate_robots"])["separate_robots"]
+separate_robots = compile_shared(motion, ["separate_robots"])["separate_robots"]  # arrays: not inlined
 turn = _motion["turn"]
 drive_straight = _motion["drive_straight"]
 confine = _motion["confine"]
@@ -85,6 +85,7 @@ attenuation = _sound["attenuation"]
 level_from_attenuation = _sound["level_from_attenuation"]
 mean_level = _sound["mean_level"]
 in_front = compile_shared(nest, ["in_front"], inline=True)["in_front"]
+
 
 class KernelParams(NamedTuple):
     """One configuration's numbers as the kernel takes them (built by ``_params`` from the config).
