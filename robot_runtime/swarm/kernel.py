@@ -293,6 +293,11 @@ def _move(pose, held, forward, angle, anchor, ms, prm):
     return (x, y, h, c, s), held, contact, ms
 
 
+# Rows of the per-robot float state ``rob`` (robots in columns).
+X, Y, H, COS, SIN, LAST_D, LAST_E, SUM_A, SUM_A2, PREV, P, ROT_LEFT, HELD_V, HELD_W = range(14)
+N_ROB = 14
+
+
 # --- targets, the nest, recording ---------------------------------------------------------------
 
 @nb.njit(cache=CACHE)
@@ -354,11 +359,12 @@ def _find_targets(px, py, step, found, tg, prm):
 
 
 @nb.njit(cache=CACHE)
-def _interact(step, nk, x, y, contact, skip, found, track, tg, prm):
+def _interact(step, nk, rob, contact, skip, found, track, tg, prm):
     """After a step of all robots (step-major): robot contact, the nest's advance, the target checks.
 
     Returns the nest's new track index.
     """
+    x, y = rob[X], rob[Y]
     if prm.robot_contact:
         separate_robots(x, y, contact, 2.0 * prm.radius)
     if prm.nest_moves and nk < track.shape[0] - 1:
@@ -399,11 +405,6 @@ def _robot_step(step, j, rs, nest_x, nest_y, prm):
     return (pose, (d, e), ctl, held, contact, ks, ms), d
 
 
-# Rows of the per-robot float state ``rob`` (robots in columns).
-X, Y, H, COS, SIN, LAST_D, LAST_E, SUM_A, SUM_A2, PREV, P, ROT_LEFT, HELD_V, HELD_W = range(14)
-N_ROB = 14
-
-
 @nb.njit(cache=CACHE)
 def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track, tg, edges, rec_every, rec, prm):
     """One block of steps [b0, b1) of every robot; returns the nest's track index after it.
@@ -415,7 +416,9 @@ def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track,
     """
     hist, found, mdist = out
     n = rob.shape[1]
+    n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
     coupled = prm.nest_moves or prm.robot_contact or prm.step_major
+    interact = coupled and (prm.robot_contact or prm.nest_moves or n_targets > 0)
     for o in range(b1 - b0 if coupled else n):
         for i in range(n) if coupled else range(o, o + 1):
             s0, s1 = (b0 + o, b0 + o + 1) if coupled else (b0, b1)
@@ -432,7 +435,7 @@ def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track,
                 hist[k] += 1.0
                 if step == b0:
                     mdist[step // prm.block] += d / n
-                if tg[0].shape[0] > 0 and not coupled:
+                if n_targets > 0 and not coupled:
                     if skip[i] > 0 and not prm.no_skip:
                         skip[i] -= 1
                     else:
@@ -440,8 +443,8 @@ def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track,
             ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
              (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
              (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
-        if coupled:
-            nk = _interact(b0 + o, nk, rob[X], rob[Y], contact, skip, found, track, tg, prm)
+        if interact:  # (a call that takes arrays costs their reference counts: only when there is work)
+            nk = _interact(b0 + o, nk, rob, contact, skip, found, track, tg, prm)
     return nk
 
 
