@@ -119,7 +119,7 @@ class WalkinWriter:
         self.close()
 
 
-def read_walkin(path) -> WalkinRun:
+def read_walkin(path) -> WalkinRun:  # noqa: C901 (to be split)
     """Read one run; ``CalibrationError`` names the file and line of malformed input."""
     p = Path(path)
     try:

@@ -195,7 +195,7 @@ def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) ->
                   "use fewer robots, repetitions or steps (or a smaller --chunk-reps)")
 
 
-def cmd_reproduce(args) -> int:
+def cmd_reproduce(args) -> int:  # noqa: C901 (to be split)
     from robot_runtime.swarm import distributed, experiments, results, study
 
     _require(args)

@@ -108,7 +108,7 @@ def _trials(sub: Path) -> list[dict]:
     return out
 
 
-def cmd_import(args) -> int:
+def cmd_import(args) -> int:  # noqa: C901 (to be split)
     from robot_runtime.app import tracking
     from robot_runtime.core import provenance
     from robot_runtime.core.files import read_limited

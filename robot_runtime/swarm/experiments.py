@@ -117,7 +117,7 @@ class Experiment:
                                                          "at times_s, or the mean distance from the nest")
     source: str | None = field(default=None, compare=False, init=False)
 
-    def validate(self) -> None:
+    def validate(self) -> None:  # noqa: C901 (to be split)
         if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
             # The name becomes a folder under --out and the stem of every file in it.
             raise ConfigError(f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
