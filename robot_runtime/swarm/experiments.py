@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,7 +46,7 @@ EXPERIMENT_NAMES = resources.EXPERIMENT_NAMES
 
 
 REPORTS = ("containment", "heatmap", "search", "distance", "generic")
-MEASURES = ("within", "found", "mean_distance")
+MEASURES = ("within", "within_fraction", "found", "mean_distance")
 
 #: Figure labels (with units) of the usual axes, by key or by axis name; an axis's ``label`` wins.
 AXIS_LABELS = {
@@ -55,6 +57,19 @@ AXIS_LABELS = {
     "swarm.robots": "robots per run", "robot.speed_m_s": "v_r (m/s)",
     "control.base_turn_probability": "P_b (per step)",
 }
+
+
+#: What an experiment name may be: it names a folder under ``--out`` and every file in it.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+#: The most configurations one experiment may sweep (each one is a full set of runs).
+MAX_CELLS = 10_000
+
+
+def _same_value(label: Any) -> Any:
+    """Axis values compared as the numbers they are (1 and 1.0 are one value), others as text."""
+    if isinstance(label, int | float) and not isinstance(label, bool):
+        return float(label)
+    return str(label)
 
 
 @dataclass(frozen=True)
@@ -96,12 +111,18 @@ class Experiment:
     notes: tuple[str, ...] = spec(default_factory=tuple, doc="statements the report prints under its title "
                                   "(e.g. a modelling inference the settings rest on)")
     paper: dict = spec(default_factory=dict, doc="the paper's values, for comparison")
-    snapshot_cell: int = spec(0, ge=0, doc="index of the configuration whose run 0 the snapshots show")
+    snapshot_cell: int | None = spec(None, ge=0, doc="index of the configuration whose run 0 the snapshots "
+                                     "show (default: a typical cell, the median of the sweep's main measure)")
     measure: str = spec("within", choices=MEASURES, doc="generic: robots within each d_r, targets found "
                                                          "at times_s, or the mean distance from the nest")
     source: str | None = field(default=None, compare=False, init=False)
 
-    def validate(self) -> None:
+    def validate(self) -> None:  # noqa: C901 (to be split)
+        if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
+            # The name becomes a folder under --out and the stem of every file in it.
+            raise ConfigError(f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
+                              "'-', '_' and '.', starting with a letter or digit (no '/', no empty name)",
+                              key="name")
         for axis in self.axes:
             if not axis.values:
                 raise ConfigError(f"axis {axis.name!r} has no values")
@@ -111,15 +132,35 @@ class Experiment:
                 if isinstance(v, dict) and set(v) - {"value", "set"}:
                     raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', "
                                       f"got {sorted(v)}")
-            labels = [str(lab) for lab in axis.labels]
-            twice = sorted({lab for lab in labels if labels.count(lab) > 1})
+                if isinstance(v, dict) and not isinstance(v.get("set") or {}, dict):
+                    raise ConfigError(f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
+                                      "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
+                                      "0.1}}")
+            labels = [_same_value(lab) for lab in axis.labels]
+            twice = [lab for lab in axis.labels if labels.count(_same_value(lab)) > 1]
             if twice:
-                raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once")
+                raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once "
+                                  "(1 and 1.0 are one value)")
         names = [a.name for a in self.axes]
         if len(set(names)) != len(names):
             raise ConfigError(f"two axes are named {sorted({n for n in names if names.count(n) > 1})[0]!r}")
+        for i, a in enumerate(self.axes):
+            for b in self.axes[i + 1:]:
+                both = [k for k in a.keys if k in b.keys]
+                if both:
+                    raise ConfigError(f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
+                                      "the second axis's value, so the first axis would sweep nothing")
+        bad_times = [t for t in self.times_s if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0)]
+        if bad_times:
+            raise ConfigError(f"times_s holds {bad_times[0]!r}: give times in seconds from 0 to the run's "
+                              "duration", key="times_s")
         if self.report == "search" and not self.times_s:
             raise ConfigError("a search experiment needs times_s")
+        n_cells = math.prod(len(a.values) for a in self.axes)
+        if n_cells > MAX_CELLS:
+            raise ConfigError(f"the sweep has {n_cells:,} cells ({' x '.join(str(len(a.values)) for a in self.axes)}), "
+                              f"{n_cells * self.reps:,} runs at {self.reps} reps: more than the {MAX_CELLS:,} cells "
+                              "one experiment may have; sweep fewer values", key="axes")
 
 
 @dataclass(frozen=True)
@@ -127,8 +168,33 @@ class Cell:
     """One configuration of the sweep: its axis labels, its index and its validated config."""
 
     index: int
-    labels: tuple[Any, ...]
+    labels: Labels | tuple[Any, ...]
     config: swarm_config.SwarmConfig
+
+
+class Labels(tuple):
+    """A cell's axis values, in axis order (``labels[0]``) and by axis name (``labels["M"]``)."""
+
+    def __new__(cls, values, names) -> Labels:
+        obj = super().__new__(cls, values)
+        obj.names = tuple(names)
+        return obj
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            if key not in self.names:
+                raise KeyError(f"no axis {key!r}; axes are {', '.join(self.names) or 'none'}")
+            return tuple.__getitem__(self, self.names.index(key))
+        return tuple.__getitem__(self, key)
+
+    def keys(self) -> tuple[str, ...]:
+        return self.names
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(zip(self.names, self))
+
+    def __getnewargs__(self):  # pickled (a Dask task, a copy) with its names
+        return tuple(self), self.names
 
 
 def load_experiment(name_or_path: str | Path) -> Experiment:
@@ -147,6 +213,9 @@ def experiment_from_mapping(data: Any, *, source: str | None = None) -> Experime
     """
     exp = build(Experiment, data, source=source)
     object.__setattr__(exp, "source", source)
+    # The default window is clipped to the run by the measure; one the file asks for must fit.
+    # (an attribute, not a field: it is no setting, so no table or provenance record shows it)
+    object.__setattr__(exp, "_window_given", isinstance(data, dict) and "window_s" in data)
     check_layout(exp, cells(exp))
     return exp
 
@@ -168,7 +237,7 @@ def check_layout(exp: Experiment, cell_list: list[Cell]) -> None:
         hint = "" if kind == "generic" else "; report: generic plots any measure against one or two axes"
         raise _layout_error(exp, f"report {kind!r} lays out {count} {'axis' if high == 1 else 'axes'}{shape}, "
                                  f"the file has {len(axes)} ({names}){hint}")
-    if kind in ("containment", "heatmap") or (kind == "generic" and exp.measure == "within"):
+    if kind in ("containment", "heatmap") or (kind == "generic" and exp.measure in ("within", "within_fraction")):
         drs = {tuple(c.config.swarm.distances_m) for c in cell_list}
         if len(drs) > 1:
             raise _layout_error(exp, f"report {kind!r} needs the same swarm.distances_m in every cell; "
@@ -181,12 +250,53 @@ def check_layout(exp: Experiment, cell_list: list[Cell]) -> None:
             raise _layout_error(exp, f"report 'containment' puts d_c in the columns, but axis {what} does not "
                                      f"change it (d_c = {', '.join(f'{d:g}' for d in dcs)} m); sweep "
                                      "control.work_area_radius_m, or use report: generic for other keys")
+    _check_against_cells(exp, cell_list)
     needs_targets = kind == "search" or (kind == "generic" and exp.measure == "found")
     if needs_targets:
         empty = [c for c in cell_list if c.config.swarm.targets.count == 0]
         if empty:
             raise _layout_error(exp, f"report {kind!r} counts targets found, but the cell "
                                      f"{cell_name(exp, empty[0])} has swarm.targets.count = 0")
+
+
+def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
+    """What only the cells can tell: times within the runs, the snapshot cell, the window, the paper's table."""
+    shortest = min(run_length_s(c.config) for c in cell_list)
+    late = [t for t in exp.times_s if t > shortest]
+    if late:
+        raise ConfigError(f"times_s holds {late[0]:g} s, beyond the {shortest:g} s a run lasts", source=exp.source,
+                          key="times_s")
+    if exp.snapshot_cell is not None and exp.snapshot_cell >= len(cell_list):
+        raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
+                          f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
+    uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
+    if uses_window and getattr(exp, "_window_given", False) and exp.window_s > shortest:
+        raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
+                          source=exp.source, key="window_s")
+    problem = _paper_shape_problem(exp, cell_list)
+    if problem:
+        raise ConfigError(problem, source=exp.source, key="paper")
+
+
+def _paper_shape_problem(exp: Experiment, cell_list: list[Cell]) -> str | None:
+    """Why the ``paper`` table cannot be compared with this report's table, or None."""
+    paper = exp.paper or {}
+    if exp.report == "containment" and "mean" in paper:
+        rows, cols = len(cell_list[0].config.swarm.distances_m), len(cell_list)
+        mean = paper["mean"]
+        if not (isinstance(mean, list) and len(mean) == rows
+                and all(isinstance(r, list) and len(r) == cols for r in mean)):
+            return (f"paper.mean must be {rows} rows (one per d_r) of {cols} values (one per d_c), "
+                    "null where there is none")
+    if exp.report == "search":
+        times = len(found_times(exp, cell_list))
+        cases = {str(lab) for c in cell_list for lab in c.labels}
+        for case, row in paper.items():
+            if str(case) not in cases:
+                return f"paper has the case {case!r}, which no axis value names ({', '.join(sorted(cases))})"
+            if not (isinstance(row, list) and len(row) == times):
+                return f"paper.{case} must list {times} values, one per time in times_s"
+    return None
 
 
 def cell_name(exp: Experiment, cell: Cell) -> str:
@@ -227,7 +337,7 @@ def cells(exp: Experiment) -> list[Cell]:
                 raise
             key = ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, labels))
             raise ConfigError(f"{err} (in the cell {key})") from None
-        out.append(Cell(index, tuple(labels), cfg))
+        out.append(Cell(index, Labels(labels, [a.name for a in exp.axes]), cfg))
     return out
 
 
@@ -282,11 +392,15 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
                     times_s: list[float]) -> list[tuple[str, float | None, float | None, np.ndarray]]:
     """Every measure of one cell as (measure, d_r in m or None, t in s or None, one value per run).
 
-    ``within``: time-averaged robots within each d_r; ``found``: targets found by each time (when
+    ``within``: time-averaged robots within each d_r; ``within_fraction``: the same as a share of
+    the swarm (0 to 1, so swarms of different sizes compare); ``found``: targets found by each time (when
     the cell has targets); ``mean_distance``: the robots' mean distance from the nest over the whole
     run, and over its first and last ``window_s`` (``mean_distance_first``, ``mean_distance_last``).
     """
-    out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(cell.config.swarm.distances_m)]
+    drs = cell.config.swarm.distances_m
+    out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(drs)]
+    out += [("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots)
+            for k, dr in enumerate(drs)]
     if cell.config.swarm.targets.count:
         counts = found_by(res.found_time_s, times_s)
         out += [("found", None, float(t), counts[:, k]) for k, t in enumerate(times_s)]
@@ -299,7 +413,7 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
 
 def generic_points(exp: Experiment, cell_list: list[Cell]) -> tuple[str, list]:
     """The generic report's panels: (their name, their values) for the experiment's measure."""
-    if exp.measure == "within":
+    if exp.measure in ("within", "within_fraction"):
         return "dr", [float(d) for d in cell_list[0].config.swarm.distances_m]
     if exp.measure == "found":
         return "t_s", found_times(exp, cell_list)
@@ -318,7 +432,7 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             if measure != exp.measure:
                 continue
-            at = dr if measure == "within" else t if measure == "found" else "whole run"
+            at = dr if measure in ("within", "within_fraction") else t if measure == "found" else "whole run"
             m, h = mean_ci(samples)
             mean[(points.index(at), *idx)], ci[(points.index(at), *idx)] = m, h
     return {"measure": exp.measure, point_name: points, **dict(zip(names, values)),
@@ -373,6 +487,14 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             rows.append([mean_ci(first), mean_ci(last)])
         out.update(case=case, window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
                    mean=_r([[r[0][0], r[1][0]] for r in rows]), ci95=_r([[r[0][1], r[1][1]] for r in rows]))
+        # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
+        curves = []
+        for c, res in zip(cell_list, results):
+            m, h = mean_ci(res.mean_distance)
+            block_s = c.config.control.block_size * c.config.dt_s
+            curves.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),
+                           "ci95": _r(h)})
+        out["curve"] = curves
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))
     return out

@@ -7,7 +7,8 @@
   (``NAME-cells.csv``);
 - ``write_table``: CSV (plain ``pandas.read_csv`` reads it), a ``NAME.meta.json`` sidecar with
   the provenance, and Parquet (provenance in the schema metadata) when pyarrow is installed;
-- ``LabelledArray``: one measure as an array with named axes and their values;
+- ``LabelledArray``: deprecated, the study's arrays are xarray ``DataArray`` objects now
+  (``swarm.datasets``); kept one release for code that builds one itself;
 - ``result_dir`` / ``claim_dir``: ``OUT/NAME/seed-S/``, refused when it already holds results,
   unless forced.
 """
@@ -26,12 +27,20 @@ import numpy as np
 
 from robot_runtime.core import provenance as prov
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.files import output_dir_problem
+from robot_runtime.core.files import (
+    FOLDER_LOCK_NAME,
+    OutputBusyError,
+    hold_output,
+    output_dir_problem,
+    release_output,
+)
 from robot_runtime.core.schema import to_dict
 from robot_runtime.swarm import world
 from robot_runtime.swarm.experiments import Cell, Experiment, found_times, mean_ci, measure_samples
 
 MEASURE_COLUMNS = ("measure", "dr_m", "t_s")
+#: Columns that are numbers in every row, NaN where a row has none (CSV: empty; Parquet: NaN).
+FLOAT_COLUMNS = ("dc_m", "dr_m", "t_s", "value", "mean", "ci95")
 
 
 def dotted(mapping: Any, key: str) -> Any:
@@ -70,7 +79,7 @@ def cell_columns(exp: Experiment, cell: Cell) -> dict:
     return cols
 
 
-def _times(exp: Experiment, cell_list: Sequence[Cell]) -> list[float]:
+def measure_times(exp: Experiment, cell_list: Sequence[Cell]) -> list[float]:
     times = found_times(exp, list(cell_list))
     if exp.report == "search":  # the curves' grid too, so the figure is one read_csv away
         from robot_runtime.swarm.experiments import curve_times
@@ -83,7 +92,7 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
              seed: int) -> list[dict]:
     """One row per configuration x repetition x measure."""
     rows = []
-    times = _times(exp, cell_list)
+    times = measure_times(exp, cell_list)
     for cell, res in zip(cell_list, results):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
@@ -96,7 +105,7 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
 def cell_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults]) -> list[dict]:
     """One row per configuration x measure: mean, 95 % CI half-width and the number of runs."""
     rows = []
-    times = _times(exp, cell_list)
+    times = measure_times(exp, cell_list)
     for cell, res in zip(cell_list, results):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
@@ -145,7 +154,9 @@ def write_parquet(path: Path, rows: Sequence[dict], names: Sequence[str], proven
     for n in names:
         column = [row.get(n) for row in rows]
         kinds = {type(v) for v in column if v is not None}
-        if kinds and not kinds <= {int, float, bool} and kinds != {str}:
+        if n in FLOAT_COLUMNS:  # NaN, not null, where a row has no d_r or time: what read_csv gives
+            column = [math.nan if v is None else float(v) for v in column]
+        elif kinds and not kinds <= {int, float, bool} and kinds != {str}:
             column = [None if v is None else str(v) for v in column]  # mixed labels: text
         elif kinds <= {int, float} and float in kinds:
             column = [None if v is None else float(v) for v in column]
@@ -158,7 +169,7 @@ def write_parquet(path: Path, rows: Sequence[dict], names: Sequence[str], proven
 
 @dataclass(frozen=True)
 class LabelledArray:
-    """An array with a name and a list of values for each of its axes (``dims``, ``coords``)."""
+    """Deprecated: an array with named axes. ``Study.array`` returns an xarray ``DataArray`` now."""
 
     values: np.ndarray
     dims: tuple[str, ...]
@@ -166,6 +177,10 @@ class LabelledArray:
     name: str = ""
 
     def __post_init__(self) -> None:
+        import warnings
+
+        warnings.warn("LabelledArray is deprecated: Study.array() returns an xarray DataArray "
+                      "(robot_runtime.api.mean_ci for the mean and interval)", DeprecationWarning, stacklevel=3)
         if len(self.dims) != self.values.ndim:
             raise ValueError(f"{len(self.dims)} names for an array of {self.values.ndim} dimensions")
         for d, n in zip(self.dims, self.values.shape):
@@ -198,33 +213,6 @@ class LabelledArray:
                                                                                    f"{self.name} ci95")
 
 
-def measure_array(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults],
-                  measure: str) -> LabelledArray:
-    """One measure over the sweep: dims (*axes, "rep"[, "dr" or "t_s"]) with their values."""
-    times = _times(exp, cell_list)
-    axes_values = [axis.labels for axis in exp.axes]
-    reps = [int(r) for r in results[0].reps]
-    first = [(dr, t) for m, dr, t, _ in measure_samples(exp, cell_list[0], results[0], times) if m == measure]
-    if not first:
-        raise KeyError(f"no measure {measure!r} in this study; measures: within, found (with targets), "
-                       "mean_distance, mean_distance_first, mean_distance_last")
-    point = "dr" if measure == "within" else "t_s" if measure == "found" else None
-    points = [dr if point == "dr" else t for dr, t in first]
-    shape = [len(v) for v in axes_values] + [len(reps)] + ([len(points)] if point else [])
-    values = np.full(shape, np.nan)
-    for cell, res in zip(cell_list, results):
-        idx = tuple(axes_values[i].index(lab) for i, lab in enumerate(cell.labels))
-        samples = [s for m, _, _, s in measure_samples(exp, cell, res, times) if m == measure]
-        block = np.stack(samples, axis=-1) if point else samples[0]
-        values[idx] = block
-    dims = (*[a.name for a in exp.axes], "rep", *([point] if point else []))
-    coords = {a.name: list(v) for a, v in zip(exp.axes, axes_values)}
-    coords["rep"] = reps
-    if point:
-        coords[point] = points
-    return LabelledArray(values, dims, coords, measure)
-
-
 def result_dir(out: str | Path, name: str, seed: int) -> Path:
     """Where one study's files go: ``OUT/NAME/seed-S``."""
     return Path(out) / name / f"seed-{int(seed)}"
@@ -233,23 +221,56 @@ def result_dir(out: str | Path, name: str, seed: int) -> Path:
 def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out") -> Path:
     """Make ``path`` ready for a study's files named ``STEM*``; refuse one that already holds some.
 
-    With ``force`` the old ``STEM*`` files are removed first (nothing else in the folder is
-    touched), so no stale figure or table of an earlier run is left beside the new ones.
+    The folder is locked for the rest of the process (``files.hold_output(..., folder=True)``; a
+    library caller gives it back with ``release_dir``), so a second study writing into the same
+    folder is refused at once instead of mixing its files in. With ``force`` the old files of the
+    study (``written_by_study``: ``STEM.*`` and ``STEM-*``) are removed first (nothing else in the
+    folder is touched), so no stale figure or table
+    of an earlier run is left beside the new ones.
     """
+    if not stem or "/" in stem or stem in (".", ".."):  # experiment names are checked; this is the last guard
+        raise ConfigError(f"{stem!r} cannot name a study's files", key=key)
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{path} is a file, not a folder for results", key=key)
     problem = output_dir_problem(path)  # a folder that can be created and takes files, before any work
     if problem:
         raise ConfigError(problem, key=key)
-    old = sorted(p for p in path.glob(f"{stem}*") if p.is_file()) if path.is_dir() else []
-    if old and not force:
-        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
-                          "or choose another --out or --seed", key=key)
-    for p in old:
-        p.unlink()
+    created = not path.exists()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ConfigError(f"cannot create the results folder {path}: {err.strerror}", key=key) from None
+    lock_dir(path, key=key)
+    old = written_by_study(path, stem)
+    if old and not force:
+        release_dir(path)
+        if created:
+            path.rmdir()
+        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
+                          "or choose another --out or --seed", key=key)
+    for p in old:
+        p.unlink()
     return path
+
+
+def lock_dir(path: Path, *, key: str = "--out") -> None:
+    """Hold the lock of the existing results folder ``path`` for the process; busy: one-line ``ConfigError``."""
+    try:
+        hold_output(path, folder=True)
+    except OutputBusyError as err:
+        raise ConfigError(str(err), key=key) from None
+
+
+def written_by_study(path: Path, stem: str) -> list[Path]:
+    """The files a study named ``stem`` writes into ``path``: ``STEM.*`` and ``STEM-*`` (its JSON,
+    Markdown, tables, sidecars and figures), so ``--force`` never removes a file of another name."""
+    if not path.is_dir():
+        return []
+    return sorted(p for p in path.iterdir() if p.is_file() and p.name != FOLDER_LOCK_NAME
+                  and (p.name.startswith(f"{stem}.") or p.name.startswith(f"{stem}-")))
+
+
+def release_dir(path: Path) -> None:
+    """Give back the lock ``claim_dir`` took (a library call that has written its folder)."""
+    release_output(path, folder=True)
