@@ -160,9 +160,11 @@ def _interruptible(handler):
     def run(args) -> int:
         args.stores = []
         if not log.isEnabledFor(logging.INFO):
-            # Dask's own info lines (and its workers', which inherit the environment) would bury
-            # ours on stderr; -v shows them. Read when dask is first imported, so set it now.
-            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+            # Dask's own lines (and its workers', which inherit the environment) would bury ours
+            # on stderr; -v shows them. Its errors too: a failed task is reported by the command in
+            # one line, and a stop leaves workers logging lost heartbeats while the cluster closes.
+            # Read when dask is first imported, so set it now.
+            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
         with StopSignals():  # no callback: a stop signal raises SignalAbort at once
             try:
                 return handler(args)
@@ -179,8 +181,11 @@ def interruption_line(signal_name: str, stores: list, command: str) -> str:
                 + ("" if command == "reproduce" else " (pass --out DIR to keep finished runs)"))
     done = sum(s.done_runs for s in stores)
     total = sum(s.total_runs for s in stores)
-    folders = ", ".join(str(s.folder.parent) for s in stores if s.done_runs) or "nothing finished yet"
+    folders = ", ".join(str(s.folder.parent) for s in stores if s.done_runs)
     share = f"{done} of {total}" if total else f"{done}"
+    if not folders:
+        return (f"robot-runtime: {command} stopped by {signal_name} before any run finished (0 of {total}); "
+                "run the same command again to start")
     return (f"robot-runtime: {command} stopped by {signal_name}: {share} runs done, kept in {folders}; "
             "run the same command again (or add --resume) to continue")
 
