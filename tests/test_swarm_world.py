@@ -68,6 +68,20 @@ def test_robot_order_does_not_change_the_kernel_numbers(noise):
     assert_same(a, b)
 
 
+@pytest.mark.parametrize("noise", [{}, NOISE])
+def test_a_moving_nest_gives_the_same_numbers_with_far_robots_stepped_alone(noise):
+    # Without contact or targets, robots that cannot pause the nest in a block run that block alone
+    # (robot by robot); step_major steps every robot together at every step instead.
+    cfg = small(swarm__duration_s=None, nest__motion="line", nest__speed_fraction=0.3, nest__line_length_m=15.0,
+                **noise)
+    a, _ = kernel._run(cfg, 5, 0, range(8))
+    b, _ = kernel._run(cfg, 5, 0, range(8), step_major=True)
+    assert_same(a, b)
+    # Robots did come into the nest's front (it paused, so it did not reach the line's end in time),
+    # so blocks with robots stepped together were mixed with blocks of robots alone.
+    assert (a.nest_end[:, 0] < 15.0 - 1e-6).any()
+
+
 @pytest.mark.parametrize("over", [{}, {"world__walls__kind": "circle", "world__walls__radius_m": 3.0},
                                   {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3,
                                    "nest__line_length_m": 15.0}])
@@ -102,7 +116,8 @@ def test_nest_front_check_of_the_kernel_equals_the_shared_rule():
         nx, ny, nh = rng.normal(size=3) * 0.5
         x, y = rng.normal(size=(2, 5)) * 0.5
         expect = bool(front_blocked(np.array([nx, ny]), nh, np.column_stack([x, y]), 0.176, 0.176, 0.1))
-        assert kernel.front_blocked_run(nx, ny, np.cos(nh), np.sin(nh), x, y, 0.176, 0.176, 0.1) == expect
+        assert kernel.front_blocked_run(nx, ny, np.cos(nh), np.sin(nh), x, y, np.ones(5, np.bool_), 0.176,
+                                        0.176, 0.1) == expect
 
 
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])

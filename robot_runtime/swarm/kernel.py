@@ -124,6 +124,7 @@ class KernelParams(NamedTuple):
     nest_r: float
     pause: float
     nest_moves: bool
+    nest_step: float          # the longest step of the nest's track (m)
     robot_contact: bool
     realism: bool             # robot.motion active
     heading_noise: float
@@ -301,13 +302,21 @@ N_ROB = 14
 # --- targets, the nest, recording ---------------------------------------------------------------
 
 @nb.njit(cache=CACHE)
-def front_blocked_run(nx, ny, ch, sh, x, y, nest_r, robot_r, pause):
-    """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and one run's robots.
+def front_blocked_run(nx, ny, ch, sh, x, y, sel, nest_r, robot_r, pause):
+    """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and the robots ``sel`` of a run.
 
-    The rule itself is the shared ``nest.in_front``; tested equal to ``front_blocked``.
+    The rule itself is the shared ``nest.in_front``; tested equal to ``front_blocked``. It is asked
+    only for robots within reach of the front (the bodies' gap below the pause distance, plus a
+    micrometre, far above rounding): its ``hypot`` for every robot at every step was most of a
+    moving nest's cost.
     """
+    near = nest_r + robot_r + pause + 1e-6
     for i in range(x.shape[0]):
-        if in_front(nx, ny, ch, sh, x[i], y[i], nest_r, robot_r, pause):
+        if not sel[i]:
+            continue
+        dx = x[i] - nx
+        dy = y[i] - ny
+        if dx * dx + dy * dy < near * near and in_front(nx, ny, ch, sh, x[i], y[i], nest_r, robot_r, pause):
             return True
     return False
 
@@ -359,29 +368,6 @@ def _find_targets(px, py, step, found, tg, prm):
 
 
 @nb.njit(cache=CACHE)
-def _interact(step, nk, rob, contact, skip, found, track, tg, prm):
-    """After a step of all robots (step-major): robot contact, the nest's advance, the target checks.
-
-    Returns the nest's new track index.
-    """
-    x, y = rob[X], rob[Y]
-    if prm.robot_contact:
-        separate_robots(x, y, contact, 2.0 * prm.radius)
-    if prm.nest_moves and nk < track.shape[0] - 1:
-        if not front_blocked_run(track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, prm.nest_r,
-                                 prm.radius, prm.pause):
-            nk += 1
-    if tg[0].shape[0] > 0:
-        for i in range(x.shape[0]):
-            # Robot contact can push a robot further than one step: no skipping then.
-            if skip[i] > 0 and not (prm.robot_contact or prm.no_skip):
-                skip[i] -= 1
-            else:
-                skip[i] = _find_targets(x[i], y[i], step, found, tg, prm)
-    return nk
-
-
-@nb.njit(cache=CACHE)
 def _record(frame, i, pose, nest_xy, rec):
     """One robot's pose (and, with robot 0, the nest's position) into the recording's frame."""
     rec_xy, rec_h, rec_nest = rec
@@ -406,46 +392,159 @@ def _robot_step(step, j, rs, nest_x, nest_y, prm):
 
 
 @nb.njit(cache=CACHE)
-def _steps(b0, b1, rob, next_turn, contact, state, mstate, skip, nk, out, track, tg, edges, rec_every, rec, prm):
-    """One block of steps [b0, b1) of every robot; returns the nest's track index after it.
+def _steps_alone(b0, b1, alone, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every,
+                 rec, prm):
+    """One block [b0, b1) of the robots ``alone`` that nothing couples: each runs the whole block on its own.
 
-    Robots interact (per step) only through a moving nest or robot contact (``coupled``): then all
-    robots take a step, then ``_interact``. Otherwise each robot runs the whole block on its own,
-    its state a local tuple (pose, sound, controller state, held speed and rate, contact, and its
-    two stream states), which keeps it in registers.
+    Its state is a local tuple (pose, sound, controller state, held speed and rate, contact, and its
+    two stream states) for the whole block, which keeps it in registers. ``kn[o]``: the nest's
+    track row at step b0 + o (fixed for a still nest; for a moving one, as the robots stepped
+    together left it). ``out``: (histogram, found times, block-start distances).
+    """
+    hist, found, d0 = out
+    n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
+    for i in range(rob.shape[1]):
+        if not alone[i]:
+            continue
+        rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+              (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+              (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+        for step in range(b0, b1):
+            row = kn[step - b0]
+            if rec_every > 0 and step % rec_every == 0:
+                _record(step // rec_every, i, rs[0], track[row], rec)
+            rs, d = _robot_step(step, step - b0, rs, track[row, 0], track[row, 1], prm)
+            k = 0  # the containment statistic: the distance's bin (a loop: an inlined call taking arrays
+            while k < edges.shape[0] and d >= edges[k]:  # would cost reference counts at every step)
+                k += 1
+            hist[k] += 1.0
+            if step == b0:
+                d0[i] = d
+            if n_targets > 0:
+                if skip[i] > 0 and not prm.no_skip:
+                    skip[i] -= 1
+                else:
+                    skip[i] = _find_targets(rs[0][0], rs[0][1], step, found, tg, prm)
+        ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+         (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+         (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+
+
+@nb.njit(cache=CACHE)
+def _check_targets_together(step, x, y, skip, found, tg, prm):
+    """The target checks after a step of all robots (robots stepped together)."""
+    for i in range(x.shape[0]):
+        # Robot contact can push a robot further than one step: no skipping then.
+        if skip[i] > 0 and not (prm.robot_contact or prm.no_skip):
+            skip[i] -= 1
+        else:
+            skip[i] = _find_targets(x[i], y[i], step, found, tg, prm)
+
+
+@nb.njit(cache=CACHE)
+def _steps_together(b0, b1, together, nk, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges,
+                    rec_every, rec, prm):
+    """One block [b0, b1) of the robots ``together``: each takes a step, then what couples them.
+
+    That is robot contact, the nest's advance (only these robots can pause it: ``_may_pause``) and
+    the target checks, in that order. Everything is done here, on arrays taken out once per block:
+    a call per step that takes arrays costs reference counts. Fills ``kn`` (the nest's track row
+    at each step) and returns the row after the block.
+    """
+    hist, found, d0 = out
+    n_targets = tg[0].shape[0]
+    x, y = rob[X], rob[Y]
+    last = track.shape[0] - 1
+    for step in range(b0, b1):
+        kn[step - b0] = nk
+        nest_x, nest_y = track[nk, 0], track[nk, 1]
+        for i in range(rob.shape[1]):
+            if not together[i]:
+                continue
+            rs = ((x[i], y[i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+                  (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+                  (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+            if rec_every > 0 and step % rec_every == 0:
+                _record(step // rec_every, i, rs[0], track[nk], rec)
+            rs, d = _robot_step(step, step - b0, rs, nest_x, nest_y, prm)
+            k = 0
+            while k < edges.shape[0] and d >= edges[k]:
+                k += 1
+            hist[k] += 1.0
+            if step == b0:
+                d0[i] = d
+            ((x[i], y[i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+             (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+             (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+        if prm.robot_contact:
+            separate_robots(x, y, contact, 2.0 * prm.radius)
+        if prm.nest_moves and nk < last and not front_blocked_run(
+                track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, together, prm.nest_r, prm.radius,
+                prm.pause):
+            nk += 1
+        if n_targets > 0:
+            _check_targets_together(step, x, y, skip, found, tg, prm)
+    return nk
+
+
+@nb.njit(cache=CACHE)
+def _may_pause(x, y, nest_x, nest_y, span, prm, out):
+    """Which robots could come into the moving nest's front (``nest.in_front``) within ``span`` steps.
+
+    A robot moves at most ``prm.reach`` per step (a wall only pulls it back) and the nest at most
+    ``prm.nest_step``; the front is within nest radius + robot radius + pause distance of the nest's
+    centre. A robot farther than that plus both their travel (and a micrometre, far above rounding)
+    cannot pause the nest in the next ``span`` steps. Fills ``out``; returns how many could.
+    """
+    keep = prm.nest_r + prm.radius + prm.pause + span * (prm.reach + prm.nest_step) + 1e-6
+    count = 0
+    for i in range(x.shape[0]):
+        dx = x[i] - nest_x
+        dy = y[i] - nest_y
+        out[i] = dx * dx + dy * dy <= keep * keep
+        count += out[i]
+    return count
+
+
+@nb.njit(cache=CACHE)
+def _block(b0, b1, nk, sel, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec,
+           prm):
+    """One block [b0, b1) of every robot; returns the nest's track row after it.
+
+    Robots are coupled (per step) by robot contact, by targets while the nest moves (robots
+    stepped alone would find them in another order, which can change who finds one first), and by
+    a moving nest that one of them could pause (``_may_pause``, once per block). Those robots are
+    stepped together first, which fixes the nest's row at every step of the block (``kn``); every
+    other robot then runs the whole block alone on that nest. A robot's own numbers do not depend
+    on the order robots are stepped in (one stream per robot), and the block-start distances are
+    summed in robot order after both, so the results are those of stepping all together.
     """
     hist, found, mdist = out
     n = rob.shape[1]
-    n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
-    coupled = prm.nest_moves or prm.robot_contact or prm.step_major
-    interact = coupled and (prm.robot_contact or prm.nest_moves or n_targets > 0)
-    for o in range(b1 - b0 if coupled else n):
-        for i in range(n) if coupled else range(o, o + 1):
-            s0, s1 = (b0 + o, b0 + o + 1) if coupled else (b0, b1)
-            rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-                  (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-                  (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
-            for step in range(s0, s1):
-                if rec_every > 0 and step % rec_every == 0:
-                    _record(step // rec_every, i, rs[0], track[nk], rec)
-                rs, d = _robot_step(step, step - b0, rs, track[nk, 0], track[nk, 1], prm)
-                k = 0  # the containment statistic: the distance's bin (a loop: no call per step)
-                while k < edges.shape[0] and d >= edges[k]:
-                    k += 1
-                hist[k] += 1.0
-                if step == b0:
-                    mdist[step // prm.block] += d / n
-                if n_targets > 0 and not coupled:
-                    if skip[i] > 0 and not prm.no_skip:
-                        skip[i] -= 1
-                    else:
-                        skip[i] = _find_targets(rs[0][0], rs[0][1], step, found, tg, prm)
-            ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-             (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-             (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
-        if interact:  # (a call that takes arrays costs their reference counts: only when there is work)
-            nk = _interact(b0 + o, nk, rob, contact, skip, found, track, tg, prm)
-    return nk
+    last = track.shape[0] - 1
+    if prm.robot_contact or prm.step_major or (prm.nest_moves and tg[0].shape[0] > 0):
+        sel[:] = True
+        coupled = n
+    elif prm.nest_moves:
+        coupled = _may_pause(rob[X], rob[Y], track[nk, 0], track[nk, 1], b1 - b0, prm, sel)
+    else:
+        sel[:] = False
+        coupled = 0
+    d0 = np.empty(n)
+    if coupled > 0:
+        nk_end = _steps_together(b0, b1, sel, nk, kn, rob, next_turn, contact, state, mstate, skip,
+                                 (hist, found, d0), track, tg, edges, rec_every, rec, prm)
+    else:
+        # No robot can pause the nest in this block: it advances one row per step (to its end).
+        for o in range(b1 - b0):
+            kn[o] = min(nk + o, last) if prm.nest_moves else nk
+        nk_end = min(nk + b1 - b0, last) if prm.nest_moves else nk
+    if coupled < n:
+        _steps_alone(b0, b1, ~sel, kn, rob, next_turn, contact, state, mstate, skip, (hist, found, d0), track, tg,
+                     edges, rec_every, rec, prm)
+    for i in range(n):
+        mdist[b0 // prm.block] += d0[i] / n
+    return nk_end
 
 
 @nb.njit(cache=CACHE)
@@ -474,8 +573,10 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, foun
     skip = np.zeros(n, np.int64)
     hist = np.zeros(edges.shape[0] + 1)
     nk = 0
+    sel = np.empty(n, np.bool_)  # scratch of _block: which robots are stepped together
+    kn = np.empty(prm.block, np.int64)  # and the nest's track row at each step of the block
     for b0 in range(0, prm.n_steps, prm.block):
-        nk = _steps(b0, min(prm.n_steps, b0 + prm.block), rob, next_turn, contact, state, mstate, skip, nk,
+        nk = _block(b0, min(prm.n_steps, b0 + prm.block), nk, sel, kn, rob, next_turn, contact, state, mstate, skip,
                     (hist, found, mdist), track, tg, edges, rec_every, rec, prm)
     within[:] = np.cumsum(hist[:-1]) / prm.n_steps
     nest_end[0] = track[nk, 0]
@@ -490,7 +591,8 @@ def _run_batch(x0, y0, h0, seeds, mseeds, track, prm, edges, targ, cstart, citem
                  within[r], found[r], mdist[r], nest_end[r], rec_every, (rec_xy, rec_h, rec_nest))
 
 
-def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bool = False) -> KernelParams:
+def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bool = False,
+            nest_step: float = 0.0) -> KernelParams:
     p, rb, sm = cfg.controller_params(), cfg.robot, cfg.sound_model
     wall_kind, wall = motion.wall_numbers(cfg.world.walls.wall())
     heading_noise, speed_noise, max_lin, max_ang = (float(v) for v in rb.motion.numbers())
@@ -506,7 +608,8 @@ def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bo
         ae=float(sm.Ae), volume=float(cfg.nest.volume), wall_kind=int(wall_kind),
         **dict(zip(("wall_cx", "wall_cy", "wall_r", "wall_xmin", "wall_ymin", "wall_xmax", "wall_ymax"),
                    (float(v) for v in wall))), nest_r=float(cfg.nest.radius_m), pause=float(cfg.nest.pause_distance_m),
-        nest_moves=bool(cfg.nest_moving), robot_contact=bool(cfg.swarm.robot_contact), realism=realism,
+        nest_moves=bool(cfg.nest_moving), nest_step=float(nest_step), robot_contact=bool(cfg.swarm.robot_contact),
+        realism=realism,
         heading_noise=heading_noise, speed_noise=speed_noise, max_lin=max_lin, max_ang=max_ang,
         limited=bool(max_lin < math.inf or max_ang < math.inf), step_major=bool(step_major), no_skip=bool(no_skip))
 
@@ -539,9 +642,10 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
                       for r in reps], dtype=np.uint64).reshape(R, N)
     mseeds = np.array([world.run_seed(seed, config_index, r, world.MOTION).generate_state(N, np.uint64)
                        for r in reps], dtype=np.uint64).reshape(R, N)
-    prm = _params(cfg, step_major, no_skip)
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
+    nest_step = float(np.hypot(*np.diff(track[:, :2], axis=0).T).max()) if len(track) > 1 else 0.0
+    prm = _params(cfg, step_major, no_skip, nest_step)
     track = np.column_stack([track, np.cos(track[:, 2]), np.sin(track[:, 2])])  # heading trig once
     edges = np.asarray(cfg.swarm.distances_m, float)
     cstart, citems, grid = target_grid(init.targets)
