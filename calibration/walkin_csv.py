@@ -119,7 +119,7 @@ class WalkinWriter:
         self.close()
 
 
-def read_walkin(path) -> WalkinRun:  # noqa: C901 (to be split)
+def read_walkin(path) -> WalkinRun:
     """Read one run; ``CalibrationError`` names the file and line of malformed input."""
     p = Path(path)
     try:
@@ -148,32 +148,39 @@ def read_walkin(path) -> WalkinRun:  # noqa: C901 (to be split)
                                        f"got {line[:60]!r} (is this a walk-in CSV from calibrate record?)")
             header_seen = True
             continue
-        if len(fields) != len(COLUMNS):
-            raise CalibrationError(f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), "
-                                   f"got {len(fields)}: {line[:60]!r}")
-        values = []
-        for name, f in zip(COLUMNS, fields):
-            try:
-                if "_" in f:  # float() takes 1_000; no tool writes it, and a CSV reader elsewhere would not
-                    raise ValueError
-                v = float(f)
-            except ValueError:
-                raise CalibrationError(f"{where}: {name} {f!r} is not a number") from None
-            if not math.isfinite(v):
-                raise CalibrationError(f"{where}: {name} {f!r} is not a finite number")
-            values.append(v)
-        if values[1] < 0:
-            raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
-        if values[1] > MAX_DISTANCE_M:
-            raise CalibrationError(f"{where}: distance_m {fields[1][:20]} is beyond {MAX_DISTANCE_M:g} m: a walk-in "
-                                   "covers metres to tens of metres (is the column in millimetres?)")
-        rows.append((values[0], values[1], values[2]))
+        rows.append(_data_row(fields, line, where))
     if not header_seen:
         raise CalibrationError(f"{p}: no column header {','.join(COLUMNS)!r}: not a walk-in CSV "
                                "(or an empty file)")
     arr = np.array(rows, float).reshape(-1, 3)
     return WalkinRun(path=str(p), metadata=metadata, time_s=arr[:, 0], distance_m=arr[:, 1],
                      level=arr[:, 2])
+
+
+def _data_row(fields: list[str], line: str, where: str) -> tuple[float, float, float]:
+    """One data line's (time, distance, level), each a finite number, the distance a plausible one."""
+    if len(fields) != len(COLUMNS):
+        raise CalibrationError(f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), "
+                               f"got {len(fields)}: {line[:60]!r}")
+    values = [_number(name, f, where) for name, f in zip(COLUMNS, fields)]
+    if values[1] < 0:
+        raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
+    if values[1] > MAX_DISTANCE_M:
+        raise CalibrationError(f"{where}: distance_m {fields[1][:20]} is beyond {MAX_DISTANCE_M:g} m: a walk-in "
+                               "covers metres to tens of metres (is the column in millimetres?)")
+    return values[0], values[1], values[2]
+
+
+def _number(name: str, f: str, where: str) -> float:
+    try:
+        if "_" in f:  # float() takes 1_000; no tool writes it, and a CSV reader elsewhere would not
+            raise ValueError
+        v = float(f)
+    except ValueError:
+        raise CalibrationError(f"{where}: {name} {f!r} is not a number") from None
+    if not math.isfinite(v):
+        raise CalibrationError(f"{where}: {name} {f!r} is not a finite number")
+    return v
 
 
 def read_walkins(paths) -> list[WalkinRun]:

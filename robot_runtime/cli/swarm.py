@@ -195,13 +195,35 @@ def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) ->
                   "use fewer robots, repetitions or steps (or a smaller --chunk-reps)")
 
 
-def cmd_reproduce(args) -> int:  # noqa: C901 (to be split)
-    from robot_runtime.swarm import distributed, experiments, results, study
-
+def cmd_reproduce(args) -> int:
     _require(args)
     args.seed = 1 if args.seed is None else args.seed
-    names = list(experiments.EXPERIMENT_NAMES) if args.name == "all" else [args.name]
     # Everything that can be wrong is found before the first run: files, layouts, result folders.
+    plans = _plan_reproduce(args)
+    stores = _claim_result_folders(plans, args)
+    plans, stores = _drop_finished(plans, stores)
+    args.stores.extend(stores)
+    for store in stores:
+        if store.done_runs:
+            log.info("%s: resuming, %d of %d runs already done", store.folder.parent, store.done_runs,
+                     store.total_runs)
+    start_all = time.perf_counter()
+    done, failures = _run_plans(plans, stores, args)
+    total_s = time.perf_counter() - start_all
+    if args.json:
+        print_json({"experiments": done, "seed": args.seed, "total_s": total_s, "failures": failures})
+    else:
+        print(f"total {total_s:.1f} s")
+    for failure in failures:
+        print(f"robot-runtime: report failed: {failure}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _plan_reproduce(args) -> list[tuple]:
+    """(experiment, cells, reps, result folder) of every experiment asked for, each checked (memory, folder names)."""
+    from robot_runtime.swarm import experiments, results, study
+
+    names = list(experiments.EXPERIMENT_NAMES) if args.name == "all" else [args.name]
     plans = []
     for name in names:
         exp, cl = study.prepare(name)
@@ -215,9 +237,16 @@ def cmd_reproduce(args) -> int:  # noqa: C901 (to be split)
     for exp, _, _, folder in plans:
         if seen.count(folder) > 1:
             raise ConfigError(f"two experiments are named {exp.name!r}: they would share {folder}")
+    return plans
+
+
+def _claim_result_folders(plans, args) -> list:
+    """Claim every plan's result folder (each checked before the first is touched): their stores."""
+    from robot_runtime.swarm import study
+
     stores = []
     several = len(plans) > 1
-    for exp, cl, reps, folder in plans:  # every folder checked before the first is touched
+    for exp, cl, reps, folder in plans:
         ident = study.identity(exp, cl, args.seed, reps, args.chunk_reps)
         stores.append(study.claim(folder, exp.name, ident, len(cl) * reps, force=args.force,
                                   resume=args.resume and not several, finished_ok=several))
@@ -226,17 +255,21 @@ def cmd_reproduce(args) -> int:  # noqa: C901 (to be split)
                           "pass --force to replace them, or choose another --out or --seed", key="--out")
     if args.resume and several and not any(s.done_runs and not s.finished for s in stores):
         raise ConfigError(f"nothing to resume under {args.out}: no interrupted study of seed {args.seed}")
+    return stores
+
+
+def _drop_finished(plans, stores) -> tuple[list, list]:
+    """The plans and stores left to run: what finished before (``reproduce all`` resumed) is kept as it is."""
     for store, (exp, *_rest) in zip(stores, plans):
-        if store.finished:  # `reproduce all` resumed: what finished before is kept as it is
+        if store.finished:
             log.warning("%s: already finished in %s, kept", exp.name, store.folder.parent)
-    plans = [p for p, s in zip(plans, stores) if not s.finished]
-    stores = [s for s in stores if not s.finished]
-    args.stores.extend(stores)
-    for store in stores:
-        if store.done_runs:
-            log.info("%s: resuming, %d of %d runs already done", store.folder.parent, store.done_runs,
-                     store.total_runs)
-    start_all = time.perf_counter()
+    return [p for p, s in zip(plans, stores) if not s.finished], [s for s in stores if not s.finished]
+
+
+def _run_plans(plans, stores, args) -> tuple[list, list]:
+    """Simulate and report every plan in turn: (what each wrote, the failures of reports)."""
+    from robot_runtime.swarm import distributed
+
     failures = []
     done = []
     bar = progress.bar(sum(s.total_runs for s in stores), "reproduce", initial=sum(s.done_runs for s in stores))
@@ -249,14 +282,7 @@ def cmd_reproduce(args) -> int:  # noqa: C901 (to be split)
                     failures.append(failure)
     finally:
         bar.close()
-    total_s = time.perf_counter() - start_all
-    if args.json:
-        print_json({"experiments": done, "seed": args.seed, "total_s": total_s, "failures": failures})
-    else:
-        print(f"total {total_s:.1f} s")
-    for failure in failures:
-        print(f"robot-runtime: report failed: {failure}", file=sys.stderr)
-    return 1 if failures else 0
+    return done, failures
 
 
 def _reproduce_one(exp, cl, reps, folder, args, runner, bar, store) -> tuple[dict, str | None]:

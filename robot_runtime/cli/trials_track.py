@@ -108,32 +108,14 @@ def _trials(sub: Path) -> list[dict]:
     return out
 
 
-def cmd_import(args) -> int:  # noqa: C901 (to be split)
+def cmd_import(args) -> int:
     from robot_runtime.app import tracking
     from robot_runtime.core import provenance
-    from robot_runtime.core.files import read_limited
 
     layout = layout_from(args)
-    text = read_limited(args.file, "tracker file", max_bytes=MAX_TRACK_BYTES).decode("utf-8", errors="replace")
-    reader = csv.DictReader(io.StringIO(text))
-    layout.check(list(reader.fieldnames or []), str(args.file))
-    tracks = tracking.tracks_from_rows(list(reader), layout, str(args.file))
-    folder = Path(args.folder)
-    robots = sorted(p.parent.name for p in folder.glob("*/plan.json")) if folder.is_dir() else []
-    if not robots:
-        raise ConfigError(f"{folder} holds no trial series (no ROBOT/plan.json)", key="FOLDER")
-    robot = args.robot or (robots[0] if len(robots) == 1 else None)
-    if robot not in robots:
-        raise ConfigError(f"give --robot, one of {', '.join(robots)}" if robot is None else
-                          f"no robot {robot!r} in {folder} (robots: {', '.join(robots)})", key="--robot")
-    sub = folder / robot
-    if (args.nest is None) == (args.nest_id is None):
-        raise ConfigError("give the nest's position in the tracker's frame: --nest X,Y (stationary) or "
-                          "--nest-id ID (tracked)", key="--nest")
-    for key, what in ((args.robot_id, "--robot-id"), (args.nest_id, "--nest-id")):
-        if key is not None and str(key) not in tracks:
-            raise ConfigError(f"robot id {key} matches no row of {args.file} (ids: {', '.join(sorted(tracks)[:10])})",
-                              key=what)
+    tracks = _read_tracks(args, layout)
+    robot, sub = _series_robot(args)
+    _check_ids(args, tracks)
     track = tracks[str(args.robot_id)]
     trials = _trials(sub)
     if not trials:
@@ -142,47 +124,16 @@ def cmd_import(args) -> int:  # noqa: C901 (to be split)
         offset, estimates = args.offset, []
     else:
         offset, estimates = tracking.estimate_offset(track, trials)
-    aligned = []
-    for tr in trials:
-        got = tracking.align_trial(track, tr["timeline"], offset)
-        if got is not None and np.isfinite(got["x"]).mean() > 0.5:
-            aligned.append((tr, got))
-    if not aligned:
-        raise ConfigError(f"the tracker file has no time in common with the trials of {robot} (offset "
-                          f"{offset:.3f} s): check --offset or the file", key="FILE")
+    aligned = _aligned_trials(track, trials, offset, robot)
     existing = [tr["row"]["log"] for tr, _ in aligned if _track_path(sub, tr["row"]).exists()]
     if existing and not args.force:
         raise ConfigError(f"{sub} already holds tracks ({existing[0]}, ...): give --force to replace them",
                           key="--force")
-    length = tracking.LENGTH_UNITS[layout.length_unit]
     nest = tracks[str(args.nest_id)] if args.nest_id is not None else None
-    per_trial = []
     prov = provenance.collect(config={"layout": layout.__dict__, "file": Path(args.file).name, "robot": robot,
                                       "robot_id": args.robot_id, "offset_s": offset})
-    for tr, got in aligned:
-        if nest is not None:
-            n = tracking.align_trial(nest, tr["timeline"], offset)
-            nx, ny = n["x"], n["y"]
-        else:
-            nx = np.full_like(got["x"], args.nest[0] * length)
-            ny = np.full_like(got["x"], args.nest[1] * length)
-        d = np.hypot(got["x"] - nx, got["y"] - ny)
-        ox, oy = tracking.odometry_in_track(got, tr["time_s"], tr["ox"], tr["oy"])
-        drift = np.hypot(ox - got["x"], oy - got["y"])
-        path = _track_path(sub, tr["row"])
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(TRACK_COLUMNS)
-            for k in range(len(d)):
-                w.writerow([repr(float(v)) for v in (tr["time_s"][k], tr["timeline"][k], got["x"][k], got["y"][k],
-                                                     got["heading"][k], nx[k], ny[k], d[k], ox[k], oy[k], drift[k])])
-        provenance.write_sidecar(path, prov, description="tracked poses at the trial's steps (tracker frame, m)",
-                                 columns=list(TRACK_COLUMNS), rows=len(d))
-        finite = drift[np.isfinite(drift)]
-        per_trial.append({"trial": tr["row"]["trial"], "condition": tr["row"]["condition"], "track": path.name,
-                          "coverage": float(np.isfinite(got["x"]).mean()),
-                          "drift_final_m": float(finite[-1]) if finite.size else None,
-                          "drift_max_m": float(finite.max()) if finite.size else None})
+    per_trial = [_write_track(sub, tr, got, nest, offset, tracking.LENGTH_UNITS[layout.length_unit], args, prov)
+                 for tr, got in aligned]
     # The typical disagreement of the trials' estimates (a median: one trial that starts with a turn
     # in place gives a late onset and must not make the whole series look misaligned).
     residual = float(np.median(np.abs(np.array(estimates) - offset))) if estimates else None
@@ -195,15 +146,100 @@ def cmd_import(args) -> int:  # noqa: C901 (to be split)
     if args.json:
         print_json({k: v for k, v in report.items() if k != "provenance"})
         return 0
-    how = "stated" if args.offset is not None else f"from the start of motion in {len(estimates)} trials"
+    _print_import(report, args, len(estimates))
+    return 0
+
+
+def _read_tracks(args, layout) -> dict:
+    """The tracker file's tracks by id, its columns checked against the layout."""
+    from robot_runtime.app import tracking
+    from robot_runtime.core.files import read_limited
+
+    text = read_limited(args.file, "tracker file", max_bytes=MAX_TRACK_BYTES).decode("utf-8", errors="replace")
+    reader = csv.DictReader(io.StringIO(text))
+    layout.check(list(reader.fieldnames or []), str(args.file))
+    return tracking.tracks_from_rows(list(reader), layout, str(args.file))
+
+
+def _series_robot(args) -> tuple[str, Path]:
+    """(robot, its trial series folder): the one series of FOLDER, or the one ``--robot`` names."""
+    folder = Path(args.folder)
+    robots = sorted(p.parent.name for p in folder.glob("*/plan.json")) if folder.is_dir() else []
+    if not robots:
+        raise ConfigError(f"{folder} holds no trial series (no ROBOT/plan.json)", key="FOLDER")
+    robot = args.robot or (robots[0] if len(robots) == 1 else None)
+    if robot not in robots:
+        raise ConfigError(f"give --robot, one of {', '.join(robots)}" if robot is None else
+                          f"no robot {robot!r} in {folder} (robots: {', '.join(robots)})", key="--robot")
+    return robot, folder / robot
+
+
+def _check_ids(args, tracks) -> None:
+    """Exactly one way to give the nest, and every id given is one of the tracker file's."""
+    if (args.nest is None) == (args.nest_id is None):
+        raise ConfigError("give the nest's position in the tracker's frame: --nest X,Y (stationary) or "
+                          "--nest-id ID (tracked)", key="--nest")
+    for key, what in ((args.robot_id, "--robot-id"), (args.nest_id, "--nest-id")):
+        if key is not None and str(key) not in tracks:
+            raise ConfigError(f"robot id {key} matches no row of {args.file} (ids: {', '.join(sorted(tracks)[:10])})",
+                              key=what)
+
+
+def _aligned_trials(track, trials, offset, robot) -> list[tuple]:
+    """(trial, its aligned track) of the trials the track covers more than half of; none is an error."""
+    from robot_runtime.app import tracking
+
+    aligned = []
+    for tr in trials:
+        got = tracking.align_trial(track, tr["timeline"], offset)
+        if got is not None and np.isfinite(got["x"]).mean() > 0.5:
+            aligned.append((tr, got))
+    if not aligned:
+        raise ConfigError(f"the tracker file has no time in common with the trials of {robot} (offset "
+                          f"{offset:.3f} s): check --offset or the file", key="FILE")
+    return aligned
+
+
+def _write_track(sub, tr, got, nest, offset, length, args, prov) -> dict:
+    """Write one trial's track table (and its sidecar); return the trial's line of the report."""
+    from robot_runtime.app import tracking
+    from robot_runtime.core import provenance
+
+    if nest is not None:
+        n = tracking.align_trial(nest, tr["timeline"], offset)
+        nx, ny = n["x"], n["y"]
+    else:
+        nx = np.full_like(got["x"], args.nest[0] * length)
+        ny = np.full_like(got["x"], args.nest[1] * length)
+    d = np.hypot(got["x"] - nx, got["y"] - ny)
+    ox, oy = tracking.odometry_in_track(got, tr["time_s"], tr["ox"], tr["oy"])
+    drift = np.hypot(ox - got["x"], oy - got["y"])
+    path = _track_path(sub, tr["row"])
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(TRACK_COLUMNS)
+        for k in range(len(d)):
+            w.writerow([repr(float(v)) for v in (tr["time_s"][k], tr["timeline"][k], got["x"][k], got["y"][k],
+                                                 got["heading"][k], nx[k], ny[k], d[k], ox[k], oy[k], drift[k])])
+    provenance.write_sidecar(path, prov, description="tracked poses at the trial's steps (tracker frame, m)",
+                             columns=list(TRACK_COLUMNS), rows=len(d))
+    finite = drift[np.isfinite(drift)]
+    return {"trial": tr["row"]["trial"], "condition": tr["row"]["condition"], "track": path.name,
+            "coverage": float(np.isfinite(got["x"]).mean()),
+            "drift_final_m": float(finite[-1]) if finite.size else None,
+            "drift_max_m": float(finite.max()) if finite.size else None}
+
+
+def _print_import(report, args, n_estimates) -> None:
+    offset, residual = report["offset_s"], report["offset_residual_mad_s"]
+    how = "stated" if args.offset is not None else f"from the start of motion in {n_estimates} trials"
     spread = "" if residual is None else f", residual {residual:.3f} s (median absolute deviation)"
     print(f"clock offset {offset:+.3f} s ({how}{spread})")
-    for t in per_trial:
+    for t in report["trials"]:
         print(f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, odometry drift "
               f"{t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most -> {t['track']}")
     for k in report["left_out"]:
         print(f"  trial {k}: no tracker data in its time: not tracked")
-    return 0
 
 
 def _track_path(sub: Path, row: dict) -> Path:

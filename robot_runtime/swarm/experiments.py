@@ -117,39 +117,15 @@ class Experiment:
                                                          "at times_s, or the mean distance from the nest")
     source: str | None = field(default=None, compare=False, init=False)
 
-    def validate(self) -> None:  # noqa: C901 (to be split)
+    def validate(self) -> None:
         if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
             # The name becomes a folder under --out and the stem of every file in it.
             raise ConfigError(f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
                               "'-', '_' and '.', starting with a letter or digit (no '/', no empty name)",
                               key="name")
         for axis in self.axes:
-            if not axis.values:
-                raise ConfigError(f"axis {axis.name!r} has no values")
-            for v in axis.values:
-                if not isinstance(v, dict) and axis.key is None:
-                    raise ConfigError(f"axis {axis.name!r} has plain values but no 'key' to set")
-                if isinstance(v, dict) and set(v) - {"value", "set"}:
-                    raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', "
-                                      f"got {sorted(v)}")
-                if isinstance(v, dict) and not isinstance(v.get("set") or {}, dict):
-                    raise ConfigError(f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
-                                      "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
-                                      "0.1}}")
-            labels = [_same_value(lab) for lab in axis.labels]
-            twice = [lab for lab in axis.labels if labels.count(_same_value(lab)) > 1]
-            if twice:
-                raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once "
-                                  "(1 and 1.0 are one value)")
-        names = [a.name for a in self.axes]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"two axes are named {sorted({n for n in names if names.count(n) > 1})[0]!r}")
-        for i, a in enumerate(self.axes):
-            for b in self.axes[i + 1:]:
-                both = [k for k in a.keys if k in b.keys]
-                if both:
-                    raise ConfigError(f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
-                                      "the second axis's value, so the first axis would sweep nothing")
+            _check_axis(axis)
+        self._check_axes_apart()
         bad_times = [t for t in self.times_s if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0)]
         if bad_times:
             raise ConfigError(f"times_s holds {bad_times[0]!r}: give times in seconds from 0 to the run's "
@@ -161,6 +137,43 @@ class Experiment:
             raise ConfigError(f"the sweep has {n_cells:,} cells ({' x '.join(str(len(a.values)) for a in self.axes)}), "
                               f"{n_cells * self.reps:,} runs at {self.reps} reps: more than the {MAX_CELLS:,} cells "
                               "one experiment may have; sweep fewer values", key="axes")
+
+    def _check_axes_apart(self) -> None:
+        """No two axes share a name or set the same key."""
+        names = [a.name for a in self.axes]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"two axes are named {sorted({n for n in names if names.count(n) > 1})[0]!r}")
+        for i, a in enumerate(self.axes):
+            for b in self.axes[i + 1:]:
+                both = [k for k in a.keys if k in b.keys]
+                if both:
+                    raise ConfigError(f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
+                                      "the second axis's value, so the first axis would sweep nothing")
+
+
+def _check_axis(axis) -> None:
+    """One axis: values given, each a plain value (with the axis's key) or a case {value, set}, none twice."""
+    if not axis.values:
+        raise ConfigError(f"axis {axis.name!r} has no values")
+    for v in axis.values:
+        _check_axis_value(axis, v)
+    labels = [_same_value(lab) for lab in axis.labels]
+    twice = [lab for lab in axis.labels if labels.count(_same_value(lab)) > 1]
+    if twice:
+        raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once "
+                          "(1 and 1.0 are one value)")
+
+
+def _check_axis_value(axis, v) -> None:
+    if not isinstance(v, dict) and axis.key is None:
+        raise ConfigError(f"axis {axis.name!r} has plain values but no 'key' to set")
+    if isinstance(v, dict) and set(v) - {"value", "set"}:
+        raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', "
+                          f"got {sorted(v)}")
+    if isinstance(v, dict) and not isinstance(v.get("set") or {}, dict):
+        raise ConfigError(f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
+                          "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
+                          "0.1}}")
 
 
 @dataclass(frozen=True)
