@@ -409,11 +409,13 @@ def _steps_alone(b0, b1, alone, kn, rob, next_turn, contact, state, mstate, skip
         rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
               (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
               (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+        nest_x, nest_y = track[kn[0], 0], track[kn[0], 1]
         for step in range(b0, b1):
-            row = kn[step - b0]
+            if prm.nest_moves:  # (a still nest's position stays in registers)
+                nest_x, nest_y = track[kn[step - b0], 0], track[kn[step - b0], 1]
             if rec_every > 0 and step % rec_every == 0:
-                _record(step // rec_every, i, rs[0], track[row], rec)
-            rs, d = _robot_step(step, step - b0, rs, track[row, 0], track[row, 1], prm)
+                _record(step // rec_every, i, rs[0], track[kn[step - b0]], rec)
+            rs, d = _robot_step(step, step - b0, rs, nest_x, nest_y, prm)
             k = 0  # the containment statistic: the distance's bin (a loop: an inlined call taking arrays
             while k < edges.shape[0] and d >= edges[k]:  # would cost reference counts at every step)
                 k += 1
