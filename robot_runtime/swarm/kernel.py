@@ -392,9 +392,9 @@ def _robot_step(step, j, rs, nest_x, nest_y, prm):
 
 
 @nb.njit(cache=CACHE)
-def _steps_alone(b0, b1, alone, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every,
+def _steps_alone(b0, b1, together, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every,
                  rec, prm):
-    """One block [b0, b1) of the robots ``alone`` that nothing couples: each runs the whole block on its own.
+    """One block [b0, b1) of the robots not ``together``, that nothing couples: each runs the whole block alone.
 
     Its state is a local tuple (pose, sound, controller state, held speed and rate, contact, and its
     two stream states) for the whole block, which keeps it in registers. ``kn[o]``: the nest's
@@ -404,7 +404,7 @@ def _steps_alone(b0, b1, alone, kn, rob, next_turn, contact, state, mstate, skip
     hist, found, d0 = out
     n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
     for i in range(rob.shape[1]):
-        if not alone[i]:
+        if together[i]:
             continue
         rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
               (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
@@ -509,7 +509,7 @@ def _may_pause(x, y, nest_x, nest_y, span, prm, out):
 
 
 @nb.njit(cache=CACHE)
-def _block(b0, b1, nk, sel, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec,
+def _block(b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec,
            prm):
     """One block [b0, b1) of every robot; returns the nest's track row after it.
 
@@ -532,7 +532,6 @@ def _block(b0, b1, nk, sel, kn, rob, next_turn, contact, state, mstate, skip, ou
     else:
         sel[:] = False
         coupled = 0
-    d0 = np.empty(n)
     if coupled > 0:
         nk_end = _steps_together(b0, b1, sel, nk, kn, rob, next_turn, contact, state, mstate, skip,
                                  (hist, found, d0), track, tg, edges, rec_every, rec, prm)
@@ -542,7 +541,7 @@ def _block(b0, b1, nk, sel, kn, rob, next_turn, contact, state, mstate, skip, ou
             kn[o] = min(nk + o, last) if prm.nest_moves else nk
         nk_end = min(nk + b1 - b0, last) if prm.nest_moves else nk
     if coupled < n:
-        _steps_alone(b0, b1, ~sel, kn, rob, next_turn, contact, state, mstate, skip, (hist, found, d0), track, tg,
+        _steps_alone(b0, b1, sel, kn, rob, next_turn, contact, state, mstate, skip, (hist, found, d0), track, tg,
                      edges, rec_every, rec, prm)
     for i in range(n):
         mdist[b0 // prm.block] += d0[i] / n
@@ -576,9 +575,10 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, foun
     hist = np.zeros(edges.shape[0] + 1)
     nk = 0
     sel = np.empty(n, np.bool_)  # scratch of _block: which robots are stepped together
-    kn = np.empty(prm.block, np.int64)  # and the nest's track row at each step of the block
+    kn = np.empty(prm.block, np.int64)  # the nest's track row at each step of the block
+    d0 = np.empty(n)  # and each robot's distance at the block's start
     for b0 in range(0, prm.n_steps, prm.block):
-        nk = _block(b0, min(prm.n_steps, b0 + prm.block), nk, sel, kn, rob, next_turn, contact, state, mstate, skip,
+        nk = _block(b0, min(prm.n_steps, b0 + prm.block), nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip,
                     (hist, found, mdist), track, tg, edges, rec_every, rec, prm)
     within[:] = np.cumsum(hist[:-1]) / prm.n_steps
     nest_end[0] = track[nk, 0]
