@@ -43,9 +43,12 @@ How to read it: ``KernelParams`` holds one configuration's numbers by name. One 
 ``_robot_step``: ``_sense`` (the level at the robot), ``_decide`` (the controller's state machine,
 once for both motion branches: lay it beside ``model/controller.py``), ``_move`` (``_move_ideal``
 or ``_move_realistic``, then the walls); all three take and return scalars and tuples, so Numba
-inlines them with no reference counting and a robot's state stays in registers. ``_steps`` runs
-one block of steps of every robot, ``_interact`` what couples robots after a step (contact, the
-nest's advance, target checks), ``_run_one`` one run and ``_run_batch`` the runs in parallel.
+inlines them with no reference counting and a robot's state stays in registers. ``_block`` runs
+one block of steps of every robot: the robots that something couples (robot contact, targets
+under a moving nest, a moving nest they could pause: ``_may_pause``) step together
+(``_steps_together``: a step of each, then contact, the nest's advance, target checks), which fixes
+the nest's row at every step; every other robot then runs the whole block alone on those rows
+(``_steps_alone``). ``_run_one`` runs one run and ``_run_batch`` the runs in parallel.
 """
 
 from __future__ import annotations
@@ -383,7 +386,7 @@ def _record(frame, i, pose, nest_xy, rec):
 
 @nb.njit(cache=CACHE, inline="always")
 def _robot_step(step, j, rs, nest_x, nest_y, prm):
-    """Sense, decide, move: one robot's step (``rs``: its state, see ``_steps``); returns (state, distance)."""
+    """Sense, decide, move: one robot's step (``rs``: its state, see ``_steps_alone``); returns (state, distance)."""
     pose, sound, ctl, held, contact, ks, ms = rs
     d, e, level = _sense(pose[0], pose[1], nest_x, nest_y, sound[0], sound[1], j == 0, prm)
     forward, angle, ctl, ks = _decide(step, j, level, contact, ctl, ks, prm)
