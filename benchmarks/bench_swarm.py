@@ -5,7 +5,9 @@
    off (the paper's kinematic model); the reproduction files' motion noise (``robot.motion`` of
    ``configs/experiments/containment.yaml``, read from the file: heading noise only); and full
    motion realism (heading noise 0.3 rad/sqrt(s), speed noise 0.1, linear acceleration limit
-   0.3 m/s^2); with the ratio of each noisy figure to the noise-off one;
+   0.3 m/s^2); with the ratio of each noisy figure to the noise-off one; then robots that
+   interact: a moving nest (``nest.motion: line``, v_n = 0.25) without and with the reproduction
+   files' motion noise, and robot contact;
 2. the same for the plain step-by-step controller path (a shorter run, scaled), for comparison;
 3. the wall time of ``reproduce all`` as shipped (each file's runs; a subprocess, so loading the
    compile cache counts) and its peak resident memory.
@@ -40,13 +42,21 @@ def reproduction_noise() -> dict:
     return dict(experiments.load_experiment("containment").base.get("robot", {}).get("motion", {}))
 
 
-def robot_steps_per_s(repeats: int, motion: dict | None = None) -> tuple[float, list[float], float]:
+MOVING_NEST = {"nest": {"motion": "line", "speed_fraction": 0.25}}
+CONTACT = {"swarm": {"robot_contact": True}}
+
+
+def robot_steps_per_s(repeats: int, motion: dict | None = None,
+                      extra: dict | None = None) -> tuple[float, list[float], float]:
     """(median robot-steps per wall second, each repeat's, median per CPU-second) of the compiled path."""
     from robot_runtime.swarm import config as swarm_config
     from robot_runtime.swarm import engine
 
-    cfg = swarm_config.load_config({"swarm": {"duration_s": 1500, "engine": "compiled"},
-                                    "control": {"work_area_radius_m": 10}, "robot": {"motion": motion or {}}})
+    data = {"swarm": {"duration_s": 1500, "engine": "compiled"}, "control": {"work_area_radius_m": 10},
+            "robot": {"motion": motion or {}}}
+    for section, values in (extra or {}).items():
+        data.setdefault(section, {}).update(values)
+    cfg = swarm_config.load_config(data)
     engine.simulate(cfg, 1, 0, range(2))  # warm-up: compile or load the cache
     steps = 30 * cfg.swarm.robots * cfg.n_steps
     rates, cpu_rates = [], []
@@ -116,6 +126,12 @@ def main() -> int:
         ratio = "" if motion is None else f", {median / off[0]:.2f} x noise off ({cpu / off[1]:.2f} per CPU-second)"
         print(f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz), {name}: "
               f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)}; "
+              f"{cpu:.3g} per CPU-second)")
+    for name, motion, extra in (("moving nest (v_n = 0.25), motion noise off", None, MOVING_NEST),
+                                (f"moving nest (v_n = 0.25), {repro}", repro, MOVING_NEST),
+                                ("robot contact, motion noise off", None, CONTACT)):
+        median, rates, cpu = robot_steps_per_s(args.repeats, motion, extra)
+        print(f"compiled path, the same workload with {name}: {median:.3g} robot-steps/s (median of {len(rates)}; "
               f"{cpu:.3g} per CPU-second)")
     print(f"plain controller path (same workload, 60 s): {plain_steps_per_s():.3g} robot-steps/s")
     if not args.skip_all:
