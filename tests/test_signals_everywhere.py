@@ -66,6 +66,15 @@ def test_run_ends_on_sigterm_while_starting_with_130(delay_s):
     assert status == 130, err
 
 
+def test_sigterm_right_after_the_first_handler_is_130_every_time():
+    """The window between installing the handlers and catching what they raise (it once ended a
+    run with -2 and a bare "KeyboardInterrupt" one time in twelve): several tries, each the same."""
+    for _ in range(5):
+        status, err = _interrupt(["run", "--duration", "600", "--clock", "wall"], 0.0, signal.SIGTERM)
+        assert "Traceback" not in err, err
+        assert status == 130 and "KeyboardInterrupt" not in err, err
+
+
 def test_sigterm_in_the_shutdown_window_of_run_is_130_not_minus_15():
     """The summary is printed, the process is on its way out: a SIGTERM then is still a stop signal."""
     statuses = []

@@ -9,6 +9,14 @@ since nothing is moving then. Scopes nest: leaving one puts back the handlers it
 the signals it received to the enclosing scope, so a signal after a loop was stopped by one is
 reported as the second.
 
+A stop signal that raises can land anywhere, also in code that cannot pass an exception on (a
+finaliser or a weak-reference callback that the garbage collector runs while modules load: Python
+prints "Exception ignored" and goes on), so a scope remembers the aborts it raised: a scope entered
+later, while such an abort is not on its way out, acts on it at once (raises, or asks its loop to
+stop) instead of letting the command run as if nothing had been sent. A signal that lands while an
+interrupt is already being handled is noted but raises nothing more, so the one line and status
+130 are written whatever else arrives meanwhile.
+
 ``SignalAbort`` is a ``KeyboardInterrupt``, so no ``except Exception`` on the way (an observer
 shield, a driver's error translation) can swallow it, and the command line maps it to exit
 status 130 as it does Ctrl-C. Signal handlers can only be installed from the main thread; a
@@ -18,6 +26,7 @@ loop run in another thread is stopped by its owner through ``request_stop``.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Callable
 
@@ -39,6 +48,8 @@ class StopSignals:
     def __init__(self, request_stop: Callable[[str], None] | None = None) -> None:
         self.request_stop = request_stop
         self.received: list[str] = []
+        #: The signals this scope raised ``SignalAbort`` for and nobody has acted on yet (module doc).
+        self.aborted: list[str] = []
         #: Set while the wheels are being stopped: a signal then is noted but must not interrupt it.
         self.shutting_down = False
         self._previous: dict = {}
@@ -46,16 +57,23 @@ class StopSignals:
     def _handle(self, signum, frame) -> None:
         name = signal.Signals(signum).name
         self.received.append(name)
-        if self.request_stop is None:
-            raise SignalAbort(name, second=len(self.received) > 1)
-        if len(self.received) > 1 and not self.shutting_down:
-            raise SignalAbort(name)
+        if self.request_stop is None or (len(self.received) > 1 and not self.shutting_down):
+            if _interrupt_on_its_way():
+                return  # already stopping: a second exception would only cut that short
+            self.aborted.append(name)
+            raise SignalAbort(name, second=len(self.received) > 1 or self.request_stop is not None)
         self.request_stop(name)
 
     def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
+            lost = _lost_abort()
+            if lost is not None and self.request_stop is None:
+                raise SignalAbort(lost, second=False)  # nothing installed yet: nothing to undo
             self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
             _scopes.append(self)
+            if lost is not None:
+                self.received.append(lost)
+                self.request_stop(lost)
         return self
 
     def __exit__(self, *exc_info) -> None:
@@ -72,3 +90,22 @@ class StopSignals:
 
 #: The entered scopes of the main thread, innermost last.
 _scopes: list[StopSignals] = []
+
+
+def _interrupt_on_its_way() -> bool:
+    """A ``KeyboardInterrupt`` is being handled right now (an ``except`` or ``finally`` on the stack)."""
+    return isinstance(sys.exc_info()[1], KeyboardInterrupt)
+
+
+def _lost_abort() -> str | None:
+    """The signal of an abort an entered scope raised that never ended the command (it was
+    swallowed on the way), once: it is acted on now. None when there is none, or while an
+    interrupt is still on its way out (then it is being acted on)."""
+    if _interrupt_on_its_way():
+        return None
+    for scope in _scopes:
+        if scope.aborted:
+            name = scope.aborted[0]
+            scope.aborted.clear()
+            return name
+    return None

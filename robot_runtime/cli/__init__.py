@@ -131,9 +131,10 @@ def caused_by_interrupt(err: BaseException) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    _printable_streams()
-    replaced = interrupt_on_stop_signals()
-    try:
+    replaced: dict = {}
+    try:  # from the first line on: an interrupt anywhere before the command is one line and 130 too
+        _printable_streams()
+        replaced.update(interrupt_on_stop_signals())
         return _main_quiet_pipe(argv)
     except KeyboardInterrupt as err:  # before or after the command's own handling (loading, parsing)
         detail = f" ({err})" if str(err) else ""
@@ -147,10 +148,11 @@ def main(argv: list[str] | None = None) -> int:
         print("robot-runtime: interrupted", file=sys.stderr)
         return 130
     finally:
-        for s, handler in replaced.items():  # an in-process caller gets its own handlers back
-            signal.signal(s, handler)
-        if argv is None:
+        if argv is None:  # the process's own entry: ignored first, so nothing can raise past here
             _ignore_stop_signals_while_exiting()
+        else:
+            for s, handler in replaced.items():  # an in-process caller gets its own handlers back
+                signal.signal(s, handler)
 
 
 def _ignore_stop_signals_while_exiting() -> None:
