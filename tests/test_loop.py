@@ -272,15 +272,38 @@ def test_a_policy_that_does_not_listen_runs_without_a_microphone():
         ControlLoop(Listener(), base, SimClock(), dt_s=0.025)
 
 
-def test_wall_clock_is_drift_free_and_counts_overruns():
+def test_wall_clock_is_drift_free_and_counts_overruns(monkeypatch):
+    """Deadlines are absolute: a late step does not push the later ones back, and only a deadline
+    missed by more than the tolerance counts. On a fake timeline, so a busy machine cannot decide it."""
+    from robot_runtime.core import clock as clock_mod
+
+    now = [100.0]
+    sleeps = []
+
+    def fake_sleep(s):
+        sleeps.append(s)
+        now[0] += s + 0.0001  # every wake-up a little late, as a real one is
+
+    monkeypatch.setattr(clock_mod.time, "monotonic", lambda: now[0])
+    monkeypatch.setattr(clock_mod.time, "sleep", fake_sleep)
     clock = WallClock()
     start = clock.now()
     for k in range(1, 21):
+        if k == 5:
+            now[0] += 0.003  # work that overran its step a little: within the tolerance
         clock.sleep_until(start + k * 0.01)
-    assert clock.now() - start == pytest.approx(0.2, abs=0.03)
+        assert clock.now() >= start + k * 0.01  # never early
+    assert clock.now() - start == pytest.approx(0.2, abs=0.001)  # no drift from the late step
     assert clock.overruns == 0
-    clock.sleep_until(clock.now() - 0.1)  # a deadline long past
+    clock.sleep_until(clock.now() - 0.1)  # a deadline long past: counted, no sleep
     assert clock.overruns == 1 and clock.worst_lateness_s >= 0.1
+    assert all(s <= 0.05 for s in sleeps)  # short slices: a signal handler that raises is seen promptly
+
+
+def test_wall_clock_sleeps_in_real_time():
+    clock = WallClock()
+    clock.sleep_until(clock.now() + 0.05)
+    assert clock.now() >= 0.05  # never early; how late depends on the machine
 
 
 def test_sim_clock_jumps():
