@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -142,10 +143,13 @@ class ChunkStore:
         np.savez(buffer, **{f: getattr(result, f) for f in _FIELDS})
         data = buffer.getvalue()
         file = f"chunk-{name}.npz"
-        _atomic_write(self.folder / file, data)
-        self.chunks[name] = {"file": file, "sha256": hashlib.sha256(data).hexdigest(),
-                             "runs": int(len(result.reps))}
-        self._write_manifest()
+        # A stop signal waits until the chunk, the manifest and the count in memory agree, so the
+        # line that reports how many runs are kept says what the manifest on disk holds.
+        with _signals_held():
+            _atomic_write(self.folder / file, data)
+            self.chunks[name] = {"file": file, "sha256": hashlib.sha256(data).hexdigest(),
+                                 "runs": int(len(result.reps))}
+            self._write_manifest()
 
     def mark_finished(self) -> None:
         """Every result file of the study is written: re-running the command no longer resumes it."""
@@ -160,3 +164,14 @@ class ChunkStore:
     def remove(self) -> None:
         with contextlib.suppress(FileNotFoundError):
             shutil.rmtree(self.folder)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Hold SIGINT, SIGTERM and SIGHUP back (delivered on leaving) while a few writes must land together."""
+    stops = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

@@ -166,10 +166,21 @@ class Study:
 
     def write(self, out_dir: str | Path, *, fmt: str = "png", dpi: int = 200, snapshots: bool = True,
               parquet: bool = True) -> list[Path]:
-        """Tables first (CSV, sidecars, Parquet), then NAME.json, figures and NAME.md; the paths."""
+        """Tables first (CSV, sidecars, Parquet), then NAME.json, figures and NAME.md; the paths.
+
+        Stopped half-way by a signal, it removes the report files it had written: a folder never
+        holds part of a report that looks like a result (the chunks stay; a re-run writes it whole).
+        """
+        try:
+            return self._write(Path(out_dir), fmt=fmt, dpi=dpi, snapshots=snapshots, parquet=parquet)
+        except KeyboardInterrupt:  # a stop signal (SignalAbort is one); a failed figure keeps the tables
+            for p in results.written_by_study(Path(out_dir), self.name):
+                p.unlink(missing_ok=True)
+            raise
+
+    def _write(self, out: Path, *, fmt: str, dpi: int, snapshots: bool, parquet: bool) -> list[Path]:
         from robot_runtime.swarm import reporting
 
-        out = Path(out_dir)
         stem = self.name
         tables = results.write_table(out / f"{stem}-runs.csv", self.run_rows(), self.provenance, parquet=parquet,
                                      description="one row per configuration x repetition x measure")
