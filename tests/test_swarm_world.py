@@ -68,6 +68,19 @@ def test_robot_order_does_not_change_the_kernel_numbers(noise):
     assert_same(a, b)
 
 
+@pytest.mark.parametrize("over", [{}, {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3,
+                                  "nest__line_length_m": 15.0}])
+def test_a_target_two_robots_reach_in_one_block_takes_the_earlier_time(over):
+    # Dense targets where the robots crowd: two robots come within reach of one target in the same
+    # block, the one stepped later reaching it first. Stepped robot by robot (a block each), its found
+    # time must still be the earlier one, as when every robot takes each step together.
+    cfg = small(swarm__targets__count=400, swarm__targets__radius_m=2.5, **over)
+    a, _ = kernel._run(cfg, 5, 0, range(12))
+    b, _ = kernel._run(cfg, 5, 0, range(12), step_major=True)
+    assert_same(a, b)
+    assert np.isfinite(a.found_time_s).sum() > 2000
+
+
 @pytest.mark.parametrize("noise", [{}, NOISE])
 def test_a_moving_nest_gives_the_same_numbers_with_far_robots_stepped_alone(noise):
     # Without contact or targets, robots that cannot pause the nest in a block run that block alone

@@ -338,8 +338,11 @@ def _cell_bound(px, py, cx, cy, grid):
 
 @nb.njit(cache=CACHE)
 def _find_targets(px, py, step, found, tg, prm):
-    """Mark targets within one robot radius of (px, py) found (so removed); return the safe steps.
+    """Mark targets within one robot radius of (px, py) found at this step; return the safe steps.
 
+    A target's found time is the earliest step any robot came within reach: a target counts as
+    remaining for this robot while its found time is later than this step, so robots stepped in
+    any order (a block at a time each) give the found times of robots stepped together.
     Targets sit in the grid cell of their centre (``tg``: targets, cell starts, cell items, grid).
     Besides finding targets, the search bounds the distance from the robot to the nearest
     remaining one (targets in the 3 x 3 cells around it, or the border of those cells); a robot
@@ -352,18 +355,19 @@ def _find_targets(px, py, step, found, tg, prm):
     cy = int(math.floor((py - gy0) / gcs))
     bound, inside = _cell_bound(px, py, cx, cy, grid)
     r2 = prm.radius * prm.radius
+    now = (step + 1) * prm.dt
     rows = range(max(cy - 1, 0), min(cy + 2, gny)) if inside else range(0)  # outside the grid: none near
     for ny in rows:
         for nx in range(max(cx - 1, 0), min(cx + 2, gnx)):
             cell = ny * gnx + nx
             for m in range(cstart[cell], cstart[cell + 1]):
                 t = citems[m]
-                if math.isinf(found[t]):
+                if found[t] > now:  # not found by this step (by a robot stepped before or after this one)
                     ex = px - targ[t, 0]
                     ey = py - targ[t, 1]
                     d2 = ex * ex + ey * ey
                     if d2 <= r2:
-                        found[t] = (step + 1) * prm.dt
+                        found[t] = now
                     else:
                         bound = min(bound, math.sqrt(d2))
     safe = (bound - prm.radius) / prm.reach - 1.0
@@ -394,51 +398,100 @@ def _robot_step(step, j, rs, nest_x, nest_y, prm):
     return (pose, (d, e), ctl, held, contact, ks, ms), d
 
 
+@nb.njit(cache=CACHE, inline="always")
+def _load(i, rob, next_turn, contact, state, mstate):
+    """Robot ``i``'s state as the local tuple ``_robot_step`` takes: pose (x, y, heading, its cosine and sine),
+    sound (last distance, exp(-alpha d)), controller state, held speed and rate, contact, its two stream states."""
+    return ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+            (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+            (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _store(i, rs, rob, next_turn, contact, state, mstate):
+    """The local tuple back into robot ``i``'s columns."""
+    ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
+     (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+     (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+
+
+@nb.njit(cache=CACHE)
+def _next_alone(together, i):
+    """The first robot from ``i`` on that is not stepped together (the robot count if none)."""
+    while i < together.shape[0] and together[i]:
+        i += 1
+    return i
+
+
+@nb.njit(cache=CACHE, inline="always")
+def _bin(d, edges):
+    """The containment statistic's bin of distance ``d``: how many of the sorted ``edges`` are at most ``d``."""
+    k = 0
+    while k < edges.shape[0] and d >= edges[k]:
+        k += 1
+    return k
+
+
 @nb.njit(cache=CACHE)
 def _steps_alone(b0, b1, together, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every,
                  rec, prm):
     """One block [b0, b1) of the robots not ``together``, that nothing couples: each runs the whole block alone.
 
-    Its state is a local tuple (pose, sound, controller state, held speed and rate, contact, and its
-    two stream states) for the whole block, which keeps it in registers. ``kn[o]``: the nest's
-    track row at step b0 + o (fixed for a still nest; for a moving one, as the robots stepped
-    together left it). ``out``: (histogram, found times, block-start distances).
+    Two robots at a time (``a`` and ``b``; ``b == a`` when one is left): each robot's state is a
+    local tuple (``_load``) for the whole block, which keeps it in registers, and the two robots'
+    steps share no operation, so the processor overlaps them (a robot's step is a chain of
+    operations that each wait for the one before). ``kn[o]``: the nest's track row at step b0 + o
+    (fixed for a still nest; for a moving one, as the robots stepped together left it). ``out``:
+    (histogram, found times, block-start distances).
     """
     hist, found, d0 = out
     n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
-    for i in range(rob.shape[1]):
-        if together[i]:
-            continue
-        rs = ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-              (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-              (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+    a = _next_alone(together, 0)
+    while a < rob.shape[1]:
+        b = _next_alone(together, a + 1)
+        two = b < rob.shape[1]
+        b = b if two else a
+        ra = _load(a, rob, next_turn, contact, state, mstate)
+        rb = _load(b, rob, next_turn, contact, state, mstate)
         nest_x, nest_y = track[kn[0], 0], track[kn[0], 1]
         for step in range(b0, b1):
             if prm.nest_moves:  # (a still nest's position stays in registers)
                 nest_x, nest_y = track[kn[step - b0], 0], track[kn[step - b0], 1]
             if rec_every > 0 and step % rec_every == 0:
-                _record(step // rec_every, i, rs[0], track[kn[step - b0]], rec)
-            rs, d = _robot_step(step, step - b0, rs, nest_x, nest_y, prm)
-            k = 0  # the containment statistic: the distance's bin (a loop: an inlined call taking arrays
-            while k < edges.shape[0] and d >= edges[k]:  # would cost reference counts at every step)
-                k += 1
-            hist[k] += 1.0
+                _record(step // rec_every, a, ra[0], track[kn[step - b0]], rec)
+                _record(step // rec_every, b, rb[0], track[kn[step - b0]], rec)  # (b == a: the same again)
+            ra, da = _robot_step(step, step - b0, ra, nest_x, nest_y, prm)
+            hist[_bin(da, edges)] += 1.0
+            if two:
+                rb, db = _robot_step(step, step - b0, rb, nest_x, nest_y, prm)
+                hist[_bin(db, edges)] += 1.0
             if step == b0:
-                d0[i] = d
+                d0[a], d0[b] = da, (db if two else da)
             if n_targets > 0:
-                if skip[i] > 0 and not prm.no_skip:
-                    skip[i] -= 1
+                # The target checks (written out: a helper taking the arrays would cost reference
+                # counts at every step).
+                if skip[a] > 0 and not prm.no_skip:
+                    skip[a] -= 1
                 else:
-                    skip[i] = _find_targets(rs[0][0], rs[0][1], step, found, tg, prm)
-        ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-         (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-         (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+                    skip[a] = _find_targets(ra[0][0], ra[0][1], step, found, tg, prm)
+                if not two:
+                    continue
+                if skip[b] > 0 and not prm.no_skip:
+                    skip[b] -= 1
+                else:
+                    skip[b] = _find_targets(rb[0][0], rb[0][1], step, found, tg, prm)
+        _store(a, ra, rob, next_turn, contact, state, mstate)
+        if two:
+            _store(b, rb, rob, next_turn, contact, state, mstate)
+        a = _next_alone(together, b + 1)
 
 
 @nb.njit(cache=CACHE)
-def _check_targets_together(step, x, y, skip, found, tg, prm):
-    """The target checks after a step of all robots (robots stepped together)."""
+def _check_targets_together(step, x, y, together, skip, found, tg, prm):
+    """The target checks after a step of the robots ``together``."""
     for i in range(x.shape[0]):
+        if not together[i]:
+            continue
         # Robot contact can push a robot further than one step: no skipping then.
         if skip[i] > 0 and not (prm.robot_contact or prm.no_skip):
             skip[i] -= 1
@@ -466,21 +519,14 @@ def _steps_together(b0, b1, together, nk, kn, rob, next_turn, contact, state, ms
         for i in range(rob.shape[1]):
             if not together[i]:
                 continue
-            rs = ((x[i], y[i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-                  (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-                  (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+            rs = _load(i, rob, next_turn, contact, state, mstate)
             if rec_every > 0 and step % rec_every == 0:
                 _record(step // rec_every, i, rs[0], track[nk], rec)
             rs, d = _robot_step(step, step - b0, rs, nest_x, nest_y, prm)
-            k = 0
-            while k < edges.shape[0] and d >= edges[k]:
-                k += 1
-            hist[k] += 1.0
+            hist[_bin(d, edges)] += 1.0
             if step == b0:
                 d0[i] = d
-            ((x[i], y[i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-             (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-             (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+            _store(i, rs, rob, next_turn, contact, state, mstate)
         if prm.robot_contact:
             separate_robots(x, y, contact, 2.0 * prm.radius)
         if prm.nest_moves and nk < last and not front_blocked_run(
@@ -488,7 +534,7 @@ def _steps_together(b0, b1, together, nk, kn, rob, next_turn, contact, state, ms
                 prm.pause):
             nk += 1
         if n_targets > 0:
-            _check_targets_together(step, x, y, skip, found, tg, prm)
+            _check_targets_together(step, x, y, together, skip, found, tg, prm)
     return nk
 
 
@@ -516,9 +562,9 @@ def _block(b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip
            prm):
     """One block [b0, b1) of every robot; returns the nest's track row after it.
 
-    Robots are coupled (per step) by robot contact, by targets while the nest moves (robots
-    stepped alone would find them in another order, which can change who finds one first), and by
-    a moving nest that one of them could pause (``_may_pause``, once per block). Those robots are
+    Robots are coupled (per step) by robot contact and by a moving nest that one of them could
+    pause (``_may_pause``, once per block); targets do not couple them (``_find_targets`` keeps
+    the earliest time whatever the order). Those robots are
     stepped together first, which fixes the nest's row at every step of the block (``kn``); every
     other robot then runs the whole block alone on that nest. A robot's own numbers do not depend
     on the order robots are stepped in (one stream per robot), and the block-start distances are
@@ -527,7 +573,7 @@ def _block(b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip
     hist, found, mdist = out
     n = rob.shape[1]
     last = track.shape[0] - 1
-    if prm.robot_contact or prm.step_major or (prm.nest_moves and tg[0].shape[0] > 0):
+    if prm.robot_contact or prm.step_major:
         sel[:] = True
         coupled = n
     elif prm.nest_moves:
