@@ -44,11 +44,13 @@ How to read it: ``KernelParams`` holds one configuration's numbers by name. One 
 once for both motion branches: lay it beside ``model/controller.py``), ``_move`` (``_move_ideal``
 or ``_move_realistic``, then the walls); all three take and return scalars and tuples, so Numba
 inlines them with no reference counting and a robot's state stays in registers. ``_block`` runs
-one block of steps of every robot: the robots that something couples (robot contact, targets
-under a moving nest, a moving nest they could pause: ``_may_pause``) step together
+one block of steps of every robot: the robots that something couples (robot contact, a moving
+nest they could pause: ``_may_pause``) step together
 (``_steps_together``: a step of each, then contact, the nest's advance, target checks), which fixes
 the nest's row at every step; every other robot then runs the whole block alone on those rows
-(``_steps_alone``). ``_run_one`` runs one run and ``_run_batch`` the runs in parallel.
+(``_steps_alone``, two robots side by side so the processor overlaps their steps). Targets couple
+no robot: a target keeps the earliest time any robot reached it, whatever order robots are
+stepped in (``_find_targets``). ``_run_one`` runs one run and ``_run_batch`` the runs in parallel.
 """
 
 from __future__ import annotations
