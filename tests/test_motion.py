@@ -21,7 +21,7 @@ from robot_runtime.core.geometry import wrap_angle
 from robot_runtime.model import motion
 from robot_runtime.model.walls import Wall
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import kernel, kernel_cache, world
+from robot_runtime.swarm import kernel, kernel_cache, plain_engine, world
 
 CIRCLE = motion.wall_numbers(Wall("circle", (1.0, -0.5), 3.0))
 RECTANGLE = motion.wall_numbers(Wall("rectangle", min_xy=(-2.0, -1.0), max_xy=(2.0, 1.0)))
@@ -215,8 +215,8 @@ def test_single_robot_simulator_and_one_robot_swarm_take_the_same_trajectory(set
     init = world.InitialState(np.array([[start.x_m]]), np.array([[start.y_m]]), np.array([[start.heading_rad]]),
                               np.zeros((1, 0, 2)))
     out: dict = {}
-    world.run_plain(swarm_cfg, init, [controller_rng], [sound_rng], [0], record_every=1, recording=out,
-                    motion_rngs=[motion_rng])
+    plain_engine.run_plain(swarm_cfg, init, [controller_rng], [sound_rng], [0], record_every=1, recording=out,
+                           motion_rngs=[motion_rng])
     swarm = out["recording"]
 
     single_xy = np.array([(r.x_m, r.y_m) for r in trajectory.steps])

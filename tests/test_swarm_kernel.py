@@ -18,7 +18,7 @@ import pytest
 from robot_runtime.core import geometry
 from robot_runtime.model import chemotaxis_rules, nest, sound_model
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import engine, kernel, streams, world
+from robot_runtime.swarm import engine, kernel, plain_engine, streams, world
 
 REPS = 24
 
@@ -151,8 +151,10 @@ def test_kernel_cache_is_stamped_with_exactly_the_files_compiled_into_the_kernel
     assert compiled_from == set(kernel_cache.SOURCES)
     for module in (geometry, chemotaxis_rules, walls, sound_model, nest, motion, kernel, streams):
         assert Path(module.__file__).resolve() in kernel_cache.SOURCES
-    # The world is not compiled into the kernel: a comment edit there must not recompile it.
+    # The world and the plain engine are not compiled into the kernel: a comment edit there must not
+    # recompile it.
     assert Path(world.__file__).resolve() not in kernel_cache.SOURCES
+    assert Path(plain_engine.__file__).resolve() not in kernel_cache.SOURCES
     with pytest.raises(ValueError, match="not in kernel_cache.SOURCES"):
         kernel_cache.compile_shared(world, ["nest_track"])
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
@@ -165,12 +167,12 @@ def test_kernel_cache_is_stamped_with_exactly_the_files_compiled_into_the_kernel
 
 
 def test_the_world_and_the_engine_do_not_import_the_kernel():
-    # The engine dispatches to the kernel only when asked; the world never imports it, so the plain
-    # path compiles nothing.
+    # The engine dispatches to the kernel only when asked; the world and the plain engine never
+    # import it, so the plain path compiles nothing.
     import subprocess
     import sys
 
-    code = ("import sys, robot_runtime.swarm.engine, robot_runtime.swarm.world; "
+    code = ("import sys, robot_runtime.swarm.engine, robot_runtime.swarm.plain_engine, robot_runtime.swarm.world; "
             "print('robot_runtime.swarm.kernel' in sys.modules, 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=Path(kernel.__file__).resolve().parents[2])

@@ -1,9 +1,15 @@
-"""The chemotaxis decision rules (docs/model.md) as pure arithmetic: the one source of the algorithm.
+"""The chemotaxis decision rules (docs/model.md) as pure arithmetic: the one source of the rules.
 
 These functions are the controller's logic. They work unchanged on Python floats, NumPy scalars
 and NumPy arrays, and they use only arithmetic and comparisons so Numba can compile them as they
-are (``numba.njit(turn_probability)``): the swarm simulator's compiled kernel and the robot's
-controller call the same code, so the two can never drift apart.
+are (``numba.njit(turn_probability)``). The robot's controller (``model.controller``) and the
+swarm simulator's compiled kernel (``swarm/kernel.py``) call these same functions, so the rules
+themselves cannot differ between them. The state machine around the rules is written twice,
+though: ``ChemotaxisController.update`` and the kernel's ``_decide`` each keep the block sums, the
+held P, when the next turn is due and the rotation left, and the kernel draws differently (a block
+mean as one Gaussian, turn times as geometric gaps), so the two agree in distribution, not number
+for number. ``tests/test_swarm_kernel.py`` checks that agreement against the plain swarm path,
+which runs the controller.
 
 Selections are written as ``flag * a + (1 - flag) * b`` rather than ``1 + flag * (a - 1)`` so that
 the selected value is exactly ``a`` (P is exactly P_b * M, not P_b * (1 + (M - 1))).

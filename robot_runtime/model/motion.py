@@ -2,9 +2,9 @@
 
 One model serves every simulator. The single-robot simulated world moves its robot (a batch of
 one) with ``arc``; the plain swarm path moves every robot with ``turn_then_drive``; the compiled
-swarm kernel compiles ``turn``, ``drive_straight``, ``confine`` and ``separate_robots`` from this
-file (``swarm.kernel_cache.compile_shared``) and drives on its cached cosine and sine of the
-heading. The functions are plain arithmetic with per-robot choices written as 0/1 multipliers
+swarm kernel compiles the functions it calls from this file (``swarm.kernel_cache.compile_shared``;
+the calls at the top of ``swarm/kernel.py`` list them) and drives on its cached cosine and sine of
+the heading. The functions are plain arithmetic with per-robot choices written as 0/1 multipliers
 (as in ``chemotaxis_rules``), so they take Python floats and NumPy arrays and compile with Numba
 on scalars.
 

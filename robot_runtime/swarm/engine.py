@@ -1,7 +1,7 @@
 """Which path simulates a batch: the compiled kernel or the plain controller steps (``swarm.engine``).
 
-The one place that imports both paths, so neither the world nor the kernel imports the other's
-dispatcher.
+The one place that imports both paths, so neither the plain engine nor the kernel imports the
+other's dispatcher.
 """
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from robot_runtime.swarm.config import SwarmConfig
-from robot_runtime.swarm.world import Recording, RunResults, simulate_plain
+from robot_runtime.swarm.plain_engine import simulate_plain
+from robot_runtime.swarm.world import Recording, RunResults
 
 
 def simulate(cfg: SwarmConfig, seed: int, config_index: int, reps) -> RunResults:
