@@ -37,7 +37,7 @@ from robot_runtime.model.sound_model import SoundModel
 MODEL_KEYS = SOUND_MODEL_KEYS
 
 
-def _r(x: float, digits: int = 6) -> float:
+def round_significant(x: float, digits: int = 6) -> float:
     """Round to ``digits`` significant figures so the file stays readable."""
     return float(f"{float(x):.{digits}g}")
 
@@ -49,26 +49,29 @@ def fit_section(fit, noise, sources, date: str | None = None) -> dict:
         "date": date or _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
         "sources": [str(s) for s in sources],
         "n_samples": int(fit.n_samples),
-        "distance_range_m": [_r(fit.distance_min_m, 4), _r(fit.distance_max_m, 4)],
+        "distance_range_m": [round_significant(fit.distance_min_m, 4), round_significant(fit.distance_max_m, 4)],
         "loss": fit.loss,
         "weighting": fit.weighting,
         "confidence": float(fit.confidence),
-        "parameters": {e.name: {"value": _r(e.value), "stderr": _r(e.stderr, 3),
-                                f"ci{level}": [_r(e.ci_low), _r(e.ci_high)]} for e in fit.estimates},
-        "r_squared": _r(fit.r_squared, 5),
-        "residual_rms": _r(fit.residual_rms, 5),
-        "relative_rms": _r(fit.relative_rms, 5),
+        "parameters": {e.name: {"value": round_significant(e.value), "stderr": round_significant(e.stderr, 3),
+                                f"ci{level}": [round_significant(e.ci_low), round_significant(e.ci_high)]}
+                       for e in fit.estimates},
+        "r_squared": round_significant(fit.r_squared, 5),
+        "residual_rms": round_significant(fit.residual_rms, 5),
+        "relative_rms": round_significant(fit.relative_rms, 5),
     }
     if noise is not None:
         section["noise"] = {
             "segment_m": float(noise.segment_m),
             "segments": len(noise.segments),
-            "sigma": _r(noise.sigma, 5),
-            "sigma_mean_of_segments": _r(noise.sigma_mean, 5),
-            f"sigma_mean_ci{level}": [_r(noise.sigma_ci_low, 5), _r(noise.sigma_ci_high, 5)],
-            "ratio_slope_per_level": _r(noise.slope_per_level, 4),
-            f"ratio_slope_ci{level}": [_r(noise.slope_ci_low, 4), _r(noise.slope_ci_high, 4)],
-            "ratio_relative_change": _r(noise.relative_change, 3),
+            "sigma": round_significant(noise.sigma, 5),
+            "sigma_mean_of_segments": round_significant(noise.sigma_mean, 5),
+            f"sigma_mean_ci{level}": [round_significant(noise.sigma_ci_low, 5),
+                                      round_significant(noise.sigma_ci_high, 5)],
+            "ratio_slope_per_level": round_significant(noise.slope_per_level, 4),
+            f"ratio_slope_ci{level}": [round_significant(noise.slope_ci_low, 4),
+                                       round_significant(noise.slope_ci_high, 4)],
+            "ratio_relative_change": round_significant(noise.relative_change, 3),
             "ratio_constant": bool(noise.constant),
             "verdict": noise.verdict(),
         }
@@ -78,7 +81,7 @@ def fit_section(fit, noise, sources, date: str | None = None) -> dict:
 def write_sound_model(path, model: SoundModel, fit: dict | None = None) -> Path:
     """Write the four model keys (and an optional ``fit`` section) as YAML; return the path."""
     p = Path(path)
-    data = {k: _r(getattr(model, k)) for k in MODEL_KEYS}
+    data = {k: round_significant(getattr(model, k)) for k in MODEL_KEYS}
     if fit:
         data["fit"] = fit
     text = ("# Sound model of the nest signal, A(d) = A0 exp(-alpha_per_m d) + Ae, noise sigma.\n"
@@ -101,5 +104,5 @@ def load_sound_model(path) -> SoundModel:
     return read_sound_model_file(path)[0]
 
 
-__all__ = ["MODEL_KEYS", "fit_section", "load_sound_model", "read_model_file",
+__all__ = ["MODEL_KEYS", "fit_section", "load_sound_model", "read_model_file", "round_significant",
            "write_sound_model"]

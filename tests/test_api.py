@@ -34,7 +34,7 @@ def test_the_api_and_the_command_line_agree(tmp_path):
     study = api.run_study("containment", reps=2, seed=3)
     cfgs = [c.config for c in study.cells]
     (expected,) = [distributed.run_sweep(cfgs, 3, 2)]
-    assert all(np.array_equal(a.within, b.within) for a, b in zip(study.results, expected))
+    assert all(np.array_equal(a.within, b.within) for a, b in zip(study.run_results, expected))
     with pytest.raises(ConfigError, match="lays out 3 axes"):
         api.load_experiment({"name": "x", "report": "heatmap", "base": {"swarm": {"duration_s": 5}},
                              "axes": [{"name": "M", "key": "control.multiplier_M", "values": [1]}]})
@@ -48,6 +48,8 @@ def test_run_swarm_is_a_study_without_axes():
     assert found.dims == ("rep", "t_s") and found.values.shape == (3, 5)
     with pytest.warns(DeprecationWarning, match="xarray"):
         api.LabelledArray(np.zeros(2), ("rep",), {"rep": [0, 1]})
+    with pytest.warns(DeprecationWarning, match="run_results"):
+        assert study.results is study.run_results  # the old name, kept for a release
     assert api.load_swarm_config(None, ["swarm.robots=7"]).swarm.robots == 7
 
 

@@ -207,7 +207,7 @@ def test_xarray_results_and_dataframes_match_the_tidy_table(search_study, tmp_pa
     within = search_study.array("within")
     assert within.dims == ("case", "rep", "dr") and list(within.coords["case"].values) == ["Bounded", "d_c = 2"]
     assert within.shape == (2, 3, 1) and list(within.coords["rep"].values) == [0, 1, 2]
-    np.testing.assert_array_equal(within.sel(case="d_c = 2").values[:, 0], search_study.results[1].within[:, 0])
+    np.testing.assert_array_equal(within.sel(case="d_c = 2").values[:, 0], search_study.run_results[1].within[:, 0])
     assert json.loads(within.attrs["provenance"])["seed"] == search_study.seed
     found = search_study.array("found")
     assert found.dims == ("case", "rep", "t_s") and 10.0 in found.coords["t_s"].values

@@ -72,7 +72,7 @@ def test_distance_figure_is_distance_against_time_and_its_windows_are_the_table(
     table = {(r["case"], r["measure"]): float(r["mean"]) for r in _cells(folder / "fig-distance-cells.csv")}
     for k, case in enumerate(summary["case"]):
         curve = np.asarray(summary["curve"][k]["mean"], float)
-        np.testing.assert_allclose(curve, study.results[k].mean_distance.mean(axis=0), atol=1e-4)
+        np.testing.assert_allclose(curve, study.run_results[k].mean_distance.mean(axis=0), atol=1e-4)
         w = experiments.window_steps(study.experiment, study.cells[k].config)
         assert curve[:w].mean() == pytest.approx(table[(case, "mean_distance_first")], abs=1e-3)
         assert curve[-w:].mean() == pytest.approx(table[(case, "mean_distance_last")], abs=1e-3)
@@ -117,7 +117,7 @@ def test_snapshots_show_a_typical_cell_unless_the_file_names_one(tmp_path):
     spec = dict(CONTAINMENT, axes=[{"name": "dc", "key": "control.work_area_radius_m", "values": [1, 2, 3]}],
                 paper={})
     study = api.run_study(spec, seed=1)
-    score = [r.within.mean() for r in study.results]
-    assert snapshot_index(study.experiment, study.cells, study.results) == int(np.argsort(score, kind="stable")[1])
+    score = [r.within.mean() for r in study.run_results]
+    assert snapshot_index(study.experiment, study.cells, study.run_results) == int(np.argsort(score, kind="stable")[1])
     named = api.run_study(dict(spec, snapshot_cell=2), seed=1, reps=2)
-    assert snapshot_index(named.experiment, named.cells, named.results) == 2
+    assert snapshot_index(named.experiment, named.cells, named.run_results) == 2

@@ -9,7 +9,7 @@ from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import to_dict
 from robot_runtime.model.nest import front_blocked
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm import distributed, engine, kernel, world
+from robot_runtime.swarm import distributed, engine, kernel, plain_engine, world
 
 
 def small(**over) -> swarm_config.SwarmConfig:
@@ -217,7 +217,7 @@ def test_plain_path_steps_every_robot_of_every_run_through_one_controller(monkey
             super().__init__(*args, **kwargs)
             made.append(self)
 
-    monkeypatch.setattr(world, "ChemotaxisController", Counting)
+    monkeypatch.setattr(plain_engine, "ChemotaxisController", Counting)
     cfg = small(swarm__engine="plain", swarm__duration_s=5)
     engine.simulate(cfg, 1, 0, range(3))
     assert len(made) == 1 and made[0].n == 3 * cfg.swarm.robots and made[0].steps == cfg.n_steps

@@ -166,7 +166,7 @@ class RunStats(RunObserver):
         self.frame: dict = {}
         self.n = 0
         self.inside = 0
-        self.within_plus4 = 0
+        self.steps_within_dc_plus_4 = 0
         self.sum_d = 0.0
         self.max_d = 0.0
         self.bumps = 0
@@ -184,7 +184,7 @@ class RunStats(RunObserver):
         d = math.hypot(r.x_m - r.nest_x_m, r.y_m - r.nest_y_m)
         self.n += 1
         self.inside += d < self.work_area_radius_m
-        self.within_plus4 += d < self.work_area_radius_m + 4.0
+        self.steps_within_dc_plus_4 += d < self.work_area_radius_m + 4.0
         self.sum_d += d
         self.max_d = max(self.max_d, d)
 
@@ -195,5 +195,6 @@ class RunStats(RunObserver):
                                                 "max_distance_m")}
             note = self.frame.get("note", "the nest's position was never known in this run's frame")
             return {**frame, **unknown, "distance_note": note, "bumps": self.bumps}
-        return {**frame, "share_inside_dc": self.inside / self.n, "share_within_dc_plus_4": self.within_plus4 / self.n,
+        return {**frame, "share_inside_dc": self.inside / self.n,
+                "share_within_dc_plus_4": self.steps_within_dc_plus_4 / self.n,
                 "mean_distance_m": self.sum_d / self.n, "max_distance_m": self.max_d, "bumps": self.bumps}

@@ -13,8 +13,9 @@ usage errors are one line (``checks.OneLineParser``).
 Exit status: 0 success, 1 runtime failure or an incomplete output, 2 bad input (usage, a
 configuration, a file, a path, a device that cannot be opened, a missing extra: one line, checked
 before the work), 130 interrupted (the study commands ``reproduce``, ``swarm`` and ``design``:
-128 + the signal's number, 143 for SIGTERM, with one line saying what is kept). No exception
-reaches the user as a traceback except a programming error.
+128 + the signal's number, 143 for SIGTERM, with one line saying what is kept; the commands that
+run until stopped, ``kobuki monitor`` and ``emulate``, ``audio level`` and ``noise``: 0; the table
+is in docs/architecture.md). No exception reaches the user as a traceback except a programming error.
 """
 
 from __future__ import annotations

@@ -374,10 +374,10 @@ def cmd_swarm(args) -> int:
                                 chunk_reps=args.chunk_reps, progress=bar.update, store=store)
     finally:
         bar.close()
-    res, elapsed = result.results[0], result.wall_time_s
+    res, elapsed = result.run_results[0], result.wall_time_s
     mean, ci = experiments.mean_ci(res.within)
-    summary = {"within": {"dr": list(cfg.swarm.distances_m), "mean": experiments._r(mean),
-                          "ci95": experiments._r(ci)}}
+    summary = {"within": {"dr": list(cfg.swarm.distances_m), "mean": experiments.json_rounded(mean),
+                          "ci95": experiments.json_rounded(ci)}}
     text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {cfg.n_steps * cfg.dt_s:g} s, in {elapsed:.2f} s",
             "robots within d_r of the nest (time average):"]
     text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(cfg.swarm.distances_m, mean, ci)]
@@ -386,7 +386,8 @@ def cmd_swarm(args) -> int:
         fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
         text.append("targets found:")
         text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(times, fm, fh)]
-        summary["found"] = {"t_s": list(times), "mean": experiments._r(fm), "ci95": experiments._r(fh)}
+        summary["found"] = {"t_s": list(times), "mean": experiments.json_rounded(fm),
+                            "ci95": experiments.json_rounded(fh)}
     if not args.json:  # shown before the files are written: a full disk does not cost the numbers
         print("\n".join(text), flush=True)
     written = []

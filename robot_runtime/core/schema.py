@@ -30,6 +30,17 @@ def spec(default: Any = dataclasses.MISSING, *, doc: str = "", ge: float | None 
     return dataclasses.field(default=default, metadata=meta)
 
 
+def loader_set(default: Any, *, recorded: bool = True):
+    """A field the loader fills in (where a file came from, what it gave), never a key of the file.
+
+    ``build`` and ``describe`` skip it, so a file cannot set it and no key table lists it; the
+    loader passes it with ``dataclasses.replace``. ``recorded=False`` also leaves it out of
+    ``to_dict`` (what provenance and a study's identity record) and of the ``repr``.
+    """
+    return dataclasses.field(default=default, compare=False, kw_only=True, repr=recorded,
+                             metadata={"loader_set": True, "recorded": recorded})
+
+
 def _type_name(tp: Any) -> str:
     if tp is float:
         return "a number"
@@ -127,7 +138,7 @@ def build(cls: type, data: dict | None, *, source: str | None = None, prefix: st
     if not isinstance(data, dict):
         _fail(f"expected a mapping of settings, got {data!r}", source, prefix or "(top level)")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and not f.metadata.get("loader_set")}
     for name in data:
         if name not in fields:
             key = f"{prefix}.{name}" if prefix else str(name)
@@ -190,7 +201,7 @@ def describe(cls_or_obj: Any, prefix: str = "") -> list[KeyInfo]:
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
-        if not f.init:
+        if not f.init or f.metadata.get("loader_set"):
             continue
         key = f"{prefix}.{f.name}" if prefix else f.name
         if obj is not None:
@@ -211,7 +222,8 @@ def describe(cls_or_obj: Any, prefix: str = "") -> list[KeyInfo]:
 def to_dict(obj: Any) -> Any:
     """A dataclass as plain YAML-friendly data (tuples become lists)."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if f.metadata.get("recorded", True)}
     if isinstance(obj, (list, tuple)):
         return [to_dict(v) for v in obj]
     if isinstance(obj, dict):

@@ -28,7 +28,7 @@ import copy
 import itertools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,7 @@ import numpy as np
 
 from robot_runtime.core import resources
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.schema import build, spec
+from robot_runtime.core.schema import build, loader_set, spec
 from robot_runtime.core.yaml_io import read_yaml
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm import world
@@ -115,7 +115,10 @@ class Experiment:
                                      "show (default: a typical cell, the median of the sweep's main measure)")
     measure: str = spec("within", choices=MEASURES, doc="generic: robots within each d_r, targets found "
                                                          "at times_s, or the mean distance from the nest")
-    source: str | None = field(default=None, compare=False, init=False)
+    source: str | None = loader_set(None)  # the file it was read from
+    # The file set window_s: a default window is clipped to the run by the measure, one the file asks
+    # for must fit. No setting, so no table, provenance record or study identity shows it.
+    window_given: bool = loader_set(False, recorded=False)
 
     def validate(self) -> None:
         if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
@@ -224,11 +227,8 @@ def experiment_from_mapping(data: Any, *, source: str | None = None) -> Experime
     Every configuration of the sweep and the report's layout of the axes are checked now, so a
     bad study stops before anything is simulated.
     """
-    exp = build(Experiment, data, source=source)
-    object.__setattr__(exp, "source", source)
-    # The default window is clipped to the run by the measure; one the file asks for must fit.
-    # (an attribute, not a field: it is no setting, so no table or provenance record shows it)
-    object.__setattr__(exp, "_window_given", isinstance(data, dict) and "window_s" in data)
+    exp = replace(build(Experiment, data, source=source), source=source,
+                  window_given=isinstance(data, dict) and "window_s" in data)
     check_layout(exp, cells(exp))
     return exp
 
@@ -283,7 +283,7 @@ def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
         raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
                           f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
     uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
-    if uses_window and getattr(exp, "_window_given", False) and exp.window_s > shortest:
+    if uses_window and exp.window_given and exp.window_s > shortest:
         raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
                           source=exp.source, key="window_s")
     problem = _paper_shape_problem(exp, cell_list)
@@ -378,10 +378,10 @@ def found_by(found_time_s: np.ndarray, times_s) -> np.ndarray:
     return (found_time_s[:, :, None] <= times).sum(axis=1).astype(float)
 
 
-def _r(a) -> list:
+def json_rounded(a) -> list:
     """Arrays to JSON lists rounded to 4 decimals, NaN -> null."""
     arr = np.asarray(a, float)
-    return [_r(x) for x in arr] if arr.ndim else (None if not np.isfinite(arr) else round(float(arr), 4))
+    return [json_rounded(x) for x in arr] if arr.ndim else (None if not np.isfinite(arr) else round(float(arr), 4))
 
 
 def run_length_s(cfg: swarm_config.SwarmConfig) -> float:
@@ -449,7 +449,7 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
             m, h = mean_ci(samples)
             mean[(points.index(at), *idx)], ci[(points.index(at), *idx)] = m, h
     return {"measure": exp.measure, point_name: points, **dict(zip(names, values)),
-            "axes": names, "mean": _r(mean), "ci95": _r(ci), "order": [point_name, *names]}
+            "axes": names, "mean": json_rounded(mean), "ci95": json_rounded(ci), "order": [point_name, *names]}
 
 
 def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[Cell]) -> dict:
@@ -467,7 +467,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             m, h = mean_ci(res.within)
             keep = np.asarray(dr) >= dc[j]
             mean[keep, j], ci[keep, j] = m[keep], h[keep]
-        out.update(dc=dc, dr=dr, mean=_r(mean), ci95=_r(ci))
+        out.update(dc=dc, dr=dr, mean=json_rounded(mean), ci95=json_rounded(ci))
     elif kind == "heatmap":
         axes_values = [list(dict.fromkeys(c.labels[i] for c in cell_list)) for i in range(len(names))]
         dr = list(cell_list[0].config.swarm.distances_m)
@@ -481,16 +481,17 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
                 mean[(idx[0], k, *idx[1:])] = m[k]
                 ci[(idx[0], k, *idx[1:])] = h[k]
         out.update({names[0]: axes_values[0], "dr": dr}, **{n: v for n, v in zip(names[1:], axes_values[1:])})
-        out.update(mean=_r(mean), ci95=_r(ci), order=[names[0], "dr", *names[1:]])
+        out.update(mean=json_rounded(mean), ci95=json_rounded(ci), order=[names[0], "dr", *names[1:]])
     elif kind == "search":
         times = list(exp.times_s)
         case = [c.labels[0] for c in cell_list]
         stats = [mean_ci(found_by(res.found_time_s, times)) for res in results]
-        out.update(case=case, t_s=times, mean=_r([s[0] for s in stats]), ci95=_r([s[1] for s in stats]))
+        out.update(case=case, t_s=times, mean=json_rounded([s[0] for s in stats]),
+                   ci95=json_rounded([s[1] for s in stats]))
         grid = curve_times(cell_list)
         curves = [mean_ci(found_by(res.found_time_s, grid)) for res in results]
-        out["curve"] = {"t_s": _r(grid), "mean": _r([c[0] for c in curves]),
-                        "ci95": _r([c[1] for c in curves])}
+        out["curve"] = {"t_s": json_rounded(grid), "mean": json_rounded([c[0] for c in curves]),
+                        "ci95": json_rounded([c[1] for c in curves])}
     elif kind == "distance":
         case = [c.labels[0] for c in cell_list]
         rows = []
@@ -499,14 +500,15 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             first, last = res.mean_distance[:, :w].mean(axis=1), res.mean_distance[:, -w:].mean(axis=1)
             rows.append([mean_ci(first), mean_ci(last)])
         out.update(case=case, window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
-                   mean=_r([[r[0][0], r[1][0]] for r in rows]), ci95=_r([[r[0][1], r[1][1]] for r in rows]))
+                   mean=json_rounded([[r[0][0], r[1][0]] for r in rows]),
+                   ci95=json_rounded([[r[0][1], r[1][1]] for r in rows]))
         # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
         curves = []
         for c, res in zip(cell_list, results):
             m, h = mean_ci(res.mean_distance)
             block_s = c.config.control.block_size * c.config.dt_s
-            curves.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),
-                           "ci95": _r(h)})
+            curves.append({"t_s": json_rounded(np.arange(res.mean_distance.shape[1]) * block_s),
+                           "mean": json_rounded(m), "ci95": json_rounded(h)})
         out["curve"] = curves
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))

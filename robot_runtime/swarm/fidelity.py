@@ -114,9 +114,7 @@ def variant_experiment(exp: experiments.Experiment, plain: dict, variant: Varian
     base = copy.deepcopy(exp.base)
     for key, value in {**plain, **variant.set}.items():
         experiments.set_dotted(base, key, value)
-    out = dataclasses.replace(exp, base=base)
-    object.__setattr__(out, "source", exp.source)
-    return out
+    return dataclasses.replace(exp, base=base)  # the file's source and window_given carried over
 
 
 def _table(values) -> np.ndarray:

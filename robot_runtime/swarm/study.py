@@ -99,7 +99,7 @@ class Study:
 
     experiment: Experiment
     cells: list[Cell]
-    results: list[world.RunResults]
+    run_results: list[world.RunResults]
     seed: int
     reps: int
     provenance: dict
@@ -112,6 +112,14 @@ class Study:
         return self.experiment.name
 
     @property
+    def results(self) -> list[world.RunResults]:
+        """Deprecated: ``run_results`` (the old name read like the ``swarm.results`` module)."""
+        import warnings
+
+        warnings.warn("Study.results is deprecated: use Study.run_results", DeprecationWarning, stacklevel=2)
+        return self.run_results
+
+    @property
     def axes(self) -> dict[str, list]:
         """Each axis name with its values, in sweep order."""
         return {a.name: a.labels for a in self.experiment.axes}
@@ -120,27 +128,27 @@ class Study:
         """The report's statistics (the JSON file's content, without provenance)."""
         if self._summary is None:
             if self.experiment.axes:
-                self._summary = experiments.summarise(self.experiment, self.results, self.cells)
+                self._summary = experiments.summarise(self.experiment, self.run_results, self.cells)
             else:
-                self._summary = single_summary(self.cells[0].config, self.results[0])
+                self._summary = single_summary(self.cells[0].config, self.run_results[0])
         return dict(self._summary)
 
     def run_rows(self) -> list[dict]:
         """One row per configuration x repetition x measure (the ``NAME-runs.csv`` table)."""
-        return results.run_rows(self.experiment, self.cells, self.results, self.seed)
+        return results.run_rows(self.experiment, self.cells, self.run_results, self.seed)
 
     def cell_rows(self) -> list[dict]:
         """One row per configuration x measure with mean, 95 % CI and n (``NAME-cells.csv``)."""
-        return results.cell_rows(self.experiment, self.cells, self.results)
+        return results.cell_rows(self.experiment, self.cells, self.run_results)
 
     def array(self, measure: str = "within"):
         """One measure as an xarray ``DataArray``: dims (*axes, "rep"[, "dr" or "t_s"]), provenance in attrs."""
-        return datasets.measure_dataarray(self.experiment, self.cells, self.results, measure,
+        return datasets.measure_dataarray(self.experiment, self.cells, self.run_results, measure,
                                           results.measure_times(self.experiment, self.cells), self.provenance)
 
     def dataset(self):
         """Every measure as one xarray ``Dataset`` (``dataset().to_dataframe()``: the runs table's values)."""
-        return datasets.study_dataset(self.experiment, self.cells, self.results,
+        return datasets.study_dataset(self.experiment, self.cells, self.run_results,
                                       results.measure_times(self.experiment, self.cells), self.provenance)
 
     def to_dataframe(self, per: str = "run"):
@@ -201,7 +209,7 @@ class Study:
         if snapshots:
             from robot_runtime.swarm import engine
 
-            snap = self.cells[snapshot_index(exp, self.cells, self.results)]
+            snap = self.cells[snapshot_index(exp, self.cells, self.run_results)]
             recording = engine.record_run(snap.config, self.seed, snap.index, 0, every_n_steps=40)
         cfg = (snap or self.cells[0]).config
         report = reporting.write_report(
@@ -299,12 +307,13 @@ def single_summary(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict
     mean, ci = experiments.mean_ci(res.within)
     out = {"experiment": SINGLE_NAME, "reps": int(res.within.shape[0]), "robots": cfg.swarm.robots,
            "duration_s": experiments.run_length_s(cfg),
-           "within": {"dr": [float(d) for d in cfg.swarm.distances_m], "mean": experiments._r(mean),
-                      "ci95": experiments._r(ci)}}
+           "within": {"dr": [float(d) for d in cfg.swarm.distances_m], "mean": experiments.json_rounded(mean),
+                      "ci95": experiments.json_rounded(ci)}}
     if cfg.swarm.targets.count:
         times = np.linspace(0, experiments.run_length_s(cfg), 6)[1:]
         fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
-        out["found"] = {"t_s": [float(t) for t in times], "mean": experiments._r(fm), "ci95": experiments._r(fh)}
+        out["found"] = {"t_s": [float(t) for t in times], "mean": experiments.json_rounded(fm),
+                        "ci95": experiments.json_rounded(fh)}
     return out
 
 

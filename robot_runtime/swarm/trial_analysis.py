@@ -224,7 +224,7 @@ def sim_segment_rows(sim) -> list[dict]:
     nominal speed (v_n v_r t, up to the end of its path; the simulator keeps per-block distances, not
     the nest's pauses), said in ``distance_source``."""
     rows = []
-    for cell, res in zip(sim.cells, sim.results, strict=True):
+    for cell, res in zip(sim.cells, sim.run_results, strict=True):
         cfg = cell.config
         if not cfg.nest_moving:
             continue
@@ -282,7 +282,7 @@ def simulate(plan: dict, conditions: dict[str, dict], reps: int, seed: int):
 def sim_curves(sim) -> list[dict]:
     """The study's per-block ``mean_distance`` series as the same rows as ``curves``."""
     rows = []
-    for cell, res in zip(sim.cells, sim.results, strict=True):
+    for cell, res in zip(sim.cells, sim.run_results, strict=True):
         dt = cell.config.control.dt_s * cell.config.control.block_size
         mean, ci = experiments.mean_ci(res.mean_distance)
         for k in range(res.mean_distance.shape[1]):
