@@ -30,7 +30,7 @@ import pytest
 
 from robot_runtime.app import config as config_mod
 from robot_runtime.cli import build_parser, main
-from robot_runtime.cli.options import _Deprecated
+from robot_runtime.cli.shared_options import _Deprecated
 from robot_runtime.core.schema import describe
 from robot_runtime.swarm.config import SwarmSection
 

@@ -45,10 +45,6 @@ class Odometry:
         self._gyro_offset_rad = None
         self.reinits += 1
 
-    def reset_pose(self, x_m: float = 0.0, y_m: float = 0.0, heading_rad: float = 0.0) -> None:
-        self.x_m, self.y_m, self.heading_rad = x_m, y_m, heading_rad
-        self._gyro_offset_rad = None
-
     def update(self, basic: codec.BasicSensors, inertial: codec.Inertial | None = None) -> None:
         stamp, left, right = basic.timestamp_ms, basic.left_encoder, basic.right_encoder
         if self._last is not None and tick_delta(self._last[0], stamp) < 0:

@@ -25,7 +25,9 @@ plain observations. The safety rules live here, once, whatever the policy says:
   ``device failure: ...``), and ``RunFailed`` carries that summary to the caller.
 
 Observer failures are reported once and the observer is dropped; they never stop the robot.
-Every run returns the same summary shape: ``steps``, ``sim_time_s`` (loop time), ``wall_time_s``,
+Every run returns the same summary shape: ``steps``, ``sim_time_s`` (the loop's time, steps x dt,
+on the wall clock too: the key keeps its name because the summary is an output, ``--json``, the
+log's sidecar, a recording, the API), ``wall_time_s``,
 ``overruns``, ``stale_steps``, ``invalid_samples``, ``stale_feedback_steps``, ``interrupted``,
 ``stop_reason`` (``duration``, the policy's own reason, a signal name, or what ``request_stop``
 was given), extended by ``Policy.summary()``.

@@ -69,10 +69,6 @@ class CsvLog(RunObserver):
         except OSError as err:
             raise ConfigError(f"cannot write the log file {self.path}: {err.strerror or err}", key="--log") from None
 
-    @property
-    def meta_path(self) -> Path:
-        return provenance.sidecar_path(self.path)
-
     def on_start(self, info: RunInfo) -> None:
         self._wall = info.clock == "wall"
         self._provenance.update(seed=info.seed, config=provenance.json_safe(info.config))

@@ -18,7 +18,7 @@ import time
 
 from robot_runtime.app.config import MAX_DURATION_S
 from robot_runtime.cli import checks, logs
-from robot_runtime.cli.options import add_json, print_json
+from robot_runtime.cli.shared_options import add_json, print_json
 from robot_runtime.core import extras
 
 #: ``--duration``: checked before a device is opened, so a typo never starts an endless meter.

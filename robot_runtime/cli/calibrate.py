@@ -25,8 +25,8 @@ from pathlib import Path
 
 from robot_runtime.calibration.errors import CalibrationError
 from robot_runtime.cli import checks, logs
-from robot_runtime.cli.options import add_deprecated, add_json, add_overrides, print_json
 from robot_runtime.cli.run import EXIT_INTERRUPTED
+from robot_runtime.cli.shared_options import add_deprecated, add_json, add_overrides, print_json
 from robot_runtime.core import extras
 from robot_runtime.core.errors import ConfigError
 

@@ -16,7 +16,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from robot_runtime.cli.options import add_json, plain, print_json
+from robot_runtime.cli.shared_options import add_json, plain, print_json
 from robot_runtime.core import resources
 from robot_runtime.core.errors import InputError
 from robot_runtime.core.schema import REQUIRED, KeyInfo

@@ -26,6 +26,7 @@ import time
 from robot_runtime.app.config import MAX_DURATION_S
 from robot_runtime.cli import checks, logs
 from robot_runtime.core import extras
+from robot_runtime.core.errors import InputError
 
 
 def register(sub) -> None:
@@ -80,11 +81,6 @@ def register(sub) -> None:
     p.add_argument("--duration", type=checks.number(0.0, MAX_DURATION_S), default=0.0,
                    help="stop after this many seconds (0: never)")
     p.set_defaults(func=_emulate)
-
-
-def _fail(message: str) -> int:
-    print(f"robot-runtime kobuki: {message}", file=sys.stderr)
-    return 2
 
 
 def _int(text: str, name: str) -> int:
@@ -157,20 +153,20 @@ def _decode(args) -> int:
     from robot_runtime.drivers.kobuki.decoder import FrameDecoder
 
     if args.file and args.hex:
-        return _fail("give either hex bytes or --file, not both")
+        raise InputError("give either hex bytes or --file, not both")
     if args.file:
         problem = input_problem(args.file, "capture file")
         if problem:  # a device such as /dev/zero never ends: a live base is watched with kobuki monitor
-            return _fail(problem + ("; to watch a live base use: robot-runtime kobuki monitor PORT"
+            raise InputError(problem + ("; to watch a live base use: robot-runtime kobuki monitor PORT"
                                     if "device" in problem else ""))
         chunks = _chunks(args.file)
     elif args.hex:
         try:
             chunks = iter([codec.parse_hex(" ".join(args.hex))])
         except ValueError as err:
-            return _fail(f"{err}; write bytes as hex pairs, e.g. AA 55 03 04 01 03 05")
+            raise InputError(f"{err}; write bytes as hex pairs, e.g. AA 55 03 04 01 03 05") from None
     else:
-        return _fail("nothing to decode: give hex bytes (AA 55 ...) or --file capture.bin")
+        raise InputError("nothing to decode: give hex bytes (AA 55 ...) or --file capture.bin")
     decoder = FrameDecoder.for_commands() if args.commands else FrameDecoder()
     out = _StreamedJson(sys.stdout)
     error = None
@@ -224,7 +220,7 @@ def _encode(args) -> int:
             sub = codec.set_controller_gain(_int(args.type, "TYPE"), _int(args.p, "P"), _int(args.i, "I"),
                                             _int(args.d, "D"))
     except ValueError as err:
-        return _fail(f"encode {args.kind}: {err}")
+        raise InputError(f"encode {args.kind}: {err}") from None
     print(codec.hex_string(codec.frame(sub)))
     return 0
 
@@ -307,7 +303,6 @@ def _check_link(link: str) -> None:
 
 def _emulate(args) -> int:
     from robot_runtime.app.signals import StopSignals
-    from robot_runtime.core.errors import InputError
     from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
 
     logs.wall_clock()
@@ -316,7 +311,7 @@ def _emulate(args) -> int:
         if len(firmware) != 3:
             raise ValueError
     except ValueError:
-        return _fail(f"--firmware must look like 1.2.0, got {args.firmware!r}")
+        raise InputError(f"--firmware must look like 1.2.0, got {args.firmware!r}") from None
     if args.link:
         _check_link(args.link)
     emu = KobukiEmulator(link=args.link, firmware=firmware, seed=args.seed)
@@ -325,7 +320,7 @@ def _emulate(args) -> int:
         with StopSignals():
             _serve_emulator(emu, args)
     except InputError as err:
-        return _fail(f"emulate --link: {err}")
+        raise InputError(f"emulate --link: {err}") from None
     except KeyboardInterrupt:
         pass
     return 0

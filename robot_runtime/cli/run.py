@@ -23,7 +23,7 @@ from robot_runtime.app import config as config_mod
 from robot_runtime.app.consistency import check_duration
 from robot_runtime.app.loop import DURATION, RunFailed
 from robot_runtime.cli import checks, logs
-from robot_runtime.cli.options import add_json, add_overrides, print_json
+from robot_runtime.cli.shared_options import add_json, add_overrides, print_json
 
 #: Exit status of a command that a stop signal (SIGINT, SIGTERM, SIGHUP) ended.
 EXIT_INTERRUPTED = 130

@@ -44,7 +44,7 @@ from pathlib import Path
 
 from robot_runtime.app.config import MAX_DURATION_S
 from robot_runtime.cli import checks, progress
-from robot_runtime.cli.options import add_deprecated, add_json, add_overrides, print_json
+from robot_runtime.cli.shared_options import add_deprecated, add_json, add_overrides, print_json
 from robot_runtime.core import extras
 from robot_runtime.core.errors import ConfigError
 

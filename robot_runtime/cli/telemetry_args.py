@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 
 from robot_runtime.core import extras
-from robot_runtime.telemetry.options import DEFAULT_URL, MODES, TelemetryOptions, make_options, observer_for
+from robot_runtime.telemetry.options import DEFAULT_URL, MODES, TelemetryOptions, make_options
+from robot_runtime.telemetry.rerun_sink import observer_for
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

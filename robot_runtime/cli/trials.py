@@ -23,8 +23,8 @@ import time
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.consistency import check_duration
 from robot_runtime.cli import checks, logs
-from robot_runtime.cli.options import add_json, add_overrides, print_json
 from robot_runtime.cli.run import EXIT_INTERRUPTED, add_start_pose, command_overrides, load_config
+from robot_runtime.cli.shared_options import add_json, add_overrides, print_json
 from robot_runtime.core.errors import ConfigError
 
 RUN_EPILOG = """\

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from robot_runtime.cli import checks
-from robot_runtime.cli.options import add_json, print_json
+from robot_runtime.cli.shared_options import add_json, print_json
 from robot_runtime.core.errors import ConfigError
 
 FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-segments.csv",

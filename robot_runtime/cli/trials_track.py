@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_runtime.cli import checks
-from robot_runtime.cli.options import add_json, print_json
+from robot_runtime.cli.shared_options import add_json, print_json
 from robot_runtime.core.errors import ConfigError
 
 #: A tracker export can be long (an hour of motion capture at 120 Hz is about 30 MB).

@@ -67,7 +67,3 @@ class DeviceTimeoutError(DeviceError, TimeoutError):
 
 class DeviceClosedError(DeviceError):
     """An operation was attempted on a driver that has already been closed."""
-
-
-class ProtocolError(DeviceError):
-    """Bytes from a device did not follow its protocol."""

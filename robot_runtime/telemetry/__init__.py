@@ -17,13 +17,8 @@ Importing this package does not import rerun; that happens on the telemetry thre
 when there is a viewer or a file to send to.
 """
 
-from robot_runtime.telemetry.options import (
-    DEFAULT_URL,
-    TelemetryOptions,
-    make_options,
-    observer_for,
-)
-from robot_runtime.telemetry.rerun_sink import RerunObserver
+from robot_runtime.telemetry.options import DEFAULT_URL, TelemetryOptions, make_options
+from robot_runtime.telemetry.rerun_sink import RerunObserver, observer_for
 from robot_runtime.telemetry.swarm import log_swarm_run
 
 __all__ = ["DEFAULT_URL", "RerunObserver", "TelemetryOptions", "log_swarm_run", "make_options", "observer_for"]

@@ -58,7 +58,7 @@ def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots",
     return rrb.Blueprint(rrb.Horizontal(_map_view(), right, column_shares=[3, 2]), *_panels())
 
 
-def swarm_blueprint(*, prefix: str = "robots"):
+def swarm_blueprint():
     """Layout for a swarm run: the map, and the number of targets found over time."""
     import rerun.blueprint as rrb
 

@@ -2,8 +2,9 @@
 
 ``make_options(...)`` checks the values of the ``--telemetry``, ``--telemetry-url``,
 ``--record``, ``--recording-id`` and ``--robot-name`` options (added by
-``robot_runtime.cli.telemetry_args``) into ``TelemetryOptions``; ``observer_for(options)`` is the
-``RunObserver`` they ask for, or ``None`` when telemetry is off.
+``robot_runtime.cli.telemetry_args``) into ``TelemetryOptions``; ``rerun_sink.observer_for(options)``
+is the ``RunObserver`` they ask for. This module imports nothing else of the telemetry package, so
+the stream, layout and observer modules can all import it.
 
 This module never imports rerun: a run without telemetry must not pay for (or depend on) it.
 The values are checked here, before the robot moves, so a typo in a URL is a one-line
@@ -49,9 +50,6 @@ class TelemetryOptions:
     def streams(self) -> bool:
         """True when data should go to a live viewer (spawned or remote)."""
         return self.mode in ("spawn", "connect")
-
-    def host_port(self) -> tuple[str, int]:
-        return parse_url(self.url)[1:]
 
 
 def parse_url(url: str) -> tuple[str, str, int]:
@@ -135,16 +133,3 @@ def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str
 
 def new_recording_id() -> str:
     return str(uuid.uuid4())
-
-
-def observer_for(options: TelemetryOptions):
-    """The telemetry observer these options ask for, or ``None`` when telemetry is off.
-
-    Returns a ``robot_runtime.app.records.RunObserver``. rerun is not imported here; the observer
-    imports it on its own thread once the run starts.
-    """
-    if not options.enabled:
-        return None
-    from robot_runtime.telemetry.rerun_sink import RerunObserver
-
-    return RerunObserver(options)

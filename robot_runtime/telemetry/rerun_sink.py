@@ -29,6 +29,17 @@ log = logging.getLogger("robot_runtime.telemetry")
 FILE, VIEWER = "file", "viewer"
 
 
+def observer_for(options: TelemetryOptions) -> RerunObserver | None:
+    """The telemetry observer these options ask for, or ``None`` when telemetry is off.
+
+    Returns a ``robot_runtime.app.records.RunObserver``. rerun is not imported here; the observer
+    imports it on its own thread once the run starts.
+    """
+    if not options.enabled:
+        return None
+    return RerunObserver(options)
+
+
 #: How long ``on_step`` may wait for the file's queue on the simulated clock (see ``on_start``).
 SIM_CLOCK_FILE_BLOCK_S = 2.0
 

@@ -108,7 +108,7 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
     if owned:
         from robot_runtime.telemetry.blueprint import swarm_blueprint
 
-        rec = open_stream(stream_or_options, blueprint=lambda: swarm_blueprint(prefix=name_prefix))
+        rec = open_stream(stream_or_options, blueprint=swarm_blueprint)
         if rec is None:
             return
     else:
