@@ -3,7 +3,8 @@
 ``RerunObserver`` is the ``RunObserver`` the control loop feeds. It never makes the loop wait
 for rerun: ``on_step`` only queues the record on ``streams.Sender``s, whose worker threads open
 the streams (``streams.open_stream``), turn batches of records into rerun calls
-(``layout.StepLogger``, the entity layout) and close the streams at the end.
+(``layout.StepLogger``, the entity layout) and close the streams at the end. ``observer_for``
+is the observer a ``TelemetryOptions`` asks for (``None`` when telemetry is off).
 
 The ``--record`` file and the live viewer are two separate rerun streams with a worker each
 (same recording id, same data): a viewer that accepts the connection and never reads stalls
@@ -29,7 +30,7 @@ log = logging.getLogger("robot_runtime.telemetry")
 FILE, VIEWER = "file", "viewer"
 
 
-def observer_for(options: TelemetryOptions) -> RerunObserver | None:
+def observer_for(options: TelemetryOptions):
     """The telemetry observer these options ask for, or ``None`` when telemetry is off.
 
     Returns a ``robot_runtime.app.records.RunObserver``. rerun is not imported here; the observer
