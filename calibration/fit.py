@@ -250,7 +250,7 @@ def fit_sound_model(distance_m, level, options: FitOptions | None = None) -> Fit
     if keep.sum() < k:
         raise CalibrationError(
             "the fit did not converge to a unique model: A0, alpha and Ae cannot be told apart from "
-            f"these data (singular Jacobian at {_fmt_guess(dict(zip(PARAMETERS, p)))}); {hint}")
+            f"these data (singular Jacobian at {_fmt_guess(dict(zip(PARAMETERS, p, strict=True)))}); {hint}")
     s_sq = 2.0 * float(result.cost) / dof
     cov = (vt.T / s**2) @ vt * s_sq
     stderr = np.sqrt(np.diag(cov))

@@ -162,7 +162,7 @@ def _data_row(fields: list[str], line: str, where: str) -> tuple[float, float, f
     if len(fields) != len(COLUMNS):
         raise CalibrationError(f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), "
                                f"got {len(fields)}: {line[:60]!r}")
-    values = [_number(name, f, where) for name, f in zip(COLUMNS, fields)]
+    values = [_number(name, f, where) for name, f in zip(COLUMNS, fields, strict=True)]
     if values[1] < 0:
         raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
     if values[1] > MAX_DISTANCE_M:

@@ -74,10 +74,10 @@ def one_at_a_time_table(study, rows: dict) -> list[str]:
 def search_table(summary: dict, paper: dict) -> list[str]:
     times = summary["t_s"]
     lines = ["| case | " + " | ".join(f"{t:g} s" for t in times) + " |", "|---|" + "---|" * len(times)]
-    for case, row in zip(summary["case"], summary["mean"]):
+    for case, row in zip(summary["case"], summary["mean"], strict=True):
         ref = paper.get(case)
         cells = [f"{m:.1f}" + ("" if ref is None else f" / {p:.1f} / {m - p:+.1f}") for m, p in
-                 zip(row, ref or row)]
+                 zip(row, ref or row, strict=True)]
         lines.append(f"| {case} | " + " | ".join(cells) + " |")
     return lines
 
@@ -208,8 +208,8 @@ def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path, reps: i
     styles = ["--", "-", ":", "-."]
     if len(summaries) > len(styles):
         raise ValueError(f"{len(summaries)} curves per panel, styles for {len(styles)}: add styles")
-    for ax, case in zip(axes, cases):
-        for (label, s), ls in zip(summaries.items(), styles):
+    for ax, case in zip(axes, cases, strict=True):
+        for (label, s), ls in zip(summaries.items(), styles, strict=False):  # more styles than curves (checked above)
             k = list(s["case"]).index(case)
             ax.plot(s["curve"]["t_s"], s["curve"]["mean"][k], ls, label=label)
         if case in paper:
@@ -540,8 +540,8 @@ def plot_mechanism_within(mech: dict, path: Path) -> Path:
     setups = list(mech["setups"])
     cases = list(mech["setups"][setups[0]])
     fig, axes = plt.subplots(1, len(cases), figsize=(3.2 * len(cases), 3.6), sharey=True)
-    for ax, case in zip(np.atleast_1d(axes), cases):
-        for label, ls in zip(setups, ["-", "--"]):
+    for ax, case in zip(np.atleast_1d(axes), cases, strict=True):
+        for label, ls in zip(setups, ["-", "--"], strict=False):  # one set-up when the chosen one is the first
             c = mech["setups"][label][case]
             ax.plot(np.array(c["t_s"]), c["within"], ls, label=label)
         ax.set_title(case, fontsize=9)
@@ -571,7 +571,7 @@ def plot_mechanism_lost(mech: dict, path: Path) -> Path:
     edges = np.linspace(0, 1000 * np.ceil(t_max / 1000), 11)
     for j, case in enumerate(cases):
         counts = []
-        for label, color in zip(setups, ["tab:blue", "tab:orange"]):
+        for label, color in zip(setups, ["tab:blue", "tab:orange"], strict=False):  # one or two set-ups
             c = mech["setups"][label][case]
             per_run = 1.0 / c["runs"]
             lost = np.array(c["lost_at_s"])

@@ -34,7 +34,7 @@ def test_the_api_and_the_command_line_agree(tmp_path):
     study = api.run_study("containment", reps=2, seed=3)
     cfgs = [c.config for c in study.cells]
     (expected,) = [distributed.run_sweep(cfgs, 3, 2)]
-    assert all(np.array_equal(a.within, b.within) for a, b in zip(study.results, expected))
+    assert all(np.array_equal(a.within, b.within) for a, b in zip(study.results, expected, strict=True))
     with pytest.raises(ConfigError, match="lays out 3 axes"):
         api.load_experiment({"name": "x", "report": "heatmap", "base": {"swarm": {"duration_s": 5}},
                              "axes": [{"name": "M", "key": "control.multiplier_M", "values": [1]}]})

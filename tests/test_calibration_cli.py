@@ -29,7 +29,7 @@ def write_runs(directory: Path, model=PAPER_FIT, runs=5, seed=0, start=15.0, sto
         y = model.sample(d, rng) if level_fn is None else level_fn(d, rng)
         path = directory / f"walkin_{i + 1:02d}.csv"
         with WalkinWriter(path, {"config": "synthetic", "run": f"{i + 1} of {runs}"}) as w:
-            for k, (dk, yk) in enumerate(zip(d, y)):
+            for k, (dk, yk) in enumerate(zip(d, y, strict=True)):
                 w.write(k * 0.025, dk, yk)
         paths.append(path)
     return paths

@@ -58,7 +58,7 @@ def test_a_flipped_bit_or_a_cut_loses_the_frame_but_not_the_next(seed):
     rng = random.Random(seed)
     flipped = apply("bit_flip", FRAME, rng)
     assert not flipped.intact and len(flipped.data) == len(FRAME)
-    assert sum(bin(a ^ b).count("1") for a, b in zip(flipped.data, FRAME)) == 1
+    assert sum(bin(a ^ b).count("1") for a, b in zip(flipped.data, FRAME, strict=True)) == 1
     cut = apply("truncate", FRAME, rng)
     assert not cut.intact and FRAME.startswith(cut.data) and 3 <= len(cut.data) < len(FRAME)
     for out in (flipped, cut):
@@ -149,5 +149,5 @@ def test_a_storm_of_faults_loses_no_intact_frame_and_lets_nothing_else_through(s
     rng = random.Random(seed)
     cuts = sorted(rng.sample(range(1, len(stream)), 400))  # any chunking, as a serial port delivers
     dec = FrameDecoder()
-    got = [f.raw for a, b in zip([0, *cuts], [*cuts, len(stream)]) for f in dec.feed(stream[a:b])]
+    got = [f.raw for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True) for f in dec.feed(stream[a:b])]
     assert got == intact

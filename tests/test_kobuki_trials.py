@@ -48,7 +48,8 @@ def test_trials_on_the_emulator_interrupted_and_resumed(kobuki_emulator, tmp_pat
     assert meta["frame"]["name"] == "world"
     steps = list(csv.DictReader(log.open()))
     assert float(steps[0]["utc_s"]) >= float(rows[0]["timeline_start_s"]) - 1.0
-    assert all(float(a["utc_s"]) < float(b["utc_s"]) for a, b in zip(steps, steps[1:]))
+    # Each step with the next one (the shifted copy is one shorter).
+    assert all(float(a["utc_s"]) < float(b["utc_s"]) for a, b in zip(steps, steps[1:], strict=False))
 
     res = run_cli(*args, timeout=120)
     assert res.returncode == 0, res.stderr

@@ -67,7 +67,7 @@ def test_threshold_table_and_inverse_follow_the_default_model():
     header, values = table_rows("d_c (m)")[0], table_rows("d_c (m)")[1]
     distances = [float(c) for c in header[1:]]
     model = SoundModel()
-    for d_c, printed in zip(distances, values[1:]):
+    for d_c, printed in zip(distances, values[1:], strict=True):
         decimals = len(printed.split(".")[1])
         assert float(printed) == pytest.approx(model.threshold(d_c), abs=0.5 * 10**-decimals), d_c
     assert f"d_c = {float(model.distance(180.0)):.3f} m" in PROSE

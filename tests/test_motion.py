@@ -70,7 +70,7 @@ def test_turn_then_drive_equals_the_arc_for_explorer_commands():
     rate = np.where(speed == 0.0, rng.normal(size=n) * 100, 0.0)
     a = motion.arc(x, y, h, speed, rate, 0.025)
     b = motion.turn_then_drive(x, y, h, speed, rate, 0.025)
-    for u, v in zip(a, b):
+    for u, v in zip(a, b, strict=True):
         np.testing.assert_array_equal(u, v)
 
 

@@ -53,7 +53,7 @@ def test_containment_figure_is_robots_within_dr_against_dr_as_count_and_share(tm
         line = lines[f"d_c = {dc:g} m"]
         rows = {float(r["dr_m"]): float(r["mean"]) for r in table if float(r["dc_m"]) == dc}
         x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
-        for dr, value in zip(x, y):
+        for dr, value in zip(x, y, strict=True):
             if dr < dc:
                 assert np.isnan(value)  # d_r < d_c is not a containment statistic
             else:

@@ -200,7 +200,8 @@ def test_events_nest_circles_and_trail(synthetic_recording):
     assert len(segments) >= 3
     last = [data[p]["LineStrips2D:strips"][-1][0] for _, p in segments]
     assert all(len(s) <= TRAIL_SEGMENT_POINTS for s in last)
-    assert all(a[-1] == b[0] for a, b in zip(last, last[1:]))  # unbroken line
+    # unbroken line: each strip starts where the one before ended (the shifted copy is one shorter)
+    assert all(a[-1] == b[0] for a, b in zip(last, last[1:], strict=False))
     np.testing.assert_allclose(last[-1][-1], [records[-1].x_m, records[-1].y_m], atol=1e-6)
 
 

@@ -106,7 +106,7 @@ def device_table(devices: list[DeviceInfo]) -> str:
                      str(d.max_output_channels), f"{d.default_samplerate:g} Hz"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.rjust(w) if i in (1, 4, 5) else c.ljust(w) for i, (c, w) in
-                       enumerate(zip(r, widths))).rstrip() for r in rows]
+                       enumerate(zip(r, widths, strict=True))).rstrip() for r in rows]
     lines.append("> default input, < default output")
     return "\n".join(lines)
 

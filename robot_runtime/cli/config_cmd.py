@@ -150,6 +150,6 @@ def cmd_keys(args) -> int:
         return 0
     keys = [f"{r['key']} ({r['backend']})" if "backend" in r else r["key"] for r in rows]
     width = max(map(len, keys))
-    for key, r in zip(keys, rows):
+    for key, r in zip(keys, rows, strict=True):
         print(f"{key:<{width}}  {_text(r['default']):<18} {r['doc']}")
     return 0

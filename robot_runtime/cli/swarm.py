@@ -265,10 +265,10 @@ def _claim_result_folders(plans, args) -> list:
 
 def _drop_finished(plans, stores) -> tuple[list, list]:
     """The plans and stores left to run: what finished before (``reproduce all`` resumed) is kept as it is."""
-    for store, (exp, *_rest) in zip(stores, plans):
+    for store, (exp, *_rest) in zip(stores, plans, strict=True):
         if store.finished:
             log.warning("%s: already finished in %s, kept", exp.name, store.folder.parent)
-    return [p for p, s in zip(plans, stores) if not s.finished], [s for s in stores if not s.finished]
+    return [p for p, s in zip(plans, stores, strict=True) if not s.finished], [s for s in stores if not s.finished]
 
 
 def _run_plans(plans, stores, args) -> tuple[list, list]:
@@ -280,7 +280,7 @@ def _run_plans(plans, stores, args) -> tuple[list, list]:
     bar = progress.bar(sum(s.total_runs for s in stores), "reproduce", initial=sum(s.done_runs for s in stores))
     try:
         with distributed.Runner(args.workers, args.scheduler) as runner:
-            for (exp, cl, reps, folder), store in zip(plans, stores):
+            for (exp, cl, reps, folder), store in zip(plans, stores, strict=True):
                 entry, failure = _reproduce_one(exp, cl, reps, folder, args, runner, bar, store)
                 done.append(entry)
                 if failure:
@@ -380,12 +380,13 @@ def cmd_swarm(args) -> int:
                           "ci95": experiments._r(ci)}}
     text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {cfg.n_steps * cfg.dt_s:g} s, in {elapsed:.2f} s",
             "robots within d_r of the nest (time average):"]
-    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(cfg.swarm.distances_m, mean, ci)]
+    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}"
+             for dr, m, h in zip(cfg.swarm.distances_m, mean, ci, strict=True)]
     if cfg.swarm.targets.count:
         times = np.linspace(0, cfg.n_steps * cfg.dt_s, 6)[1:]
         fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
         text.append("targets found:")
-        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(times, fm, fh)]
+        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(times, fm, fh, strict=True)]
         summary["found"] = {"t_s": list(times), "mean": experiments._r(fm), "ci95": experiments._r(fh)}
     if not args.json:  # shown before the files are written: a full disk does not cost the numbers
         print("\n".join(text), flush=True)

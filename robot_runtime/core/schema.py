@@ -74,7 +74,7 @@ def _coerce(value: Any, tp: Any, source: str | None, key: str) -> Any:
             return tuple(_coerce(v, args[0], source, f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             _fail(f"expected a list of {len(args)} values, got {len(value)}: {value!r}", source, key)
-        return tuple(_coerce(v, a, source, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(_coerce(v, a, source, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin is dict or tp is dict:
         if not isinstance(value, dict):
             _fail(f"expected a mapping, got {value!r}", source, key)

@@ -34,7 +34,9 @@ def check(summary: dict, work_dr: float | None = None) -> list[dict]:
         col, half = mean[a, :, j], ci[a, :, j]
         upto = [i for i, m in enumerate(ms) if m <= 10]
         i1, i10 = upto[0], upto[-1]
-        falls = [f"{ms[i]:g} -> {ms[k]:g}" for i, k in zip(upto, upto[1:]) if col[k] < col[i] - (half[i] + half[k])]
+        # Each M with the next one: the shifted copy is one shorter, so the pairs end at the last M.
+        falls = [f"{ms[i]:g} -> {ms[k]:g}" for i, k in zip(upto, upto[1:], strict=False)
+                 if col[k] < col[i] - (half[i] + half[k])]
         rise = col[i10] - col[i1]
         verdict = _verdict(rise, half[i1] + half[i10])
         if verdict == "holds" and falls:
@@ -58,7 +60,8 @@ def check(summary: dict, work_dr: float | None = None) -> list[dict]:
     # speed and is smaller at the fastest nest than at the slowest; resolved when, at the fastest
     # nest, its best M holds more robots than the slowest nest's best M by more than the intervals.
     firsts = [m for _, m, _ in best_m]
-    order_ok = all(b2 <= b1 for b1, b2 in zip(firsts, firsts[1:])) and firsts[-1] < firsts[0]
+    # Each speed with the next one (the shifted copy is one shorter).
+    order_ok = all(b2 <= b1 for b1, b2 in zip(firsts, firsts[1:], strict=False)) and firsts[-1] < firsts[0]
     fast = mean[-1, :, j]
     i_fast, i_slow = ms.index(firsts[-1]), ms.index(firsts[0])
     gap = float(fast[i_fast] - fast[i_slow])

@@ -76,12 +76,12 @@ def measure_dataarray(exp: Experiment, cell_list: Sequence[Cell], results: Seque
     points = [dr if point == "dr" else t for dr, t in first] if point else []
     shape = [len(v) for v in axes_values] + [len(reps)] + ([len(points)] if point else [])
     values = np.full(shape, np.nan)
-    for cell, res in zip(cell_list, results):
+    for cell, res in zip(cell_list, results, strict=True):
         idx = tuple(axes_values[i].index(lab) for i, lab in enumerate(cell.labels))
         samples = [s for m, _, _, s in measure_samples(exp, cell, res, times) if m == measure]
         values[idx] = np.stack(samples, axis=-1) if point else samples[0]
     dims = [*(a.name for a in exp.axes), "rep", *([point] if point else [])]
-    coords = {a.name: v for a, v in zip(exp.axes, axes_values)} | {"rep": reps}
+    coords = {a.name: v for a, v in zip(exp.axes, axes_values, strict=True)} | {"rep": reps}
     if point:
         coords[point] = xr.Variable(point, np.asarray(points, float), attrs={"units": unit})
     return xr.DataArray(values, dims=dims, coords=coords, name=measure, attrs=_attrs(exp, provenance, measure))

@@ -90,7 +90,8 @@ def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1
         cfgs = [config(*c) for c in candidates]
         results = distributed.run_sweep(cfgs, seed, reps, runner=runner, chunk_reps=chunk_reps, store=store,
                                         progress=progress)
-        return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.swarm.robots)) for r, c in zip(results, cfgs)]
+        return [tuple(float(v) for v in mean_ci(r.within[:, 0] / c.swarm.robots))
+                for r, c in zip(results, cfgs, strict=True)]
 
     paper_m = 6.0 if moving else 10.0
     rule_dc = dw - 4.0
@@ -101,7 +102,8 @@ def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1
     with distributed.Runner(workers, scheduler) as runner:
         dc = dw - 0.5
         while searching and dc >= 0.5:
-            for (m, d), (mean, half) in zip(list(searching), evaluate(runner, [(dc, m, d) for m, d in searching])):
+            scores = evaluate(runner, [(dc, m, d) for m, d in searching])
+            for (m, d), (mean, half) in zip(list(searching), scores, strict=True):
                 if mean - half >= fraction:  # the goal is met with 95 % confidence
                     found.append({"dc_m": dc, "M": m, "D": d, "fraction_within": mean, "ci95": half})
                     searching.remove((m, d))

@@ -142,7 +142,7 @@ class Runner:
         from dask.distributed import as_completed
 
         futures = self._client.map(run_chunk, [chunks[i] for i in todo], pure=False)
-        index = {f.key: i for i, f in zip(todo, futures)}
+        index = {f.key: i for i, f in zip(todo, futures, strict=True)}
         try:
             for future in as_completed(futures):
                 try:
@@ -168,12 +168,12 @@ def run_sweep(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int,
     else:
         outputs = runner.run(chunks, progress, store)
     per_config: list[list[world.RunResults]] = [[] for _ in configs]
-    for chunk, out in zip(chunks, outputs):
+    for chunk, out in zip(chunks, outputs, strict=True):
         per_config[chunk.config_index].append(out)
     return [world.RunResults.concat(parts) for parts in per_config]
 
 
 def results_equal(a: list[world.RunResults], b: list[world.RunResults]) -> bool:
     fields = ("within", "found_time_s", "mean_distance", "nest_end", "reps")
-    return all(np.array_equal(getattr(x, f), getattr(y, f)) for x, y in zip(a, b) for f in fields) \
-        and len(a) == len(b)
+    return len(a) == len(b) \
+        and all(np.array_equal(getattr(x, f), getattr(y, f)) for x, y in zip(a, b, strict=True) for f in fields)

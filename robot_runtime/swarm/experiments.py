@@ -204,7 +204,7 @@ class Labels(tuple):
         return self.names
 
     def as_dict(self) -> dict[str, Any]:
-        return dict(zip(self.names, self))
+        return dict(zip(self.names, self, strict=True))
 
     def __getnewargs__(self):  # pickled (a Dask task, a copy) with its names
         return tuple(self), self.names
@@ -314,7 +314,7 @@ def _paper_shape_problem(exp: Experiment, cell_list: list[Cell]) -> str | None:
 
 def cell_name(exp: Experiment, cell: Cell) -> str:
     """``dc=8, M=6``: the cell's axis values, for messages and titles."""
-    return ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, cell.labels)) or "(the only cell)"
+    return ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, cell.labels, strict=True)) or "(the only cell)"
 
 
 def set_dotted(mapping: dict, key: str, value: Any) -> None:
@@ -334,7 +334,7 @@ def cells(exp: Experiment) -> list[Cell]:
     for index, combo in enumerate(itertools.product(*choices)):
         data = copy.deepcopy(exp.base)
         labels = []
-        for axis, v in zip(exp.axes, combo):
+        for axis, v in zip(exp.axes, combo, strict=True):
             if isinstance(v, dict):
                 labels.append(v.get("value"))
                 for k, val in (v.get("set") or {}).items():
@@ -348,7 +348,7 @@ def cells(exp: Experiment) -> list[Cell]:
         except ConfigError as err:
             if not exp.axes:
                 raise
-            key = ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, labels))
+            key = ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, labels, strict=True))
             raise ConfigError(f"{err} (in the cell {key})") from None
         out.append(Cell(index, Labels(labels, [a.name for a in exp.axes]), cfg))
     return out
@@ -440,7 +440,7 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
     shape = [len(points), *(len(v) for v in values)]
     mean, ci = np.full(shape, np.nan), np.full(shape, np.nan)
     times = found_times(exp, cell_list)
-    for cell, res in zip(cell_list, results):
+    for cell, res in zip(cell_list, results, strict=True):
         idx = tuple(values[i].index(lab) for i, lab in enumerate(cell.labels))
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             if measure != exp.measure:
@@ -448,7 +448,7 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
             at = dr if measure in ("within", "within_fraction") else t if measure == "found" else "whole run"
             m, h = mean_ci(samples)
             mean[(points.index(at), *idx)], ci[(points.index(at), *idx)] = m, h
-    return {"measure": exp.measure, point_name: points, **dict(zip(names, values)),
+    return {"measure": exp.measure, point_name: points, **dict(zip(names, values, strict=True)),
             "axes": names, "mean": _r(mean), "ci95": _r(ci), "order": [point_name, *names]}
 
 
@@ -474,13 +474,14 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
         shape = [len(v) for v in axes_values]
         mean = np.full([shape[0], len(dr), *shape[1:]], np.nan)
         ci = np.full_like(mean, np.nan)
-        for c, res in zip(cell_list, results):
+        for c, res in zip(cell_list, results, strict=True):
             idx = [axes_values[i].index(c.labels[i]) for i in range(len(names))]
             m, h = mean_ci(res.within)
             for k in range(len(dr)):
                 mean[(idx[0], k, *idx[1:])] = m[k]
                 ci[(idx[0], k, *idx[1:])] = h[k]
-        out.update({names[0]: axes_values[0], "dr": dr}, **{n: v for n, v in zip(names[1:], axes_values[1:])})
+        out.update({names[0]: axes_values[0], "dr": dr},
+                   **{n: v for n, v in zip(names[1:], axes_values[1:], strict=True)})
         out.update(mean=_r(mean), ci95=_r(ci), order=[names[0], "dr", *names[1:]])
     elif kind == "search":
         times = list(exp.times_s)
@@ -494,7 +495,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
     elif kind == "distance":
         case = [c.labels[0] for c in cell_list]
         rows = []
-        for c, res in zip(cell_list, results):
+        for c, res in zip(cell_list, results, strict=True):
             w = window_steps(exp, c.config)
             first, last = res.mean_distance[:, :w].mean(axis=1), res.mean_distance[:, -w:].mean(axis=1)
             rows.append([mean_ci(first), mean_ci(last)])
@@ -502,7 +503,7 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
                    mean=_r([[r[0][0], r[1][0]] for r in rows]), ci95=_r([[r[0][1], r[1][1]] for r in rows]))
         # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
         curves = []
-        for c, res in zip(cell_list, results):
+        for c, res in zip(cell_list, results, strict=True):
             m, h = mean_ci(res.mean_distance)
             block_s = c.config.control.block_size * c.config.dt_s
             curves.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),

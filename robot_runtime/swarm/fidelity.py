@@ -95,8 +95,8 @@ def grid_variants(study: Study) -> list[Variant]:
     keys = list(study.grid)
     out = []
     for combo in itertools.product(*(study.grid[k] for k in keys)):
-        label = ", ".join(f"{_short(k)} = {v}" for k, v in zip(keys, combo))
-        out.append(Variant("combination", label, {**study.grid_fixed, **dict(zip(keys, combo))}))
+        label = ", ".join(f"{_short(k)} = {v}" for k, v in zip(keys, combo, strict=True))
+        out.append(Variant("combination", label, {**study.grid_fixed, **dict(zip(keys, combo, strict=True))}))
     return out
 
 
@@ -131,9 +131,9 @@ def differences(summary: dict, paper: dict) -> np.ndarray:
     """
     if "case" in summary:
         rows = []
-        for case, row in zip(summary["case"], summary["mean"]):
+        for case, row in zip(summary["case"], summary["mean"], strict=True):
             ref = paper.get(case)
-            rows.append([np.nan] * len(row) if ref is None else [m - p for m, p in zip(row, ref)])
+            rows.append([np.nan] * len(row) if ref is None else [m - p for m, p in zip(row, ref, strict=True)])
         return _table(rows)
     return _table(summary["mean"]) - _table(paper["mean"])
 
@@ -158,7 +158,7 @@ def best(scores: dict[str, dict[str, dict]], fit: str, containment: str, limit: 
 
 def final_counts(summary: dict) -> dict[str, float]:
     """A search summary's targets found by the last time, per case (the moving-nest sensitivity)."""
-    return {str(case): float(row[-1]) for case, row in zip(summary["case"], summary["mean"])}
+    return {str(case): float(row[-1]) for case, row in zip(summary["case"], summary["mean"], strict=True)}
 
 
 def verdict(scores: dict[str, dict], limits: dict[str, dict]) -> dict:

@@ -212,7 +212,7 @@ def distance_figure(summary: dict, *, window_s: float, paper: dict | None = None
         ref = (paper or {}).get(case)
         if ref:
             stop = float(t[-1]) if len(t) else window_s
-            for (a, b), v in zip(((0.0, window_s), (stop - window_s, stop)), ref):
+            for (a, b), v in zip(((0.0, window_s), (stop - window_s, stop)), ref, strict=True):
                 ax.plot([a, b], [v, v], color=colour, lw=3.0, ls=(0, (1, 1)), solid_capstyle="butt")
             ax.plot([], [], color=colour, lw=3.0, ls=(0, (1, 1)),
                     label=f"{case}: the paper (hardware), mean of the first / last {window_s:g} s")
@@ -327,7 +327,7 @@ def snapshot_figure(rec: world.Recording, wall=None, *, title: str = "", targets
     size = (width, shape[0] * (panel * aspect + 0.7) + 1.1)  # plus the titles, x labels and the legend
     fig, axes = plt.subplots(*shape, figsize=size, squeeze=False, layout="constrained")
     flat = axes.ravel()
-    for ax, f in zip(flat, picks):
+    for ax, f in zip(flat, picks, strict=False):  # the grid may hold more panels than frames: hidden below
         t = rec.times_s[f]
         if rec.targets_xy is not None:
             found = rec.target_found_time_s <= t
@@ -363,7 +363,7 @@ def snapshot_figure(rec: world.Recording, wall=None, *, title: str = "", targets
         ax.set_visible(False)
     handles: dict = {}
     for ax in flat[: len(picks)]:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
     fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=min(4, len(handles)),
                fontsize=7)

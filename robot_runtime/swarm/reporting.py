@@ -114,12 +114,12 @@ def search_markdown(summary: dict, paper: dict) -> list[str]:
              "| case | " + " | ".join(f"t = {t:g} s" for t in times) + " |", "|---|" + "---|" * len(times)]
     diffs = {}
     for k, case in enumerate(summary["case"]):
-        row = [_pm(m, h) for m, h in zip(summary["mean"][k], summary["ci95"][k])]
+        row = [_pm(m, h) for m, h in zip(summary["mean"][k], summary["ci95"][k], strict=True)]
         lines.append(f"| {label(case)} | " + " | ".join(row) + " |")
         if case in paper:
             ref = paper[case]
             lines.append(f"| {case} (paper) | " + " | ".join(_f(v, 1) for v in ref) + " |")
-            d = [m - p for m, p in zip(summary["mean"][k], ref)]
+            d = [m - p for m, p in zip(summary["mean"][k], ref, strict=True)]
             lines.append(f"| {case} (difference) | " + " | ".join(f"{v:+.2f}" for v in d) + " |")
             diffs[case] = [round(v, 4) for v in d]
     summary["difference_from_paper"] = diffs or None
@@ -136,7 +136,7 @@ def distance_markdown(summary: dict, paper: dict) -> list[str]:
              "| case | " + " | ".join(summary["window"]) + " |", "|---|" + "---|" * len(summary["window"])]
     for k, case in enumerate(summary["case"]):
         lines.append(f"| {case} | " + " | ".join(_pm(m, h) for m, h in zip(summary["mean"][k],
-                                                                           summary["ci95"][k])) + " |")
+                                                                           summary["ci95"][k], strict=True)) + " |")
         if case in paper:
             lines.append(f"| {case} (paper, hardware) | " + " | ".join(_f(v, 1) for v in paper[case]) + " |")
     return lines

@@ -69,7 +69,7 @@ def _scalar(value: Any) -> Any:
 def cell_columns(exp: Experiment, cell: Cell) -> dict:
     """The columns that say which configuration a row belongs to."""
     cols: dict = {"experiment": exp.name, "cell": cell.index}
-    for axis, label in zip(exp.axes, cell.labels):
+    for axis, label in zip(exp.axes, cell.labels, strict=True):
         cols[axis.name] = _scalar(label)
     resolved = to_dict(cell.config)
     for key in swept_keys(exp):
@@ -93,10 +93,10 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
     """One row per configuration x repetition x measure."""
     rows = []
     times = measure_times(exp, cell_list)
-    for cell, res in zip(cell_list, results):
+    for cell, res in zip(cell_list, results, strict=True):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
-            for rep, value in zip(res.reps, samples):
+            for rep, value in zip(res.reps, samples, strict=True):
                 rows.append({**base, "seed": int(seed), "rep": int(rep), "measure": measure, "dr_m": dr, "t_s": t,
                              "value": float(value)})
     return rows
@@ -106,7 +106,7 @@ def cell_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[worl
     """One row per configuration x measure: mean, 95 % CI half-width and the number of runs."""
     rows = []
     times = measure_times(exp, cell_list)
-    for cell, res in zip(cell_list, results):
+    for cell, res in zip(cell_list, results, strict=True):
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             m, h = mean_ci(samples)
@@ -183,7 +183,7 @@ class LabelledArray:
                       "(robot_runtime.api.mean_ci for the mean and interval)", DeprecationWarning, stacklevel=3)
         if len(self.dims) != self.values.ndim:
             raise ValueError(f"{len(self.dims)} names for an array of {self.values.ndim} dimensions")
-        for d, n in zip(self.dims, self.values.shape):
+        for d, n in zip(self.dims, self.values.shape, strict=True):
             if len(self.coords[d]) != n:
                 raise ValueError(f"axis {d!r} has {len(self.coords[d])} values for {n} entries")
 

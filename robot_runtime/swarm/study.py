@@ -236,7 +236,7 @@ def snapshot_index(exp: Experiment, cell_list: list[Cell], res: list[world.RunRe
     elif exp.report == "distance" or exp.measure == "mean_distance":
         score = [float(r.mean_distance.mean()) for r in res]
     else:
-        score = [float(r.within.mean() / c.config.swarm.robots) for r, c in zip(res, cell_list)]
+        score = [float(r.within.mean() / c.config.swarm.robots) for r, c in zip(res, cell_list, strict=True)]
     order = sorted(range(len(score)), key=lambda i: (score[i], i))
     return order[len(order) // 2]
 
