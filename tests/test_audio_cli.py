@@ -6,9 +6,9 @@ import re
 
 import pytest
 
-from conftest import run_cli as cli
-from conftest import start_cli
 from robot_runtime.cli.audio import meter_line
+from tests.support import run_cli as cli
+from tests.support import start_cli
 
 
 def test_devices_lists_the_server_devices_with_channels_and_rates(audio_testbed):

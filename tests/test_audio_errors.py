@@ -9,8 +9,6 @@ import time
 
 import pytest
 
-from conftest import run_cli as cli
-from conftest import run_python
 from robot_runtime.core.clock import WallClock, wait_until
 from robot_runtime.core.errors import DeviceStartError
 from robot_runtime.drivers.audio.config import MicrophoneConfig, SpeakerConfig
@@ -18,6 +16,8 @@ from robot_runtime.drivers.audio.devices import DeviceInfo, find_device, import_
 from robot_runtime.drivers.audio.microphone import SoundDeviceMicrophone
 from robot_runtime.drivers.audio.speaker import SoundDeviceSpeaker
 from tests.audio_testbed import SoundServer
+from tests.support import run_cli as cli
+from tests.support import run_python
 
 
 def test_a_device_that_does_not_exist_lists_the_devices_that_do(audio_testbed):

@@ -25,13 +25,13 @@ import time
 import numpy as np
 import pytest
 
-from conftest import run_cli, start_cli
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.explorer import make_explorer_loop, run_explorer
 from robot_runtime.app.records import RunObserver
 from robot_runtime.app.robot import open_robot, run_info
 from robot_runtime.core.clock import SimClock
 from robot_runtime.drivers.audio.levels import NOISE_RMS
+from tests.support import run_cli, start_cli
 
 pytestmark = pytest.mark.realtime  # wall-clock runs of 10 s and up (and audio: the test bed)
 

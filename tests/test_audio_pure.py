@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from conftest import run_python
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import build
 from robot_runtime.drivers.audio.config import MicrophoneConfig, SpeakerConfig
 from robot_runtime.drivers.audio.levels import NOISE_RMS, LevelMeter, NoiseSource, VolumeRamp, make_noise, rms
+from tests.support import run_python
 
 RATE = 48000
 

@@ -533,14 +533,12 @@ def test_numba_num_threads_that_numba_cannot_use_is_refused(value, capsys, files
     assert "NUMBA_NUM_THREADS" in line
 
 
-def test_an_ascii_terminal_without_utf8_mode_gets_the_report_not_a_traceback():
+def test_an_ascii_terminal_without_utf8_mode_gets_the_report_not_a_traceback(cli):
     import os
-
-    from conftest import run_cli
 
     env = {**os.environ, "LANG": "C", "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0",
            "PYTHONIOENCODING": ""}
-    res = run_cli("swarm", "--reps", "2", "--set", "swarm.duration_s=5", env=env)
+    res = cli("swarm", "--reps", "2", "--set", "swarm.duration_s=5", env=env)
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
     assert "\\xb1" in res.stdout  # the ± escaped, since the terminal cannot show it
 

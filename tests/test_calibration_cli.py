@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import run_cli as cli
 from robot_runtime.calibration.model_file import load_sound_model
 from robot_runtime.calibration.walkin_csv import WalkinWriter
 from robot_runtime.model.sound_model import SoundModel
+from tests.support import run_cli as cli
 
 PAPER_FIT = SoundModel()
 

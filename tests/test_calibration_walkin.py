@@ -21,7 +21,6 @@ import pytest
 import yaml
 
 import robot_runtime
-from conftest import run_cli as cli
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.loop import Observation
 from robot_runtime.app.robot import open_robot
@@ -30,6 +29,7 @@ from robot_runtime.calibration.recorder import DriveBackPolicy, WalkinPolicy, Wa
 from robot_runtime.calibration.walkin_csv import WalkinWriter, read_walkin
 from robot_runtime.drivers.roles import BaseState, Pose, Sample
 from robot_runtime.model.sound_model import SoundModel
+from tests.support import run_cli as cli
 
 PAPER_FIT = SoundModel()
 

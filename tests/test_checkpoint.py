@@ -18,11 +18,11 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, reap, run_cli, start_cli
 from robot_runtime.core.clock import wait_until
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import checkpoint, distributed, study
 from robot_runtime.swarm import config as swarm_config
+from tests.support import ROOT, reap, run_cli, start_cli
 
 STUDY = textwrap.dedent("""\
     name: tiny-plain

@@ -15,7 +15,6 @@ import threading
 
 import pytest
 
-from conftest import ROOT, run_cli, start_cli
 from robot_runtime import __version__
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.records import RunInfo, StepRecord
@@ -25,6 +24,7 @@ from robot_runtime.cli.progress import RunProgress
 from robot_runtime.core.schema import build
 from robot_runtime.drivers import registry
 from robot_runtime.swarm import config as swarm_config
+from tests.support import ROOT, run_cli, start_cli
 
 STAMP = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{3} robot-runtime: ")
 #: --set that makes the real explorer's file run in simulation: one backend with settings is switched.

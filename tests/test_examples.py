@@ -13,10 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
 from robot_runtime.core import resources
+from tests.support import ROOT, run_cli
 
-ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = sorted((ROOT / "examples").glob("*.py"))
 NOTEBOOKS = sorted((ROOT / "examples").glob("*.ipynb"))
 

@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import experiments, fidelity
+from tests.support import ROOT
 
 
 def test_every_variant_of_the_shipped_study_is_a_valid_configuration_of_its_experiments():

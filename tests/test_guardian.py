@@ -25,15 +25,14 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, reap, run_cli, wait_until_driving
 from robot_runtime.core.clock import wait_until
 from robot_runtime.core.errors import DeviceIOError
 from robot_runtime.drivers.kobuki import guardian
 from robot_runtime.drivers.kobuki.config import KobukiConfig
 from robot_runtime.drivers.kobuki.driver import KobukiBase
 from robot_runtime.drivers.kobuki.guardian import GuardianSettings, Watch
+from tests.support import EMULATOR_CONFIG, ROOT, reap, run_cli, wait_until_driving
 
-CONFIG = ROOT / "configs" / "kobuki-emulator.yaml"
 DEAD_MAN_S = 0.6
 BOUND_S = 0.7  # the issue's bound for "the wheels stop" after the runtime dies or freezes
 KILLS = 12
@@ -111,7 +110,7 @@ def write_calls(pid: int) -> int:
 
 
 def start_run(port: str, *extra: str, duration_s: float = 60.0, **popen) -> subprocess.Popen:
-    args = [sys.executable, "-m", "robot_runtime", "run", "--config", str(CONFIG),
+    args = [sys.executable, "-m", "robot_runtime", "run", "--config", str(EMULATOR_CONFIG),
             "--set", f"backends.base.port={port}", "--duration", str(duration_s), "--json", *extra]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
@@ -332,22 +331,29 @@ def test_ctrl_c_to_the_process_group_ends_the_run_not_the_guardian_first(kobuki_
     assert wait_until(lambda: not guardian_pids(emu.port), 5.0)
 
 
-def test_the_guardian_follows_the_port_across_an_unplug_and_return(kobuki_emulator):
-    emu = kobuki_emulator(seed=10)
+def kill_after_a_reconnection(emu, down_s: float, connect_s: float, drive_s: float) -> tuple[float, str]:
+    """Start a run, unplug the base for ``down_s`` once it drives, wait until the run drives again on
+    the new pty, and SIGKILL it: (the time of the kill, the run's stderr)."""
     proc = start_run(emu.port)
     try:
         wait_until_driving(emu, proc)
-        emu.disconnect(down_s=0.5)  # the firmware keeps its last command meanwhile
-        assert emu.wait_until(lambda: emu.connected, 5.0)
+        emu.disconnect(down_s=down_s)  # the firmware keeps its last command meanwhile
+        assert emu.wait_until(lambda: emu.connected, connect_s)
         back = time.monotonic()
         # The run reconnects by itself and drives again: commands arrive on the new pty.
         assert emu.wait_until(lambda: any(t > back and speed != 0 for t, speed, _ in list(emu.base_control_log)),
-                              10.0), "the run did not drive again on the new port"
+                              drive_s), "the run did not drive again on the new port"
         killed = time.monotonic()
         proc.kill()
         _, err = proc.communicate(timeout=30)
     finally:
         reap(proc)
+    return killed, err
+
+
+def test_the_guardian_follows_the_port_across_an_unplug_and_return(kobuki_emulator):
+    emu = kobuki_emulator(seed=10)
+    killed, err = kill_after_a_reconnection(emu, down_s=0.5, connect_s=5.0, drive_s=10.0)
     zero = first_zero_after(emu, killed)
     assert zero is not None and zero - killed <= BOUND_S  # the guardian wrote on the new port
     assert "wrote 3 stop frames" in guardian_lines(err)[-1]
@@ -431,7 +437,7 @@ def test_closing_the_driver_ends_its_guardian_and_guardian_false_starts_none(kob
 ])
 def test_a_real_device_with_the_simulated_clock_is_refused(overrides, named):
     sets = [arg for o in overrides for arg in ("--set", o)]
-    res = run_cli("run", "--config", CONFIG, *sets, "--clock", "sim", "--duration", "1")
+    res = run_cli("run", "--config", EMULATOR_CONFIG, *sets, "--clock", "sim", "--duration", "1")
     assert res.returncode == 2, res.stderr
     (line,) = res.stderr.strip().splitlines()
     assert "run.clock" in line and named in line and "--clock wall" in line
@@ -489,19 +495,7 @@ def test_the_guardian_follows_a_reconnection_late_in_the_reconnect_timeout(kobuk
     """Away 2.5 s of the 3 s timeout (beyond the second back-off step): the run reconnects, drives,
     and a SIGKILL after that is still caught on the new port."""
     emu = kobuki_emulator(seed=14)
-    proc = start_run(emu.port)
-    try:
-        wait_until_driving(emu, proc)
-        emu.disconnect(down_s=2.5)
-        assert emu.wait_until(lambda: emu.connected, 10.0)
-        back = time.monotonic()
-        assert emu.wait_until(lambda: any(t > back and speed != 0 for t, speed, _ in list(emu.base_control_log)),
-                              15.0), "the run did not drive again on the new port"
-        killed = time.monotonic()
-        proc.kill()
-        _, err = proc.communicate(timeout=30)
-    finally:
-        reap(proc)
+    killed, err = kill_after_a_reconnection(emu, down_s=2.5, connect_s=10.0, drive_s=15.0)
     zero = first_zero_after(emu, killed)
     assert zero is not None and zero - killed <= BOUND_S, f"the base is still commanded at {emu.command}"
     assert "wrote 3 stop frames" in guardian_lines(err)[-1]

@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from conftest import KOBUKI_VECTORS as VECTORS
-from conftest import run_cli, start_cli
+from tests.support import KOBUKI_VECTORS as VECTORS
+from tests.support import run_cli, start_cli
 
 # Vector builder names -> CLI encode arguments.
 ENCODE_ARGS = {

@@ -7,8 +7,6 @@ import random
 
 import pytest
 
-from conftest import KOBUKI_VECTORS as VECTORS
-from conftest import run_python
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import build
 from robot_runtime.drivers.kobuki import codec
@@ -16,6 +14,8 @@ from robot_runtime.drivers.kobuki.config import KobukiConfig
 from robot_runtime.drivers.kobuki.decoder import FrameDecoder
 from robot_runtime.drivers.kobuki.formats import CODE_RANGES
 from robot_runtime.drivers.kobuki.odometry import Odometry, tick_delta
+from tests.support import KOBUKI_VECTORS as VECTORS
+from tests.support import run_python
 
 
 def _decode_one(hex_text: str) -> codec.Feedback:

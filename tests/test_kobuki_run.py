@@ -11,13 +11,12 @@ import csv
 import json
 import math
 
-from conftest import ROOT, run_cli
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.robot import make_context
 from robot_runtime.core.clock import SimClock
 from robot_runtime.drivers.roles import Pose
+from tests.support import EMULATOR_CONFIG, run_cli
 
-CONFIG = ROOT / "configs" / "kobuki-emulator.yaml"
 DURATION_S = 5.0
 
 
@@ -30,7 +29,7 @@ def test_chemotaxis_run_on_the_emulator(kobuki_emulator, tmp_path):
     emu = kobuki_emulator(seed=1)
     link = emu.port
     log = tmp_path / "run.csv"
-    res = run_cli("run", "--config", CONFIG, "--set", f"backends.base.port={link}", "--duration", DURATION_S,
+    res = run_cli("run", "--config", EMULATOR_CONFIG, "--set", f"backends.base.port={link}", "--duration", DURATION_S,
                   "--seed", "4", "--log", log, "--json", timeout=90)
     assert res.returncode == 0, res.stderr
     # The loop closed the base: the emulator's wheels were left at zero.
@@ -53,7 +52,7 @@ def test_chemotaxis_run_on_the_emulator(kobuki_emulator, tmp_path):
 
     # One frame, declared: the log's pose is the odometry placed at the simulated world's start pose,
     # which is where the sound field hears the explorer (OdometryInWorld), to 1 mm at every step.
-    cfg = config_mod.load(CONFIG, [f"backends.base.port={link}", "run.seed=4"])
+    cfg = config_mod.load(EMULATOR_CONFIG, [f"backends.base.port={link}", "run.seed=4"])
     start = make_context(cfg, SimClock()).world.start_pose
     meta = json.loads(log.with_suffix(".meta.json").read_text())
     assert meta["frame"]["name"] == "world" and meta["frame"]["source"] == "simulated start pose + odometry"

@@ -10,10 +10,8 @@ import signal
 
 import pytest
 
-from conftest import ROOT, reap, run_cli, start_cli
 from robot_runtime.core.clock import wait_until
-
-CONFIG = ROOT / "configs" / "kobuki-emulator.yaml"
+from tests.support import EMULATOR_CONFIG, reap, run_cli, start_cli
 
 
 def _rows(out):
@@ -25,7 +23,7 @@ def _rows(out):
 def test_trials_on_the_emulator_interrupted_and_resumed(kobuki_emulator, tmp_path):
     emu = kobuki_emulator(seed=2)
     out = tmp_path / "arena"
-    args = ["trials", "--config", CONFIG, "--set", f"backends.base.port={emu.port}", "--reps", "1",
+    args = ["trials", "--config", EMULATOR_CONFIG, "--set", f"backends.base.port={emu.port}", "--reps", "1",
             "--condition", "chemotaxis", "--condition", "random-walk", "--order", "fixed", "--duration", "3",
             "--start-pose", "1.5,0,180", "--yes", "--pause", "0", "--out", out]
     proc = start_cli(*args)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from conftest import run_python
+from tests.support import run_python
 
 CHECK = """
 import sys

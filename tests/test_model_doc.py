@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import re
 import tomllib
-from pathlib import Path
 
 import pytest
 import yaml
@@ -19,8 +18,8 @@ from robot_runtime.core.schema import describe
 from robot_runtime.drivers.audio.config import MicrophoneConfig
 from robot_runtime.model.sound_model import SoundModel
 from robot_runtime.swarm.config import SwarmSection
+from tests.support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 MODEL_DOC = (ROOT / "docs" / "model.md").read_text(encoding="utf-8")
 PROSE = " ".join(MODEL_DOC.split())  # line breaks fall anywhere in prose; compare with single spaces
 

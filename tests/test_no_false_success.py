@@ -21,6 +21,7 @@ from robot_runtime.app.observers import CsvLog
 from robot_runtime.app.records import CSV_COLUMNS, StepRecord
 from robot_runtime.cli import main
 from robot_runtime.core.errors import ConfigError, OutputError
+from tests.support import run_main
 
 
 class FillingFile(io.FileIO):
@@ -50,16 +51,6 @@ def disk_with_room(monkeypatch):
 def record(k: int) -> StepRecord:
     return StepRecord(step=k, time_s=0.025 * k, x_m=1.0, y_m=2.0, heading_rad=0.5, sample=90.0, filtered=91.0,
                       gradient=1, probability=0.0025, action="forward")
-
-
-def run_main(capsys, *argv):
-    capsys.readouterr()
-    try:
-        status = main([str(a) for a in argv])
-    except SystemExit as exit_:
-        status = exit_.code
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,14 +303,12 @@ def test_decode_file_memory_does_not_grow_with_the_capture(tmp_path, monkeypatch
 
 # -- issue 24 ---------------------------------------------------------------------------------
 
-def test_a_recording_that_holds_nothing_exits_1(tmp_path):
+def test_a_recording_that_holds_nothing_exits_1(tmp_path, repo_root):
     """rerun's own off switch, set behind the start-up check's back: the file stays empty or missing."""
     pytest.importorskip("rerun")
     import os
     import subprocess
     import sys
-
-    from conftest import ROOT
 
     record = tmp_path / "run.rrd"
     code = ("import sys, os\n"
@@ -329,6 +318,6 @@ def test_a_recording_that_holds_nothing_exits_1(tmp_path):
             "from robot_runtime.cli import main\n"
             "sys.exit(main(sys.argv[1:]))\n")
     res = subprocess.run([sys.executable, "-c", code, "run", "--duration", "5", "--record", str(record)],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120, env={**os.environ})
+                         cwd=repo_root, capture_output=True, text=True, timeout=120, env={**os.environ})
     assert res.returncode == 1, res.stderr
     assert f"robot-runtime: the recording {record} holds nothing" in res.stderr

@@ -17,20 +17,9 @@ from pathlib import Path
 import pytest
 from test_calibration_cli import write_runs
 
-from conftest import ROOT, run_cli
-from robot_runtime.cli import main
 from robot_runtime.core.files import FOLDER_LOCK_NAME, OutputBusyError, OutputLock
 from robot_runtime.swarm import results
-
-
-def run_main(capsys, *argv):
-    capsys.readouterr()
-    try:
-        status = main([str(a) for a in argv])
-    except SystemExit as exit_:
-        status = exit_.code
-    out, err = capsys.readouterr()
-    return status, out, err
+from tests.support import ROOT, run_cli, run_main
 
 
 def refused(status, err, *words) -> str:

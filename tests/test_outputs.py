@@ -9,13 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
 from robot_runtime import api
 from robot_runtime.core import provenance
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import experiments, figures, results, study
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support import run_cli
 
 # The two experiment files of the issue that used to break after (or while) simulating.
 HEATMAP_ONE_AXIS = """\
@@ -134,7 +132,7 @@ def test_generic_report_with_two_axes(tmp_path):
 
 # --- provenance, tidy tables, result folders -----------------------------------------------------------
 
-def test_provenance_says_how_an_output_was_made():
+def test_provenance_says_how_an_output_was_made(repo_root):
     p = provenance.collect(seed=7, reps=3, config={"control": {"M": 6.0, "x": float("nan")}, "t": (1, 2)},
                            command=["/some/where/bin/robot-runtime", "reproduce", "all"])
     assert p["seed"] == 7 and p["reps"] == 3 and p["package"] == "robot-runtime" and p["version"]
@@ -142,11 +140,11 @@ def test_provenance_says_how_an_output_was_made():
     assert p["config"] == {"control": {"M": 6.0, "x": None}, "t": [1, 2]}
     assert p["machine"]["cores"] >= 1 and "numpy" in p["machine"]["libraries"]
     assert p["started_utc"].endswith("+00:00")
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
-    if head.returncode == 0 and (ROOT / ".git").exists():
+    head = subprocess.run(["git", "-C", str(repo_root), "rev-parse", "HEAD"], capture_output=True, text=True)
+    if head.returncode == 0 and (repo_root / ".git").exists():
         assert p["git"]["commit"] == head.stdout.strip() and isinstance(p["git"]["dirty"], bool)
-    assert provenance.git_commit(ROOT / "docs") is None  # not a checkout's top: no commit claimed
-    assert provenance.command_line([str(ROOT / "robot_runtime" / "__main__.py"), "run"]) == [
+    assert provenance.git_commit(repo_root / "docs") is None  # not a checkout's top: no commit claimed
+    assert provenance.command_line([str(repo_root / "robot_runtime" / "__main__.py"), "run"]) == [
         "python", "-m", "robot_runtime", "run"]
     json.dumps(p)  # plain JSON
 

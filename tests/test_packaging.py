@@ -16,9 +16,9 @@ import tomllib
 
 import pytest
 
-from conftest import ROOT, run_python
 from robot_runtime import __version__
 from robot_runtime.core import extras, resources
+from tests.support import ROOT, run_python
 
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 ALL_EXTRA_MODULES = sorted({m for mods in extras.EXTRAS.values() for m in mods} | {"dask_jobqueue", "pyarrow"})

@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from conftest import start_cli
 from robot_runtime.core.clock import wait_until
+from tests.support import start_cli
 
 LOOP_SUMMARY_KEYS = {"steps", "sim_time_s", "wall_time_s", "overruns", "stale_steps", "interrupted", "stop_reason"}
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import ast
 import signal
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -75,10 +74,10 @@ def test_a_signal_while_an_interrupt_is_handled_raises_nothing_more():
             signal.raise_signal(signal.SIGINT)  # after the handling: a signal raises again
 
 
-def test_python_m_has_no_line_a_stop_signal_can_escape_from():
+def test_python_m_has_no_line_a_stop_signal_can_escape_from(repo_root):
     """``python -m robot_runtime``: from its first handler on, every line is inside the ``try`` that
     turns an interrupt into one line and 130 (a SIGTERM between two lines once ended it with -2)."""
-    tree = ast.parse((Path(__file__).resolve().parents[1] / "robot_runtime" / "__main__.py").read_text())
+    tree = ast.parse((repo_root / "robot_runtime" / "__main__.py").read_text())
     kinds = [type(node) for node in tree.body]
     guard = tree.body[kinds.index(ast.Try)]
     before = tree.body[:kinds.index(ast.Try)]

@@ -26,21 +26,19 @@ from pathlib import Path
 
 import pytest
 
-from conftest import reap, wait_until_driving
 from robot_runtime.calibration.walkin_csv import read_walkin
 from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
+from tests.support import EMULATOR_CONFIG, ROOT, reap, wait_until_driving
 
 pytestmark = pytest.mark.realtime
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIG = ROOT / "configs" / "kobuki-emulator.yaml"
 CONTROL_PERIOD_S = 0.025
 SCHEDULING_MARGIN_S = 0.05
 INTERRUPTED = 130
 
 
 def command_line(name: str, port: str, tmp_path: Path) -> list[str]:
-    common = ["--config", str(CONFIG), "--set", f"backends.base.port={port}"]
+    common = ["--config", str(EMULATOR_CONFIG), "--set", f"backends.base.port={port}"]
     if name == "run":
         return ["run", *common, "--duration", "60", "--json"]
     if name == "nest":

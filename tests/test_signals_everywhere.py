@@ -15,12 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from conftest import reap
 from robot_runtime.core.clock import wait_until
 from robot_runtime.drivers.kobuki.emulator import KobukiEmulator
+from tests.support import ROOT, reap
 
 pytestmark = pytest.mark.realtime
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _catches_sigterm(pid: int) -> bool:

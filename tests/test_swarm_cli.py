@@ -7,8 +7,8 @@ import textwrap
 
 import pytest
 
-from conftest import run_cli
 from robot_runtime.swarm import experiments
+from tests.support import run_cli
 
 CONTAINMENT = """\
 name: tiny-containment

@@ -7,11 +7,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from conftest import run_cli
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.model.nest import nest_path
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm import engine, world
+from tests.support import run_cli
 
 
 def cfg_with(targets: dict, **sections) -> swarm_config.SwarmConfig:

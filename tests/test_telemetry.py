@@ -17,7 +17,6 @@ import time
 import numpy as np
 import pytest
 
-from conftest import free_port, run_cli, run_python
 from robot_runtime.app.records import RunInfo, StepRecord
 from robot_runtime.cli.telemetry_args import add_arguments, observer_from_args
 from robot_runtime.core.errors import ConfigError
@@ -25,6 +24,7 @@ from robot_runtime.telemetry import RerunObserver, log_swarm_run, make_options
 from robot_runtime.telemetry.layout import ACTION_CODES, TRAIL_SEGMENT_POINTS, StepLogger, Trail
 from robot_runtime.telemetry.options import parse_url
 from robot_runtime.telemetry.swarm import trail_rows
+from tests.support import free_port, run_cli, run_python
 
 # ---------------------------------------------------------------------------------------------
 # Reading recordings back (rerun.chunk.RrdReader: the SDK's own reader)

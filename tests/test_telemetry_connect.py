@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from test_telemetry import INFO, read_csv, read_rrd, scalar, synthetic_records
 
-from conftest import free_port, run_cli
 from robot_runtime.telemetry import RerunObserver, make_options
 from robot_runtime.telemetry.streams import find_viewer_executable
+from tests.support import free_port, run_cli
 
 RERUN = find_viewer_executable()
 pytestmark = [pytest.mark.realtime,  # a real rerun server process per test, and wall-clock waits

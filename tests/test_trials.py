@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import reap, run_cli, start_cli
 from robot_runtime.core.clock import wait_until
+from tests.support import reap, run_cli, start_cli
 
 DURATION_S = 40
 OFFSET_S = 7.25  # the tracker's clock runs this far behind the series timeline
