@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import re
 import tomllib
-from pathlib import Path
 
 import pytest
 import yaml
@@ -19,8 +18,8 @@ from robot_runtime.core.schema import describe
 from robot_runtime.drivers.audio.config import MicrophoneConfig
 from robot_runtime.model.sound_model import SoundModel
 from robot_runtime.swarm.config import SwarmSection
+from tests.support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 MODEL_DOC = (ROOT / "docs" / "model.md").read_text(encoding="utf-8")
 PROSE = " ".join(MODEL_DOC.split())  # line breaks fall anywhere in prose; compare with single spaces
 
@@ -67,7 +66,7 @@ def test_threshold_table_and_inverse_follow_the_default_model():
     header, values = table_rows("d_c (m)")[0], table_rows("d_c (m)")[1]
     distances = [float(c) for c in header[1:]]
     model = SoundModel()
-    for d_c, printed in zip(distances, values[1:]):
+    for d_c, printed in zip(distances, values[1:], strict=True):
         decimals = len(printed.split(".")[1])
         assert float(printed) == pytest.approx(model.threshold(d_c), abs=0.5 * 10**-decimals), d_c
     assert f"d_c = {float(model.distance(180.0)):.3f} m" in PROSE

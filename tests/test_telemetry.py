@@ -17,7 +17,6 @@ import time
 import numpy as np
 import pytest
 
-from conftest import free_port, run_cli, run_python
 from robot_runtime.app.records import RunInfo, StepRecord
 from robot_runtime.cli.telemetry_args import add_arguments, observer_from_args
 from robot_runtime.core.errors import ConfigError
@@ -25,6 +24,7 @@ from robot_runtime.telemetry import RerunObserver, log_swarm_run, make_options
 from robot_runtime.telemetry.layout import ACTION_CODES, TRAIL_SEGMENT_POINTS, StepLogger, Trail
 from robot_runtime.telemetry.options import parse_url
 from robot_runtime.telemetry.swarm import trail_rows
+from tests.support import free_port, run_cli, run_python
 
 # ---------------------------------------------------------------------------------------------
 # Reading recordings back (rerun.chunk.RrdReader: the SDK's own reader)
@@ -200,7 +200,8 @@ def test_events_nest_circles_and_trail(synthetic_recording):
     assert len(segments) >= 3
     last = [data[p]["LineStrips2D:strips"][-1][0] for _, p in segments]
     assert all(len(s) <= TRAIL_SEGMENT_POINTS for s in last)
-    assert all(a[-1] == b[0] for a, b in zip(last, last[1:]))  # unbroken line
+    # unbroken line: each strip starts where the one before ended (the shifted copy is one shorter)
+    assert all(a[-1] == b[0] for a, b in zip(last, last[1:], strict=False))
     np.testing.assert_allclose(last[-1][-1], [records[-1].x_m, records[-1].y_m], atol=1e-6)
 
 
