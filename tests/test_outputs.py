@@ -151,6 +151,22 @@ def test_provenance_says_how_an_output_was_made():
     json.dumps(p)  # plain JSON
 
 
+def test_json_safe_is_the_one_sanitiser_of_json_outputs():
+    import dataclasses
+    from pathlib import Path
+
+    import numpy as np
+
+    @dataclasses.dataclass(frozen=True)
+    class Point:
+        x: float
+        where: Path
+
+    data = {1: (np.float64(2.5), np.arange(2)), "p": Point(float("inf"), Path("a/b")), "n": [np.nan, None]}
+    assert provenance.json_safe(data) == {"1": [2.5, [0, 1]], "p": {"x": None, "where": "a/b"}, "n": [None, None]}
+    assert provenance.json_safe(Point) is Point  # a class is no value to convert
+
+
 def test_study_files_tables_and_provenance(search_study, tmp_path):
     paths = search_study.write(tmp_path, fmt="png", dpi=60)
     names = {p.name for p in paths}

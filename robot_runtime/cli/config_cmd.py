@@ -16,8 +16,9 @@ import shutil
 import sys
 from pathlib import Path
 
-from robot_runtime.cli.options import add_json, plain, print_json
+from robot_runtime.cli.options import add_json, print_json
 from robot_runtime.core import resources
+from robot_runtime.core.provenance import json_safe
 from robot_runtime.core.errors import InputError
 from robot_runtime.core.schema import REQUIRED, KeyInfo
 
@@ -146,7 +147,7 @@ def _text(value) -> str:
 def cmd_keys(args) -> int:
     rows = all_keys()
     if args.json:
-        print_json([{**r, "default": None if r["default"] is REQUIRED else plain(r["default"])} for r in rows])
+        print_json([{**r, "default": None if r["default"] is REQUIRED else json_safe(r["default"])} for r in rows])
         return 0
     keys = [f"{r['key']} ({r['backend']})" if "backend" in r else r["key"] for r in rows]
     width = max(map(len, keys))

@@ -1,8 +1,8 @@
 """Options every command spells the same way, old spellings kept for a release, and ``--json`` output.
 
 - ``add_json(parser)``: ``--json``, the command's result as one JSON document on stdout (other
-  messages go to stderr); ``print_json(data)`` writes it (NaN and infinities become null, numpy
-  numbers and paths plain values).
+  messages go to stderr); ``print_json(data)`` writes it through ``core.provenance.json_safe``
+  (NaN and infinities become null; dataclasses, numpy numbers and paths plain values).
 - ``add_deprecated(parser, old, new)``: ``old`` still works, stores into ``new``'s destination,
   is hidden from ``--help`` and leaves one deprecation note in ``args.deprecation_notes``, which
   ``main`` logs as a warning.
@@ -12,11 +12,10 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import math
-from pathlib import Path
 from typing import Any
+
+from robot_runtime.core.provenance import json_safe
 
 #: The release after which the old spellings go.
 REMOVED_IN = "0.2"
@@ -58,22 +57,5 @@ def add_deprecated(parser, old: str, new: str, **kwargs) -> None:
                         default=argparse.SUPPRESS, **kwargs)
 
 
-def plain(value: Any) -> Any:
-    """``value`` as JSON-ready data: dataclasses and mappings, lists, numbers (non-finite -> None)."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, Path):
-        return str(value)
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy scalars and arrays
-        return plain(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def print_json(data: Any) -> None:
-    print(json.dumps(plain(data), indent=2, default=str))
+    print(json.dumps(json_safe(data), indent=2, default=str))

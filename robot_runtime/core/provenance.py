@@ -12,6 +12,7 @@ Nothing here raises for a missing fact: an unknown value is ``None`` (no git, no
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -132,7 +133,10 @@ def now_utc() -> str:
 
 
 def json_safe(value: Any) -> Any:
-    """Plain JSON data: tuples become lists, NaN and infinity become None, numpy scalars numbers."""
+    """Plain JSON data: dataclasses become mappings, tuples lists, NaN and infinity None, numpy
+    scalars and arrays numbers and lists, paths text (every JSON output and ``--json`` use it)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: json_safe(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
