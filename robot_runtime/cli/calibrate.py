@@ -16,7 +16,6 @@ result as JSON on stdout.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import logging
 import shlex
 import sys
@@ -322,13 +321,15 @@ def record_command(args) -> int:
                               speed_m_s=args.speed, dt_s=cfg.control.dt_s,
                               stale_sample_s=cfg.control.stale_sample_s)
     settings.validate()
-    commit = provenance.git_commit()
+    # How the file was made, in the file itself (a CSV travels without a sidecar): the facts of the
+    # one provenance record every output carries, one header line each.
+    made = provenance.collect(seed=cfg.run.seed)
+    commit = made["git"]
     header = {
-        "date": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
-        # How the file was made, in the file itself (a CSV travels without a sidecar).
-        "software": f"{provenance.DISTRIBUTION} {provenance.package_version()}"
+        "date": made["started_utc"],
+        "software": f"{made['package']} {made['version']}"
                     + (f" (git {commit['commit'][:12]}{', dirty' if commit.get('dirty') else ''})" if commit else ""),
-        "command": shlex.join(provenance.command_line(None)),
+        "command": shlex.join(made["command"]),
         "config": provenance.portable_source(cfg.source),  # never this machine's paths
         "base": _describe_backend(cfg.backends.base),
         "microphone": _describe_backend(cfg.backends.microphone),
