@@ -18,8 +18,8 @@ from pathlib import Path
 
 from robot_runtime.cli.options import add_json, print_json
 from robot_runtime.core import resources
-from robot_runtime.core.provenance import json_safe
 from robot_runtime.core.errors import InputError
+from robot_runtime.core.provenance import json_safe
 from robot_runtime.core.schema import REQUIRED, KeyInfo
 
 INIT_CHOICES = (*resources.CONFIG_NAMES, "udev", "experiments", "examples", "all")

@@ -339,9 +339,7 @@ def load_swarm_config(path: str | None, sets: list[str]):
 
 
 def cmd_swarm(args) -> int:
-    import numpy as np
-
-    from robot_runtime.swarm import experiments, study
+    from robot_runtime.swarm import study
 
     _require(args)
     if args.record:
@@ -374,19 +372,15 @@ def cmd_swarm(args) -> int:
                                 chunk_reps=args.chunk_reps, progress=bar.update, store=store)
     finally:
         bar.close()
-    res, elapsed = result.results[0], result.wall_time_s
-    mean, ci = experiments.mean_ci(res.within)
-    summary = {"within": {"dr": list(cfg.swarm.distances_m), "mean": experiments._r(mean),
-                          "ci95": experiments._r(ci)}}
-    text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {cfg.n_steps * cfg.dt_s:g} s, in {elapsed:.2f} s",
+    elapsed = result.wall_time_s
+    stats = study.single_statistics(cfg, result.results[0])  # the numbers of swarm.json, unrounded for the text
+    mean, ci = stats["within"]
+    text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {stats['duration_s']:g} s, in {elapsed:.2f} s",
             "robots within d_r of the nest (time average):"]
-    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(cfg.swarm.distances_m, mean, ci)]
-    if cfg.swarm.targets.count:
-        times = np.linspace(0, cfg.n_steps * cfg.dt_s, 6)[1:]
-        fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
+    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(stats["dr"], mean, ci)]
+    if "found" in stats:
         text.append("targets found:")
-        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(times, fm, fh)]
-        summary["found"] = {"t_s": list(times), "mean": experiments._r(fm), "ci95": experiments._r(fh)}
+        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(stats["t_s"], *stats["found"])]
     if not args.json:  # shown before the files are written: a full disk does not cost the numbers
         print("\n".join(text), flush=True)
     written = []
@@ -406,7 +400,8 @@ def cmd_swarm(args) -> int:
         if not args.json:
             print(f"run {args.record_run} recorded to {args.record}")
     if args.json:
-        print_json({**summary, "runs": args.reps, "robots": cfg.swarm.robots, "simulated_s": cfg.n_steps * cfg.dt_s,
+        summary = {k: v for k, v in result.summary().items() if k in ("within", "found")}  # swarm.json's
+        print_json({**summary, "runs": args.reps, "robots": cfg.swarm.robots, "simulated_s": stats["duration_s"],
                     "seed": args.seed, "elapsed_s": elapsed, "recording": args.record, "written": written})
     return 0
 
@@ -472,8 +467,7 @@ def cmd_design(args) -> int:
         record = provenance.collect(seed=args.seed, reps=args.reps, started=started,
                                     config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)})
         path = out / "design.json"
-        checks.written(lambda: path.write_text(json.dumps({**found, "provenance": record}, indent=1) + "\n",
-                                               encoding="utf-8"), str(path))
+        checks.written(lambda: provenance.write_json(path, found, record), str(path))
         store.mark_finished()
     if args.json:
         print_json({**found, "written": str(path) if path else None})

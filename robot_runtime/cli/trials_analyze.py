@@ -11,7 +11,6 @@ out, sources, provenance) and ``trials-distance.FMT``, tables first. Existing fi
 from __future__ import annotations
 
 import csv
-import json
 import sys
 from pathlib import Path
 
@@ -101,9 +100,8 @@ def cmd_analyze(args) -> int:
                                        description="moving nest: the explorer's mean distance per metre of the "
                                                    "nest's journey, trials and simulation")
     doc = {"conditions": series.conditions, "robots": list(series.plans), "distance_sources": sources,
-           "trials": len(series.trials), "left_out": series.notes, "provenance": prov}
-    (out / "trials-analysis.json").write_text(json.dumps(provenance.json_safe(doc), indent=1) + "\n",
-                                              encoding="utf-8")
+           "trials": len(series.trials), "left_out": series.notes}
+    provenance.write_json(out / "trials-analysis.json", doc, prov)
     n = {c: sum(1 for t in series.trials if t.condition == c) for c in series.conditions}
     cfg = series.plan["config"]
     dc = series.plan.get("work_area_radius_m") or cfg["control"].get("work_area_radius_m")

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -140,11 +139,10 @@ def cmd_import(args) -> int:
     report = {"file": Path(args.file).name, "robot": robot, "robot_id": args.robot_id,
               "offset_s": offset, "offset_source": "stated" if args.offset is not None else "start of motion",
               "offset_estimates_s": estimates, "offset_residual_mad_s": residual, "trials": per_trial,
-              "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)],
-              "provenance": prov}
-    (sub / "tracking.json").write_text(json.dumps(provenance.json_safe(report), indent=1) + "\n", encoding="utf-8")
+              "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)]}
+    provenance.write_json(sub / "tracking.json", report, prov)
     if args.json:
-        print_json({k: v for k, v in report.items() if k != "provenance"})
+        print_json(report)
         return 0
     _print_import(report, args, len(estimates))
     return 0

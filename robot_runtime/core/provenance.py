@@ -4,7 +4,7 @@
 checkout of this repository, with a ``dirty`` flag for uncommitted changes), the seed, the
 repetitions, the fully resolved configuration, the command line, the start time (UTC) and the
 machine (CPU model, logical cores, OS, Python and the numeric libraries' versions). JSON outputs
-embed it as a ``provenance`` object; CSV outputs get it in a sidecar ``NAME.meta.json``
+embed it as a ``provenance`` object (``write_json``); CSV outputs get it in a sidecar ``NAME.meta.json``
 (``write_sidecar``) so plain ``pandas.read_csv`` still reads the table.
 
 Nothing here raises for a missing fact: an unknown value is ``None`` (no git, no /proc).
@@ -170,10 +170,16 @@ def sidecar_path(path: str | Path) -> Path:
     return p.with_name(f"{p.stem}.meta.json")
 
 
+def write_json(path: str | Path, data: dict, provenance: dict | None = None) -> Path:
+    """Write a JSON output: ``data`` and, when given, its ``provenance`` last (``json_safe``, indent 1)."""
+    path = Path(path)
+    doc = data if provenance is None else {**data, "provenance": provenance}
+    path.write_text(json.dumps(json_safe(doc), indent=1) + "\n", encoding="utf-8")
+    return path
+
+
 def write_sidecar(path: str | Path, provenance: dict, **more: Any) -> Path:
     """Write ``NAME.meta.json`` beside ``path``: ``{"provenance": ..., **more}``; returns its path."""
     meta = sidecar_path(path)
     meta.parent.mkdir(parents=True, exist_ok=True)
-    meta.write_text(json.dumps(json_safe({"file": Path(path).name, **more, "provenance": provenance}),
-                               indent=1) + "\n", encoding="utf-8")
-    return meta
+    return write_json(meta, {"file": Path(path).name, **more}, provenance)

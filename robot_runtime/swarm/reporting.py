@@ -11,9 +11,9 @@ loses a simulation; a figure that fails is reported after the rest is written.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from robot_runtime.core import provenance as prov
 from robot_runtime.core.errors import RobotRuntimeError
 from robot_runtime.swarm import claims, figures, world
 from robot_runtime.swarm.figures import label
@@ -169,10 +169,7 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     if exp.paper:
         summary["paper"] = exp.paper
     summary["tables"] = [p.name for p in tables]
-    if provenance is not None:
-        summary["provenance"] = provenance
-    json_path = out_dir / f"{exp.name}.json"
-    json_path.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    json_path = prov.write_json(out_dir / f"{exp.name}.json", summary, provenance)
 
     axis_labels = {a.name: a.figure_label for a in exp.axes}
     title = f"{exp.name}: {exp.title}" if exp.title else exp.name

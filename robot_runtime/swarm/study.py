@@ -193,7 +193,7 @@ class Study:
             if nc is not None:
                 tables.append(nc)
         if not self.experiment.axes:
-            written = tables + [write_single_json(out / f"{stem}.json", summary, self.provenance)]
+            written = tables + [prov.write_json(out / f"{stem}.json", summary, self.provenance)]
             self._finish()
             return written
         exp = self.experiment
@@ -292,24 +292,29 @@ def single(cfg: swarm_config.SwarmConfig, *, name: str = SINGLE_NAME, source: st
     return exp, [Cell(0, experiments.Labels((), ()), cfg)]
 
 
-def single_summary(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict:
-    """``swarm.json``: robots within each d_r and, with targets, found at five times (mean, 95 % CI)."""
+def single_statistics(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict:
+    """One configuration's numbers, unrounded: ``duration_s``, ``dr`` and ``within`` (mean and 95 %
+    CI half-width arrays) and, with targets, ``t_s`` (five times) and ``found`` (mean, half-width)."""
     import numpy as np
 
-    mean, ci = experiments.mean_ci(res.within)
-    out = {"experiment": SINGLE_NAME, "reps": int(res.within.shape[0]), "robots": cfg.swarm.robots,
-           "duration_s": experiments.run_length_s(cfg),
-           "within": {"dr": [float(d) for d in cfg.swarm.distances_m], "mean": experiments._r(mean),
-                      "ci95": experiments._r(ci)}}
+    out = {"duration_s": experiments.run_length_s(cfg), "dr": [float(d) for d in cfg.swarm.distances_m],
+           "within": experiments.mean_ci(res.within)}
     if cfg.swarm.targets.count:
-        times = np.linspace(0, experiments.run_length_s(cfg), 6)[1:]
-        fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
-        out["found"] = {"t_s": [float(t) for t in times], "mean": experiments._r(fm), "ci95": experiments._r(fh)}
+        out["t_s"] = np.linspace(0, out["duration_s"], 6)[1:]
+        out["found"] = experiments.mean_ci(experiments.found_by(res.found_time_s, out["t_s"]))
     return out
 
 
-def write_single_json(path: Path, summary: dict, provenance: dict) -> Path:
-    import json
+def single_summary(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict:
+    """``swarm.json``: robots within each d_r and, with targets, found at five times (mean, 95 % CI)."""
+    stats = single_statistics(cfg, res)
+    mean, ci = stats["within"]
+    out = {"experiment": SINGLE_NAME, "reps": int(res.within.shape[0]), "robots": cfg.swarm.robots,
+           "duration_s": stats["duration_s"],
+           "within": {"dr": stats["dr"], "mean": experiments._r(mean), "ci95": experiments._r(ci)}}
+    if "found" in stats:
+        fm, fh = stats["found"]
+        out["found"] = {"t_s": [float(t) for t in stats["t_s"]], "mean": experiments._r(fm),
+                        "ci95": experiments._r(fh)}
+    return out
 
-    path.write_text(json.dumps({**summary, "provenance": provenance}, indent=1) + "\n", encoding="utf-8")
-    return path
