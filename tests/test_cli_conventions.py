@@ -19,7 +19,7 @@ from conftest import ROOT, run_cli, start_cli
 from robot_runtime import __version__
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.records import RunInfo, StepRecord
-from robot_runtime.cli import build_parser, logs, main
+from robot_runtime.cli import build_parser, logs, main, progress
 from robot_runtime.cli.config_cmd import all_keys
 from robot_runtime.cli.progress import RunProgress
 from robot_runtime.core.schema import build
@@ -150,9 +150,17 @@ def test_a_long_run_without_a_terminal_writes_progress_lines(caplog):
         # On a terminal: a bar for a long run, nothing for a short one; -q: neither bar nor lines.
         assert RunProgress(600, "wall", terminal=True).use_bar and not RunProgress(5, "wall", terminal=True).use_bar
         assert RunProgress(60, "sim", terminal=True).use_bar is False
+        # Counted work (the swarm commands) follows the same policy: lines without a terminal.
+        counted = progress.bar(40, "reproduce", initial=4, terminal=False, line_every_s=0.0)
+        with caplog.at_level(logging.INFO, logger=logs.PROGRESS):
+            counted.update(8)
+            progress.bar(None, "design", terminal=False, line_every_s=0.0).update(3)
+        assert "reproduce: 12 of 40 runs done (30%)" in caplog.text and "design: 3 runs done" in caplog.text
+        assert counted.lines.count == 1
         logs.configure(logging.ERROR)
         quiet = RunProgress(600, "wall", terminal=False, line_every_s=0.0)
         assert not quiet.use_lines and not quiet.use_bar
+        assert not progress.bar(40, "swarm", terminal=False, line_every_s=0.0).lines.enabled
     finally:
         logs.configure(logging.WARNING)
         for h in list(logging.getLogger().handlers):

@@ -1,13 +1,15 @@
 """How far a long command is: a bar on a terminal, a line now and then in a log, nothing under ``-q``.
 
-One policy for every command: a progress bar (tqdm, on stderr) only when stderr is a terminal, so
-a log file never fills with carriage-return updates; where there is no terminal, a long run
-writes one progress line (through the log handler, so a wall-clock run's lines carry the time)
-every ``LINE_EVERY_S`` seconds of wall time instead of staying silent.
+One policy for every long command (``run``, ``nest``, ``trials run``, ``reproduce``, ``swarm``,
+``design``): a progress bar (tqdm, on stderr) only when stderr is a terminal, so a log file never
+fills with carriage-return updates; where there is no terminal, one progress line (through the log
+handler, so a wall-clock run's lines carry the time) every ``LINE_EVERY_S`` seconds of wall time
+instead of silence; under ``-q`` neither. ``Lines`` is that timing, shared by both kinds:
 
-- ``bar(total, desc)``: a tqdm bar for counted work (swarm runs, with the time left), disabled off
-  a terminal; ``initial`` is work an earlier, interrupted start had done (not in the rate);
-- ``RunProgress``: a control-loop observer for ``run`` and ``nest``.
+- ``bar(total, desc)``: counted work (swarm runs, with the time left on a terminal; ``total`` None
+  when it is not known beforehand); ``initial`` is work an earlier, interrupted start had done (not
+  in the rate);
+- ``RunProgress``: a control-loop observer, in run seconds.
 """
 
 from __future__ import annotations
@@ -32,11 +34,68 @@ def on_terminal() -> bool:
     return sys.stderr.isatty() and logs.progress_allowed()
 
 
-def bar(total: int, desc: str, unit: str = "run", initial: int = 0):
-    """A tqdm bar on stderr, disabled (it then draws nothing) when stderr is not a terminal or under -q."""
+class Lines:
+    """When the next progress line is due: every ``every_s`` of wall time once ``start`` is called,
+    never when ``enabled`` is false (a terminal has a bar, ``-q`` wants silence)."""
+
+    def __init__(self, enabled: bool, every_s: float = LINE_EVERY_S) -> None:
+        self.enabled = enabled
+        self.every_s = every_s
+        self.count = 0
+        self._next = math.inf
+
+    def start(self) -> None:
+        if self.enabled:
+            self._next = time.monotonic() + self.every_s
+
+    def due(self) -> bool:
+        """True (and the line counted) when a line is due now."""
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + self.every_s
+        self.count += 1
+        return True
+
+
+class _CountLines:
+    """``bar``'s stand-in off a terminal: the tqdm calls a command makes, as a line now and then."""
+
+    def __init__(self, total: int | None, desc: str, unit: str, initial: int, lines: Lines) -> None:
+        self.total, self.desc, self.unit, self.n = total, desc, unit, initial
+        self.lines = lines
+        lines.start()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        if not self.lines.due():
+            return
+        if self.total:
+            log.info("%s: %d of %d %ss done (%.0f%%)", self.desc, self.n, self.total, self.unit,
+                     100 * self.n / self.total)
+        else:  # a search whose length depends on its results
+            log.info("%s: %d %ss done", self.desc, self.n, self.unit)
+
+    def set_description(self, desc: str) -> None:
+        self.desc = desc
+
+    @staticmethod
+    def write(line: str) -> None:
+        print(line)  # what tqdm.write does: the line on stdout
+
+    def close(self) -> None:
+        pass
+
+
+def bar(total: int | None, desc: str, unit: str = "run", initial: int = 0, *, terminal: bool | None = None,
+        line_every_s: float = LINE_EVERY_S):
+    """Progress of counted work: a tqdm bar on a terminal, else a line every ``line_every_s`` (see the module doc)."""
+    terminal = on_terminal() if terminal is None else terminal
+    if not terminal:
+        return _CountLines(total, desc, unit, initial, Lines(logs.progress_allowed(), line_every_s))
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, initial=initial, leave=False, disable=not on_terminal())
+    return tqdm(total=total, desc=desc, unit=unit, initial=initial, leave=False)
 
 
 class RunProgress(RunObserver):
@@ -54,11 +113,15 @@ class RunProgress(RunObserver):
         self.use_lines = not self.terminal and logs.progress_allowed()
         self.line_every_s = line_every_s
         self.check_every = max(1, check_every_steps)
-        self.lines = 0
+        self._lines = Lines(self.use_lines, line_every_s)
         self._bar = None
         self._shown = 0.0
         self._name = ""
-        self._next_line = math.inf
+
+    @property
+    def lines(self) -> int:
+        """How many progress lines were written."""
+        return self._lines.count
 
     def on_start(self, info: RunInfo) -> None:
         self._name = info.robot_name
@@ -67,8 +130,7 @@ class RunProgress(RunObserver):
 
             fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]"
             self._bar = tqdm(total=round(self.duration_s, 3), desc=info.robot_name, leave=False, bar_format=fmt)
-        if self.use_lines:
-            self._next_line = time.monotonic() + self.line_every_s
+        self._lines.start()
 
     def on_step(self, record: StepRecord) -> None:
         if record.step % self.check_every:
@@ -76,10 +138,7 @@ class RunProgress(RunObserver):
         if self._bar is not None:
             self._bar.update(record.time_s - self._shown)
             self._shown = record.time_s
-        now = time.monotonic()
-        if now >= self._next_line:
-            self._next_line = now + self.line_every_s
-            self.lines += 1
+        if self._lines.due():
             share = record.time_s / self.duration_s if self.duration_s > 0 else 0.0
             log.info("%s: %.0f s of %.0f s (%.0f%%), %d loop overruns so far", self._name, record.time_s,
                      self.duration_s, 100 * share, record.overruns)

@@ -25,7 +25,7 @@ configuration, seed or version, a damaged chunk or an edited manifest: one line,
 three take ``--workers N`` (local Dask cluster) or ``--scheduler ADDRESS``; the default runs
 in-process. The same seed gives the same numbers either way. All three need the ``swarm`` extra,
 Dask the ``cluster`` extra, ``swarm --record`` the ``telemetry`` extra: checked before any run.
-All three take ``--json``. Progress bars only on a terminal (``cli.progress``). Numeric options
+All three take ``--json``. Progress as every long command shows it (``cli.progress``). Numeric options
 are ranged (``cli.checks``), the scheduler must answer and a sweep's memory estimate must fit in
 this machine before the first run; a write that fails afterwards exits with status 1.
 """
@@ -458,10 +458,14 @@ def cmd_design(args) -> int:
     elif args.resume:
         raise ConfigError("--resume needs --out (the folder of the interrupted design)")
     started = provenance.now_utc()
-    found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
-                                   fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
-                                   chunk_reps=args.chunk_reps, store=store, base=base, source=source,
-                                   base_dir=base_dir)
+    bar = progress.bar(None, "design", initial=store.done_runs if store else 0)  # the scan's length is not known
+    try:
+        found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
+                                       fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
+                                       chunk_reps=args.chunk_reps, store=store, progress=bar.update, base=base,
+                                       source=source, base_dir=base_dir)
+    finally:
+        bar.close()
     path = None
     if out is not None:
         record = provenance.collect(seed=args.seed, reps=args.reps, started=started,

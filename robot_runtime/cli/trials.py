@@ -22,7 +22,7 @@ import time
 
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.consistency import check_duration
-from robot_runtime.cli import checks, logs
+from robot_runtime.cli import checks, logs, progress
 from robot_runtime.cli.options import add_json, add_overrides, print_json
 from robot_runtime.cli.run import EXIT_INTERRUPTED, add_start_pose, command_overrides, load_config
 from robot_runtime.core.errors import ConfigError
@@ -208,7 +208,11 @@ def cmd_run(args) -> int:
                 return False
             return answer.strip().lower() not in ("q", "quit", "n", "no", "stop")
 
-    ended = run_series(series, configs, before)
+    def observers_for(trial) -> tuple:  # each trial's progress, as ``run`` shows a run's
+        cfg = configs[trial.index]
+        return (progress.RunProgress(cfg.run.duration_s, cfg.run.clock),)
+
+    ended = run_series(series, configs, before, observers_for)
     done = sum(1 for t in plan.trials if t.index in {r["trial"] for r in series.rows if r["status"] == "done"})
     last = series.rows[-1] if series.rows else None
     say(f"{done} of {total} trials done ({series.manifest_path})")
