@@ -14,13 +14,13 @@ microphone ignores it).
 
 from __future__ import annotations
 
-import difflib
 import importlib
 from dataclasses import dataclass
 from typing import Any
 
 from robot_runtime.core import extras
 from robot_runtime.core.errors import BackendNotFoundError, MissingDependencyError
+from robot_runtime.core.schema import did_you_mean
 
 
 @dataclass(frozen=True)
@@ -76,10 +76,9 @@ def _import(target: str, what: str, extra: str | None) -> Any:
 def entry(role: str, name: str, *, source: str | None = None, key: str | None = None) -> BackendEntry:
     known = BACKENDS.get(role, {})
     if name not in known:
-        close = difflib.get_close_matches(name, list(known), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise BackendNotFoundError(
-            f"unknown {role} backend {name!r}{hint}; choose one of {', '.join(sorted(known))}",
+            f"unknown {role} backend {name!r}{did_you_mean(name, known, brackets=True)}; "
+            f"choose one of {', '.join(sorted(known))}",
             source=source, key=key)
     return known[name]
 

@@ -192,3 +192,26 @@ def test_derived_values_have_one_meaning_for_one_robot_and_for_the_swarm(nest, c
     assert robot.threshold_level == swarm.threshold_level == swarm.controller_params().threshold_level
     assert robot.work_area_radius_m == swarm.work_area_radius_m
     assert robot.threshold_level == pytest.approx(robot.sound_model.level(robot.work_area_radius_m))
+
+
+def test_one_close_match_rule_for_every_unknown_name():
+    from robot_runtime.core.schema import did_you_mean
+
+    assert did_you_mean("contrl", ("robot", "control")) == "; did you mean 'control'?"
+    assert did_you_mean("kobki", {"kobuki": 1, "sim": 2}, brackets=True) == " (did you mean 'kobuki'?)"
+    assert did_you_mean("xyz", ("robot", "control"), otherwise="sections are robot, control") == \
+        "; sections are robot, control"
+    assert did_you_mean(3, (1.5, "abc")) == "" and did_you_mean("xyz", (), brackets=True) == ""
+
+
+def test_one_dotted_key_setter_for_overrides_axes_and_variants():
+    data = {"control": None, "backends": {"base": "kobuki"}, "run": 3}
+    config.set_dotted(data, "control.multiplier_M", 6)  # an empty section is a section
+    config.set_dotted(data, "backends.base.port", "/dev/x")  # the shorthand becomes a mapping
+    config.set_dotted(data, "nest.motion", "line")
+    assert data == {"control": {"multiplier_M": 6}, "backends": {"base": {"backend": "kobuki", "port": "/dev/x"}},
+                    "run": 3, "nest": {"motion": "line"}}
+    with pytest.raises(ConfigError, match=r"cannot set 'run.seed': 'run' is not a section"):
+        config.set_dotted(data, "run.seed", 1)
+    with pytest.raises(ConfigError, match=r"--set 'run.seed=1': 'run' is not a section"):
+        config.apply_overrides(data, ["run.seed=1"])

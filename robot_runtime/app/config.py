@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import logging
 import math
 from collections.abc import Mapping
@@ -40,7 +39,7 @@ from typing import Any
 from robot_runtime.app import consistency
 from robot_runtime.core import resources
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.schema import build, spec, to_dict
+from robot_runtime.core.schema import build, did_you_mean, spec, to_dict
 from robot_runtime.core.yaml_io import parse_yaml, read_yaml
 from robot_runtime.drivers import registry
 from robot_runtime.model.controller import ControllerParams
@@ -243,20 +242,37 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     parsed = [(text, *parse_override(text)) for text in overrides]
     switches = [p for p in parsed if _is_backend_switch(p[1])]
     for text, path, value in switches + [p for p in parsed if not _is_backend_switch(p[1])]:
-        node = data
-        for part in path[:-1]:
-            child = node.get(part)
-            if child is None:
-                child = node[part] = {}
-            if isinstance(child, str) and path[:2] == ["backends", part]:  # ``base: kobuki`` shorthand
-                child = node[part] = {"backend": child}
-            if not isinstance(child, dict):
-                raise ConfigError(f"--set {text!r}: {part!r} is not a section")
-            node = child
+        node = section_at(data, path, f"--set {text!r}")
         if _is_backend_switch(path):
             _drop_other_backend(node, value, text)
         node[path[-1]] = value
     return data
+
+
+def section_at(data: dict, path: list[str], where: str) -> dict:
+    """The mapping of raw configuration ``data`` that holds the dotted key ``path``, made on the way.
+
+    A missing or empty section becomes a mapping, a role's ``base: kobuki`` shorthand becomes
+    ``{backend: kobuki}``; a value that is no mapping is refused (``WHERE: 'part' is not a section``).
+    """
+    node = data
+    for part in path[:-1]:
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if isinstance(child, str) and path[:2] == ["backends", part]:  # ``base: kobuki`` shorthand
+            child = node[part] = {"backend": child}
+        if not isinstance(child, dict):
+            raise ConfigError(f"{where}: {part!r} is not a section")
+        node = child
+    return node
+
+
+def set_dotted(data: dict, key: str, value: Any) -> None:
+    """Set the dotted ``key`` (``control.multiplier_M``) of raw configuration ``data`` in place, as
+    ``--set`` does (experiment axes, variants and the design's candidates)."""
+    path = key.split(".")
+    section_at(data, path, f"cannot set {key!r}")[path[-1]] = value
 
 
 def _is_backend_switch(path: list[str]) -> bool:
@@ -367,8 +383,7 @@ def _backends(data: Any, source: str | None) -> BackendsConfig:
     for role, section in data.items():
         key = f"backends.{role}"
         if role not in roles:
-            close = difflib.get_close_matches(str(role), roles, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; roles are {', '.join(roles)}"
+            hint = did_you_mean(role, roles, otherwise=f"roles are {', '.join(roles)}")
             raise ConfigError(f"unknown role{hint}", source=source, key=key)
         if isinstance(section, str):
             section = {"backend": section}
@@ -398,18 +413,6 @@ def _with_default_work_area(control: Any) -> Any:
     return control
 
 
-def _check_consistency(cfg: RuntimeConfig) -> None:
-    src = cfg.source
-    if cfg.control.turn_mode == "instant" and cfg.backends.base.name != "sim":
-        raise ConfigError("turn_mode 'instant' is only possible in simulation; a real base must use "
-                          "'rotate'", source=src, key="control.turn_mode")
-    # An instant turn takes no time, so it has no angular acceleration to limit.
-    if cfg.robot.motion.max_angular_accel_rad_s2 is not None and cfg.control.turn_mode != "rotate":
-        raise ConfigError("an angular acceleration limit needs control.turn_mode 'rotate' (an instant turn "
-                          "takes no time)", source=src, key="robot.motion.max_angular_accel_rad_s2")
-    consistency.check_sections(cfg, src)
-
-
 def parse(data: Any, *, source: str | None = None, base_dir: Path | None = None,
           extra_sections: Mapping[str, type] | None = None) -> tuple[RuntimeConfig, dict[str, Any]]:
     """Validate parsed YAML into a ``RuntimeConfig`` and the caller's ``extra_sections``.
@@ -423,8 +426,7 @@ def parse(data: Any, *, source: str | None = None, base_dir: Path | None = None,
     known = (*SECTION_NAMES, *extra)
     for key in data:
         if key not in known:
-            close = difflib.get_close_matches(str(key), known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; sections are {', '.join(known)}"
+            hint = did_you_mean(key, known, otherwise=f"sections are {', '.join(known)}")
             raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
     data = {**data, "control": _with_default_work_area(data.get("control"))}
     parts = {name: build(cls, data.get(name), source=source, prefix=name)
@@ -433,7 +435,7 @@ def parse(data: Any, *, source: str | None = None, base_dir: Path | None = None,
     sound_model = read_sound_model(data.get("sound_model"), source, base_dir or Path.cwd())
     cfg = RuntimeConfig(sound_model=sound_model, backends=_backends(data.get("backends"), source),
                         source=source, **parts)
-    _check_consistency(cfg)
+    consistency.check_runtime(cfg, cfg.source)
     return cfg, extras
 
 

@@ -1,13 +1,15 @@
 """Physical consistency across configuration keys, checked when a configuration is loaded.
 
-Each key can be valid on its own while the combination is impossible: a threshold louder than
+Each key can be valid on its own while the combination is impossible: instant turns on a real
+base or with an angular acceleration limit, a threshold louder than
 the nest at its own speaker (every robot would count as outside, d_c negative), a rectangle whose
 lower-left corner lies above its upper-right one (a bump on every step), robots that would start
 outside their wall, a stale-sample limit shorter than one control step, a control period longer
 than the whole run (zero steps) or a block mean longer than the run (the filtered level never
-appears). ``check_sections`` and
-``check_duration`` raise one ``ConfigError`` naming the key, the values and what would work;
-the runtime loader and the swarm loader call them, so both refuse the same settings alike.
+appears). ``check_runtime`` (with ``check_sections``) and ``check_duration`` raise one
+``ConfigError`` naming the key, the values and what would work; the runtime loader and the swarm
+loader call them, so both refuse the same settings alike. Every check across the runtime's
+sections is here; a section's own dataclass checks only its own keys (``validate``).
 """
 
 from __future__ import annotations
@@ -17,15 +19,33 @@ import math
 from robot_runtime.core.errors import ConfigError
 
 
+def check_runtime(cfg, source: str | None) -> None:
+    """A ``RuntimeConfig`` (every file is read as one first): its turn mode against its base, then
+    ``check_sections``."""
+    if cfg.control.turn_mode == "instant" and cfg.backends.base.name != "sim":
+        raise ConfigError("turn_mode 'instant' is only possible in simulation; a real base must use "
+                          "'rotate'", source=source, key="control.turn_mode")
+    check_sections(cfg, source)
+
+
 def check_sections(cfg, source: str | None) -> None:
-    """Threshold against the sound model's range, the wall and start geometry, the nest's sweep area.
+    """Turn mode against motion limits, threshold against the sound model's range, the wall and
+    start geometry, the nest's sweep area, the stale-sample limit against the control period.
 
     ``cfg`` is any ``RobotSections`` (a runtime or a swarm configuration).
     """
+    _check_turn_limits(cfg, source)
     _check_threshold(cfg, source)
     _check_walls(cfg, source)
     _check_sweep(cfg, source)
     _check_stale(cfg, source)
+
+
+def _check_turn_limits(cfg, source: str | None) -> None:
+    # An instant turn takes no time, so it has no angular acceleration to limit.
+    if cfg.robot.motion.max_angular_accel_rad_s2 is not None and cfg.control.turn_mode != "rotate":
+        raise ConfigError("an angular acceleration limit needs control.turn_mode 'rotate' (an instant turn "
+                          "takes no time)", source=source, key="robot.motion.max_angular_accel_rad_s2")
 
 
 def _check_threshold(cfg, source: str | None) -> None:

@@ -15,6 +15,7 @@ import difflib
 import math
 import types
 import typing
+from collections.abc import Iterable
 from typing import Any
 
 from robot_runtime.core.errors import ConfigError
@@ -40,6 +41,18 @@ def _type_name(tp: Any) -> str:
     if tp is str:
         return "a string"
     return getattr(tp, "__name__", str(tp))
+
+
+def did_you_mean(name: Any, known: Iterable, *, otherwise: str = "", brackets: bool = False) -> str:
+    """The hint after an unknown ``name``: ``; did you mean 'x'?`` when a ``known`` name is close
+    (``brackets``: `` (did you mean 'x'?)``), else ``; `` + ``otherwise`` (nothing when that is empty).
+
+    The one close-match rule of every message about an unknown key, section, role, choice or backend.
+    """
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1)
+    if close:
+        return f" (did you mean {close[0]!r}?)" if brackets else f"; did you mean {close[0]!r}?"
+    return f"; {otherwise}" if otherwise else ""
 
 
 def _fail(msg: str, source: str | None, key: str) -> typing.NoReturn:
@@ -109,8 +122,7 @@ def _check_range(value: Any, meta: dict, source: str | None, key: str) -> None:
         return
     choices = meta.get("choices")
     if choices is not None and value not in choices:
-        close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(value, choices, brackets=True)
         _fail(f"{value!r} is not allowed: choose one of {', '.join(map(str, choices))}{hint}",
               source, key)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -131,9 +143,8 @@ def build(cls: type, data: dict | None, *, source: str | None = None, prefix: st
     for name in data:
         if name not in fields:
             key = f"{prefix}.{name}" if prefix else str(name)
-            close = difflib.get_close_matches(str(name), list(fields), n=1, cutoff=0.6)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; known keys: {', '.join(fields)}"
-            _fail(f"unknown key{hint}", source, key)
+            _fail(f"unknown key{did_you_mean(name, fields, otherwise='known keys: ' + ', '.join(fields))}",
+                  source, key)
     kwargs = {}
     for name, f in fields.items():
         key = f"{prefix}.{name}" if prefix else name

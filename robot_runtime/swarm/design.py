@@ -15,8 +15,9 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+from robot_runtime.app import config as runtime_config
 from robot_runtime.swarm import config as swarm_config
-from robot_runtime.swarm.experiments import mean_ci, set_dotted
+from robot_runtime.swarm.experiments import mean_ci
 
 #: The M and D values ``recommend`` tries, for a stationary (False) and a moving (True) nest.
 DESIGN_GRID = {False: ((4.0, 6.0, 10.0), (100.0, 1000.0)),
@@ -45,7 +46,7 @@ def design_config(dw: float, vn: float, duration_s: float, dc: float, m: float, 
     if moving:
         sets |= {"nest.motion": "line", "nest.speed_fraction": vn, "nest.line_length_m": 100.0}
     for key, value in sets.items():
-        set_dotted(data, key, value)
+        runtime_config.set_dotted(data, key, value)
     return swarm_config.load_config(data, source=source, base_dir=base_dir)
 
 

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_runtime.app import config as runtime_config
 from robot_runtime.core import resources
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import build, spec
@@ -317,16 +318,6 @@ def cell_name(exp: Experiment, cell: Cell) -> str:
     return ", ".join(f"{a.name}={lab}" for a, lab in zip(exp.axes, cell.labels)) or "(the only cell)"
 
 
-def set_dotted(mapping: dict, key: str, value: Any) -> None:
-    parts = key.split(".")
-    node = mapping
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise ConfigError(f"cannot set {key!r}: {part!r} is not a section")
-    node[parts[-1]] = value
-
-
 def cells(exp: Experiment) -> list[Cell]:
     """The sweep: one validated configuration per combination of axis values."""
     out = []
@@ -338,10 +329,10 @@ def cells(exp: Experiment) -> list[Cell]:
             if isinstance(v, dict):
                 labels.append(v.get("value"))
                 for k, val in (v.get("set") or {}).items():
-                    set_dotted(data, k, val)
+                    runtime_config.set_dotted(data, k, val)
             else:
                 labels.append(v)
-                set_dotted(data, axis.key, v)
+                runtime_config.set_dotted(data, axis.key, v)
         try:
             cfg = swarm_config.load_config(data, source=exp.source,
                                            base_dir=Path(exp.source).resolve().parent if exp.source else None)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_runtime.app import config as runtime_config
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import build, spec
 from robot_runtime.core.yaml_io import read_yaml
@@ -113,7 +114,7 @@ def variant_experiment(exp: experiments.Experiment, plain: dict, variant: Varian
     """``exp`` with the plain keys, then the variant's keys, set in its base (validated like a file)."""
     base = copy.deepcopy(exp.base)
     for key, value in {**plain, **variant.set}.items():
-        experiments.set_dotted(base, key, value)
+        runtime_config.set_dotted(base, key, value)
     out = dataclasses.replace(exp, base=base)
     object.__setattr__(out, "source", exp.source)
     return out
