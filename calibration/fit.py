@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robot_runtime.calibration.errors import CalibrationError
+from robot_runtime.model.sound_model import attenuation, mean_level
 
 PARAMETERS = ("A0", "alpha_per_m", "Ae")
 LOSSES = ("linear", "soft_l1", "huber")
@@ -83,17 +84,18 @@ class FitResult:
         return (self.A0, self.alpha_per_m, self.Ae)
 
     def level(self, distance_m):
-        return self.A0.value * np.exp(-self.alpha_per_m.value * np.asarray(distance_m, float)) + self.Ae.value
+        return model_level((self.A0.value, self.alpha_per_m.value, self.Ae.value), np.asarray(distance_m, float))
 
 
 def model_level(params, distance_m):
+    """A(d) of the parameters (A0, alpha_per_m, Ae): the sound model's own formula at full volume."""
     a0, alpha, ae = params
-    return a0 * np.exp(-alpha * distance_m) + ae
+    return mean_level(distance_m, a0, alpha, ae, 1.0)
 
 
 def _jacobian(params, distance_m):
     a0, alpha, _ = params
-    e = np.exp(-alpha * distance_m)
+    e = attenuation(distance_m, alpha)
     return np.column_stack([e, -a0 * distance_m * e, np.ones_like(distance_m)])
 
 

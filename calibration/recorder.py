@@ -71,8 +71,13 @@ class WalkinSettings:
 
     @property
     def time_limit_s(self) -> float:
-        # Twice the nominal walk plus a margin: a robot that is stuck without bumping still stops.
-        return 2.0 * (self.start_distance_m - self.min_distance_m) / self.speed_m_s + 30.0
+        return drive_time_limit_s(self, self.speed_m_s)
+
+
+def drive_time_limit_s(settings: WalkinSettings, speed_m_s: float) -> float:
+    """How long a walk-in or a drive-back at ``speed_m_s`` may take: twice the nominal drive plus a
+    margin, so a robot that is stuck without bumping still stops."""
+    return 2.0 * (settings.start_distance_m - settings.min_distance_m) / speed_m_s + 30.0
 
 
 @dataclass(frozen=True)
@@ -164,7 +169,7 @@ class DriveBackPolicy(Policy):
         self.settings = settings
         self.start = start
         self.speed_m_s = speed_m_s
-        self.time_limit_s = 2.0 * (settings.start_distance_m - settings.min_distance_m) / speed_m_s + 30.0
+        self.time_limit_s = drive_time_limit_s(settings, speed_m_s)
         self._first_left_m: float | None = None
 
     def update(self, observation: Observation) -> Decision:

@@ -37,6 +37,7 @@ import threading
 import time
 from collections.abc import Callable
 
+from robot_runtime.core import clock
 from robot_runtime.core.errors import (
     ConfigError,
     DeviceIOError,
@@ -207,9 +208,7 @@ class KobukiBase(Base):
             log.warning("Kobuki firmware %s is not one of the recommended versions 1.1.4 or 1.2.0; "
                         "it should work, but consider flashing 1.2.0", fw)
         # The gain answer is wanted too, but old firmware may not know the request (unverified).
-        deadline = time.monotonic() + 0.5
-        while self.controller_info is None and time.monotonic() < deadline:
-            time.sleep(0.02)
+        clock.wait_until(lambda: self.controller_info is not None, 0.5, poll_s=0.02)
         if self.controller_info is None:
             log.warning("the Kobuki did not report its controller gains (firmware %s)", fw)
 

@@ -217,9 +217,7 @@ class KobukiEmulator:
         if self._thread is None:
             self._handle_request()
             return
-        deadline = time.monotonic() + timeout_s
-        while self._request is not None and time.monotonic() < deadline:
-            time.sleep(0.002)
+        clock.wait_until(lambda: self._request is None, timeout_s, poll_s=0.002)
 
     def _handle_request(self) -> None:
         with self._lock:

@@ -16,7 +16,7 @@ Sections (all keys carry units in their names; ``robot-runtime config-keys`` lis
 
 ``parse`` validates these sections for every kind of file; a caller adds its own sections (the
 swarm simulator adds ``swarm``) and gets them validated by the same code with the same messages.
-``RobotSections`` defines each derived value once (A_th, d_c, the nest's actual speed), for the
+``RobotSections`` defines each derived value once (A_th, d_c, the nest's actual speed and path), for the
 runtime's ``RuntimeConfig`` and the swarm's ``SwarmConfig`` alike. ``read_sound_model_file`` is
 the one reader of sound-model files, for ``include:`` and for the calibration tools.
 
@@ -44,6 +44,7 @@ from robot_runtime.core.yaml_io import parse_yaml, read_yaml
 from robot_runtime.drivers import registry
 from robot_runtime.model.controller import ControllerParams
 from robot_runtime.model.motion import MotionRealism
+from robot_runtime.model.nest import NestPath, nest_path
 from robot_runtime.model.sound_model import SoundModel
 
 log = logging.getLogger(__name__)
@@ -198,6 +199,11 @@ class RobotSections:
     def dt_s(self) -> float:
         return self.control.dt_s
 
+    def nest_path(self) -> NestPath:
+        """The nest's path for the run's length (a sweep covers it): ``duration_s``, which the runtime's
+        and the swarm's configurations each define (``run.duration_s``, ``swarm.duration_s``)."""
+        return nest_path(self.nest, self.work_area_radius_m, self.robot.speed_m_s, self.duration_s)
+
     def controller_params(self) -> ControllerParams:
         c = self.control
         return ControllerParams(
@@ -215,6 +221,11 @@ class RuntimeConfig(RobotSections):
     backends: BackendsConfig = field(default_factory=BackendsConfig)
     run: RunConfig = field(default_factory=RunConfig)
     source: str | None = None
+
+    @property
+    def duration_s(self) -> float:
+        """The run's length (``run.duration_s``)."""
+        return self.run.duration_s
 
 
 # The sections built by ``build`` from their dataclass (``config-keys`` lists them); ``sound_model``

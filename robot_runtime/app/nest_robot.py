@@ -22,7 +22,7 @@ from robot_runtime.app.records import Observers, RunObserver
 from robot_runtime.app.robot import open_robot, run_info
 from robot_runtime.core.clock import Clock
 from robot_runtime.core.geometry import Pose, compose, wrap_angle
-from robot_runtime.model.nest import NestMotion, NestPath, nest_path
+from robot_runtime.model.nest import NestMotion, NestPath
 
 
 def follow_path(pose: Pose, path: NestPath, travelled_m: float, speed_m_s: float, *,
@@ -82,7 +82,7 @@ class NestPolicy(Policy):
 
 def place_nest(cfg: RuntimeConfig) -> tuple[RuntimeConfig, NestPath, Pose]:
     """The nest's path, its start pose, and ``cfg`` with a simulated world that starts it there."""
-    path = nest_path(cfg.nest, cfg.work_area_radius_m, cfg.robot.speed_m_s, cfg.run.duration_s)
+    path = cfg.nest_path()
     x0, y0, heading0 = (float(v) for v in path.position(0.0))
     start = Pose(x0, y0, heading0)
     # In simulation the nest robot is the world's only robot: place it at the path start.

@@ -32,7 +32,6 @@ from robot_runtime.core.schema import to_dict
 from robot_runtime.drivers import registry
 from robot_runtime.drivers.context import BackendContext, PoseSource, RandomStreams
 from robot_runtime.drivers.sim.world import OdometryInWorld, SimWorld, WorldBody, WorldSettings
-from robot_runtime.model.nest import nest_path
 
 ROLES = ("base", "microphone", "speaker")
 
@@ -45,7 +44,7 @@ def world_settings(cfg: RuntimeConfig) -> WorldSettings:
     """The simulated world's settings, taken from a runtime configuration."""
     return WorldSettings(
         sound_model=cfg.sound_model,
-        nest_path=nest_path(cfg.nest, cfg.work_area_radius_m, cfg.robot.speed_m_s, cfg.run.duration_s),
+        nest_path=cfg.nest_path(),
         nest_speed_m_s=cfg.nest_speed_m_s, nest_radius_m=cfg.nest.radius_m,
         nest_pause_distance_m=cfg.nest.pause_distance_m, nest_is_obstacle=cfg.world.nest_is_obstacle,
         wall=cfg.world.walls.wall(), robot_radius_m=cfg.robot.radius_m,

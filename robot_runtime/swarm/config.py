@@ -39,7 +39,6 @@ from robot_runtime.core import resources
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import build, spec
 from robot_runtime.core.yaml_io import read_yaml
-from robot_runtime.model.nest import NestPath, nest_path
 
 PLACEMENTS = ("uniform-area", "uniform-radius", "radial-power", "fixed")
 DISC_PLACEMENTS = ("uniform-radius", "radial-power")
@@ -145,7 +144,7 @@ class SwarmConfig(RobotSections):
                               "(a sweep repeats until the run ends)")
         duration = self.swarm.duration_s
         if duration is None:
-            duration = self.nest_path().length_m / self.nest_speed_m_s
+            duration = self._nest_line_s()
             if duration > runtime_config.MAX_DURATION_S:
                 raise ConfigError(f"the nest needs {duration:.3g} s to drive its {self.nest_path().length_m:g} m "
                                   f"line at v_n = {self.nest.speed_fraction:g}, more than the "
@@ -158,14 +157,15 @@ class SwarmConfig(RobotSections):
     def duration_s(self) -> float | None:
         return self.swarm.duration_s
 
-    def nest_path(self) -> NestPath:
-        return nest_path(self.nest, self.work_area_radius_m, self.robot.speed_m_s, self.duration_s)
+    def _nest_line_s(self) -> float:
+        """How long the nest takes to drive its whole line: the run's length without ``swarm.duration_s``."""
+        return self.nest_path().length_m / self.nest_speed_m_s
 
     @property
     def n_steps(self) -> int:
         duration = self.duration_s
         if duration is None:
-            duration = self.nest_path().length_m / self.nest_speed_m_s
+            duration = self._nest_line_s()
         return max(1, int(round(duration / self.dt_s)))
 
     @property
