@@ -135,6 +135,14 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path: Path, rect=None, **options) -> Path:
+    """Lay ``fig`` out (inside ``rect``), write it to ``path`` at 100 dpi and close it."""
+    fig.tight_layout(rect=rect)
+    fig.savefig(path, dpi=100, **options)
+    plt.close(fig)
+    return path
+
+
 def plot_one_at_a_time(study, rows: dict, path: Path) -> Path:
     plt = _pyplot()
     cont = [n for n in study.scored if n != study.fit][0]
@@ -154,10 +162,7 @@ def plot_one_at_a_time(study, rows: dict, path: Path) -> Path:
     for ax in axes:
         ax.grid(axis="x", alpha=0.3)
     fig.suptitle("One open choice at a time (everything else plain)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_grid(study, grid: dict, path: Path) -> Path | None:
@@ -194,10 +199,7 @@ def plot_grid(study, grid: dict, path: Path) -> Path | None:
         ax.legend(fontsize=8)
     fig.suptitle(f"Combinations with {', '.join(f'{fidelity._short(k)} = {v}' for k, v in study.grid_fixed.items())}",
                  fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path, reps: int, seed: int) -> Path:
@@ -222,10 +224,7 @@ def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path, reps: i
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=8)
     fig.suptitle(f"Targets found around a stationary nest: mean of {reps} runs per curve (seed {seed}) "
                  "against the paper's table", fontsize=10)
-    fig.tight_layout(rect=(0, 0.13, 1, 1))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, rect=(0, 0.13, 1, 1))
 
 
 def plot_moving(moving: dict, path: Path, reps: int) -> Path:
@@ -246,10 +245,7 @@ def plot_moving(moving: dict, path: Path, reps: int) -> Path:
     fig.colorbar(im, ax=ax, label="targets found at the end minus plain")
     ax.set_title(f"Moving-nest search: change of targets found by the last time ({reps} runs per cell)",
                  fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100, bbox_inches="tight")  # the colour bar's label is the widest part
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, bbox_inches="tight")  # the colour bar's label is the widest part
 
 
 def main() -> int:
@@ -529,17 +525,29 @@ def plot_joint(study, done: dict, path: Path, reps: int) -> Path:
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"Joint study: each candidate on all three tables ({reps} runs per cell, seed {study.seed})",
                  fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
-def plot_mechanism_within(mech: dict, path: Path) -> Path:
+def _mechanism_figure(mech: dict, rows: int, height: float, sharey):
+    """(pyplot, figure, axes, set-ups, cases) of a mechanism figure: one column per case."""
     plt = _pyplot()
     setups = list(mech["setups"])
     cases = list(mech["setups"][setups[0]])
-    fig, axes = plt.subplots(1, len(cases), figsize=(3.2 * len(cases), 3.6), sharey=True)
+    fig, axes = plt.subplots(rows, len(cases), figsize=(3.2 * len(cases), height), sharey=sharey)
+    return plt, fig, axes, setups, cases
+
+
+def _save_mechanism_figure(plt, fig, legend_ax, ncol: int, title: str, fontsize: float, bottom: float,
+                           path: Path) -> Path:
+    """The legend of ``legend_ax`` below the panels, the title above them, the file written."""
+    handles, labels = legend_ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8)
+    fig.suptitle(title, fontsize=fontsize)
+    return _save(plt, fig, path, rect=(0, bottom, 1, 1))
+
+
+def plot_mechanism_within(mech: dict, path: Path) -> Path:
+    plt, fig, axes, setups, cases = _mechanism_figure(mech, 1, 3.6, True)
     for ax, case in zip(np.atleast_1d(axes), cases):
         for label, ls in zip(setups, ["-", "--"]):
             c = mech["setups"][label][case]
@@ -549,23 +557,15 @@ def plot_mechanism_within(mech: dict, path: Path) -> Path:
         ax.set_ylim(0, None)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel(f"robots within d_c = {mech['d_c_m']:g} m of the nest")
-    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8)
-    fig.suptitle(f"Robots that keep up with the sweeping nest (100 s means over {mech['reps']} recorded runs, "
-                 f"seed {mech['seed']}, 10 robots)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save_mechanism_figure(
+        plt, fig, np.atleast_1d(axes)[0], 2, f"Robots that keep up with the sweeping nest (100 s means over "
+        f"{mech['reps']} recorded runs, seed {mech['seed']}, 10 robots)", 10, 0.1, path)
 
 
 def plot_mechanism_lost(mech: dict, path: Path) -> Path:
     from matplotlib.ticker import NullFormatter
 
-    plt = _pyplot()
-    setups = list(mech["setups"])
-    cases = list(mech["setups"][setups[0]])
-    fig, axes = plt.subplots(2, len(cases), figsize=(3.2 * len(cases), 6.4), sharey="row")
+    plt, fig, axes, setups, cases = _mechanism_figure(mech, 2, 6.4, "row")
     axes = np.atleast_2d(axes)
     t_max = max(max(c["t_s"]) for s in mech["setups"].values() for c in s.values())
     edges = np.linspace(0, 1000 * np.ceil(t_max / 1000), 11)
@@ -590,14 +590,10 @@ def plot_mechanism_lost(mech: dict, path: Path) -> Path:
             ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("lost robots per run")
     axes[1, 0].set_ylabel("fraction of robots (cumulative)")
-    handles, labels = axes[1, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
-    fig.suptitle(f"When robots lose the sweeping nest for good (top: further than d_c + 4 m at the end, by the "
-                 f"last time they were nearer) and how far they end up (bottom); {mech['reps']} recorded runs "
-                 "per set-up and case", fontsize=9)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return _save_mechanism_figure(
+        plt, fig, axes[1, 0], 3, f"When robots lose the sweeping nest for good (top: further than d_c + 4 m at the "
+        f"end, by the last time they were nearer) and how far they end up (bottom); {mech['reps']} recorded "
+        "runs per set-up and case", 9, 0.06, path)
     return path
 
 

@@ -161,6 +161,13 @@ def where_text(plan, cfg) -> str:
     return "at its start (no --start-pose: distances will come from a tracker only)"
 
 
+def series_parser(tsub, name: str, help: str, description: str):
+    """A ``trials`` step that works on a series folder: its parser, with ``FOLDER`` added."""
+    p = tsub.add_parser(name, help=help, description=description)
+    p.add_argument("folder", metavar="FOLDER", help="the series folder (trials run --out)")
+    return p
+
+
 def cmd_run(args) -> int:
     from robot_runtime.app.signals import StopSignals
     from robot_runtime.app.trials import run_series

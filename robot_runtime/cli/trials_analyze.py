@@ -16,6 +16,7 @@ from pathlib import Path
 
 from robot_runtime.cli import checks
 from robot_runtime.cli.options import add_json, print_json
+from robot_runtime.cli.trials import series_parser
 from robot_runtime.core.errors import ConfigError
 
 FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-segments.csv",
@@ -23,10 +24,9 @@ FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trial
 
 
 def register(sub) -> None:
-    p = sub.add_parser("analyze", help="figures and tables of a trial series, beside simulation",
-                       description="The explorer's distance from the nest against time (mean and 95 % band "
-                                   "per condition), beside the same set-up simulated.")
-    p.add_argument("folder", metavar="FOLDER", help="the series folder (trials run --out)")
+    p = series_parser(sub, "analyze", "figures and tables of a trial series, beside simulation",
+                      "The explorer's distance from the nest against time (mean and 95 % band per condition), "
+                      "beside the same set-up simulated.")
     p.add_argument("--out", metavar="DIR", help="where to write (default FOLDER/analysis)")
     p.add_argument("--sim", metavar="TRIALS-SIM.csv", help="the simulated curves of an earlier analysis "
                    "instead of simulating again")

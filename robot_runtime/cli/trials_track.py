@@ -22,6 +22,7 @@ import numpy as np
 
 from robot_runtime.cli import checks
 from robot_runtime.cli.options import add_json, print_json
+from robot_runtime.cli.trials import series_parser
 from robot_runtime.core.errors import ConfigError
 
 #: A tracker export can be long (an hour of motion capture at 120 Hz is about 30 MB).
@@ -32,10 +33,9 @@ TRACK_COLUMNS = ("time_s", "timeline_s", "track_x_m", "track_y_m", "track_headin
 
 
 def register(sub) -> None:
-    p = sub.add_parser("import-track", help="add an external tracker's poses to a trial series",
-                       description="Align a tracker's CSV (overhead camera, motion capture) with the trials and "
-                                   "add the tracked poses, the distance from the nest and the odometry's drift.")
-    p.add_argument("folder", metavar="FOLDER", help="the series folder (trials run --out)")
+    p = series_parser(sub, "import-track", "add an external tracker's poses to a trial series",
+                      "Align a tracker's CSV (overhead camera, motion capture) with the trials and add the tracked "
+                      "poses, the distance from the nest and the odometry's drift.")
     p.add_argument("file", metavar="FILE", help="the tracker's CSV export")
     p.add_argument("--robot", metavar="NAME", help="the explorer's folder in FOLDER (default: the only one)")
     p.add_argument("--robot-id", required=True, metavar="ID", help="the explorer's id in the tracker file")
