@@ -25,7 +25,7 @@ configuration, seed or version, a damaged chunk or an edited manifest: one line,
 three take ``--workers N`` (local Dask cluster) or ``--scheduler ADDRESS``; the default runs
 in-process. The same seed gives the same numbers either way. All three need the ``swarm`` extra,
 Dask the ``cluster`` extra, ``swarm --record`` the ``telemetry`` extra: checked before any run.
-All three take ``--json``. Progress bars only on a terminal (``cli.progress``). Numeric options
+All three take ``--json``. Progress as every long command shows it (``cli.progress``). Numeric options
 are ranged (``cli.checks``), the scheduler must answer and a sweep's memory estimate must fit in
 this machine before the first run; a write that fails afterwards exits with status 1.
 """
@@ -339,9 +339,7 @@ def load_swarm_config(path: str | None, sets: list[str]):
 
 
 def cmd_swarm(args) -> int:
-    import numpy as np
-
-    from robot_runtime.swarm import experiments, study
+    from robot_runtime.swarm import study
 
     _require(args)
     if args.record:
@@ -374,21 +372,15 @@ def cmd_swarm(args) -> int:
                                 chunk_reps=args.chunk_reps, progress=bar.update, store=store)
     finally:
         bar.close()
-    res, elapsed = result.run_results[0], result.wall_time_s
-    mean, ci = experiments.mean_ci(res.within)
-    summary = {"within": {"dr": list(cfg.swarm.distances_m), "mean": experiments.json_rounded(mean),
-                          "ci95": experiments.json_rounded(ci)}}
-    text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {cfg.n_steps * cfg.dt_s:g} s, in {elapsed:.2f} s",
+    elapsed = result.wall_time_s
+    stats = study.single_statistics(cfg, result.run_results[0])  # the numbers of swarm.json, unrounded for the text
+    mean, ci = stats["within"]
+    text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {stats['duration_s']:g} s, in {elapsed:.2f} s",
             "robots within d_r of the nest (time average):"]
-    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}"
-             for dr, m, h in zip(cfg.swarm.distances_m, mean, ci, strict=True)]
-    if cfg.swarm.targets.count:
-        times = np.linspace(0, cfg.n_steps * cfg.dt_s, 6)[1:]
-        fm, fh = experiments.mean_ci(experiments.found_by(res.found_time_s, times))
+    text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(stats["dr"], mean, ci, strict=True)]
+    if "found" in stats:
         text.append("targets found:")
-        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(times, fm, fh, strict=True)]
-        summary["found"] = {"t_s": list(times), "mean": experiments.json_rounded(fm),
-                            "ci95": experiments.json_rounded(fh)}
+        text += [f"  t = {t:8.0f} s: {m:6.2f} ± {h:.2f}" for t, m, h in zip(stats["t_s"], *stats["found"], strict=True)]
     if not args.json:  # shown before the files are written: a full disk does not cost the numbers
         print("\n".join(text), flush=True)
     written = []
@@ -408,7 +400,8 @@ def cmd_swarm(args) -> int:
         if not args.json:
             print(f"run {args.record_run} recorded to {args.record}")
     if args.json:
-        print_json({**summary, "runs": args.reps, "robots": cfg.swarm.robots, "simulated_s": cfg.n_steps * cfg.dt_s,
+        summary = {k: v for k, v in result.summary().items() if k in ("within", "found")}  # swarm.json's
+        print_json({**summary, "runs": args.reps, "robots": cfg.swarm.robots, "simulated_s": stats["duration_s"],
                     "seed": args.seed, "elapsed_s": elapsed, "recording": args.record, "written": written})
     return 0
 
@@ -465,17 +458,20 @@ def cmd_design(args) -> int:
     elif args.resume:
         raise ConfigError("--resume needs --out (the folder of the interrupted design)")
     started = provenance.now_utc()
-    found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
-                                   fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
-                                   chunk_reps=args.chunk_reps, store=store, base=base, source=source,
-                                   base_dir=base_dir)
+    bar = progress.bar(None, "design", initial=store.done_runs if store else 0)  # the scan's length is not known
+    try:
+        found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
+                                       fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
+                                       chunk_reps=args.chunk_reps, store=store, progress=bar.update, base=base,
+                                       source=source, base_dir=base_dir)
+    finally:
+        bar.close()
     path = None
     if out is not None:
         record = provenance.collect(seed=args.seed, reps=args.reps, started=started,
                                     config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)})
         path = out / "design.json"
-        checks.written(lambda: path.write_text(json.dumps({**found, "provenance": record}, indent=1) + "\n",
-                                               encoding="utf-8"), str(path))
+        checks.written(lambda: provenance.write_json(path, found, record), str(path))
         store.mark_finished()
     if args.json:
         print_json({**found, "written": str(path) if path else None})

@@ -11,12 +11,12 @@ out, sources, provenance) and ``trials-distance.FMT``, tables first. Existing fi
 from __future__ import annotations
 
 import csv
-import json
 import sys
 from pathlib import Path
 
 from robot_runtime.cli import checks
 from robot_runtime.cli.shared_options import add_json, print_json
+from robot_runtime.cli.trials import series_parser
 from robot_runtime.core.errors import ConfigError
 
 FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trials-segments.csv",
@@ -24,10 +24,9 @@ FILES = ("trials-distance.csv", "trials-per-trial.csv", "trials-sim.csv", "trial
 
 
 def register(sub) -> None:
-    p = sub.add_parser("analyze", help="figures and tables of a trial series, beside simulation",
-                       description="The explorer's distance from the nest against time (mean and 95 % band "
-                                   "per condition), beside the same set-up simulated.")
-    p.add_argument("folder", metavar="FOLDER", help="the series folder (trials run --out)")
+    p = series_parser(sub, "analyze", "figures and tables of a trial series, beside simulation",
+                      "The explorer's distance from the nest against time (mean and 95 % band per condition), "
+                      "beside the same set-up simulated.")
     p.add_argument("--out", metavar="DIR", help="where to write (default FOLDER/analysis)")
     p.add_argument("--sim", metavar="TRIALS-SIM.csv", help="the simulated curves of an earlier analysis "
                    "instead of simulating again")
@@ -101,9 +100,8 @@ def cmd_analyze(args) -> int:
                                        description="moving nest: the explorer's mean distance per metre of the "
                                                    "nest's journey, trials and simulation")
     doc = {"conditions": series.conditions, "robots": list(series.plans), "distance_sources": sources,
-           "trials": len(series.trials), "left_out": series.notes, "provenance": prov}
-    (out / "trials-analysis.json").write_text(json.dumps(provenance.json_safe(doc), indent=1) + "\n",
-                                              encoding="utf-8")
+           "trials": len(series.trials), "left_out": series.notes}
+    provenance.write_json(out / "trials-analysis.json", doc, prov)
     n = {c: sum(1 for t in series.trials if t.condition == c) for c in series.conditions}
     cfg = series.plan["config"]
     dc = series.plan.get("work_area_radius_m") or cfg["control"].get("work_area_radius_m")

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 
 from robot_runtime.cli import checks
 from robot_runtime.cli.shared_options import add_json, print_json
+from robot_runtime.cli.trials import series_parser
 from robot_runtime.core.errors import ConfigError
 
 #: A tracker export can be long (an hour of motion capture at 120 Hz is about 30 MB).
@@ -33,10 +33,9 @@ TRACK_COLUMNS = ("time_s", "timeline_s", "track_x_m", "track_y_m", "track_headin
 
 
 def register(sub) -> None:
-    p = sub.add_parser("import-track", help="add an external tracker's poses to a trial series",
-                       description="Align a tracker's CSV (overhead camera, motion capture) with the trials and "
-                                   "add the tracked poses, the distance from the nest and the odometry's drift.")
-    p.add_argument("folder", metavar="FOLDER", help="the series folder (trials run --out)")
+    p = series_parser(sub, "import-track", "add an external tracker's poses to a trial series",
+                      "Align a tracker's CSV (overhead camera, motion capture) with the trials and add the tracked "
+                      "poses, the distance from the nest and the odometry's drift.")
     p.add_argument("file", metavar="FILE", help="the tracker's CSV export")
     p.add_argument("--robot", metavar="NAME", help="the explorer's folder in FOLDER (default: the only one)")
     p.add_argument("--robot-id", required=True, metavar="ID", help="the explorer's id in the tracker file")
@@ -140,11 +139,10 @@ def cmd_import(args) -> int:
     report = {"file": Path(args.file).name, "robot": robot, "robot_id": args.robot_id,
               "offset_s": offset, "offset_source": "stated" if args.offset is not None else "start of motion",
               "offset_estimates_s": estimates, "offset_residual_mad_s": residual, "trials": per_trial,
-              "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)],
-              "provenance": prov}
-    (sub / "tracking.json").write_text(json.dumps(provenance.json_safe(report), indent=1) + "\n", encoding="utf-8")
+              "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)]}
+    provenance.write_json(sub / "tracking.json", report, prov)
     if args.json:
-        print_json({k: v for k, v in report.items() if k != "provenance"})
+        print_json(report)
         return 0
     _print_import(report, args, len(estimates))
     return 0
