@@ -11,12 +11,17 @@ backend's constructor.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from robot_runtime.core.clock import Clock
 from robot_runtime.core.geometry import Pose
+
+if TYPE_CHECKING:
+    # For the type only: the hardware drivers import this module and must not load the simulated
+    # backends (the import contracts skip imports made for the type checker).
+    from robot_runtime.drivers.sim.world import SimWorld
 
 #: The seed key of the simulated world's generator: older than the purpose names below, kept so
 #: that a seed gives the same start pose and sound noise it always gave.
@@ -32,7 +37,8 @@ class RandomStreams:
     """
 
     seed: int
-    _made: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _made: dict[tuple[int, ...], np.random.Generator] = field(default_factory=dict, init=False, repr=False,
+                                                              compare=False)
 
     def __call__(self, purpose: str) -> np.random.Generator:
         return self._stream(tuple(ord(c) for c in purpose))
@@ -61,9 +67,8 @@ class BackendContext:
     clock: Clock
     rng: RandomStreams
     control_period_s: float
-    #: The ``robot_runtime.drivers.sim.world.SimWorld`` the simulated backends live in, or None. Typed loosely
-    #: because the hardware drivers import this module and must not import the simulated ones.
-    world: object | None = None
+    #: The simulated world the simulated backends live in, or None when no backend is simulated.
+    world: SimWorld | None = None
 
     @property
     def has_world(self) -> bool:

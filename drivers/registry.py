@@ -17,10 +17,15 @@ from __future__ import annotations
 import difflib
 import importlib
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 from robot_runtime.core import extras
 from robot_runtime.core.errors import BackendNotFoundError, MissingDependencyError
+from robot_runtime.drivers.context import BackendContext, PoseSource
+from robot_runtime.drivers.roles import Base, Device, Microphone, Speaker
+
+#: The class every backend of a role derives from.
+ROLE_CLASSES: dict[str, type[Device]] = {"microphone": Microphone, "speaker": Speaker, "base": Base}
 
 
 @dataclass(frozen=True)
@@ -84,14 +89,26 @@ def entry(role: str, name: str, *, source: str | None = None, key: str | None = 
     return known[name]
 
 
-def config_class(role: str, name: str, **where) -> type | None:
-    e = entry(role, name, **where)
-    return _import(e.config, f"{role} backend {name!r} settings", e.extra) if e.config else None
+def config_class(role: str, name: str, *, source: str | None = None, key: str | None = None) -> type | None:
+    e = entry(role, name, source=source, key=key)
+    if e.config is None:
+        return None
+    cls: type = _import(e.config, f"{role} backend {name!r} settings", e.extra)
+    return cls
 
 
-def backend_class(role: str, name: str) -> type:
+@overload
+def backend_class(role: Literal["microphone"], name: str) -> type[Microphone]: ...
+@overload
+def backend_class(role: Literal["speaker"], name: str) -> type[Speaker]: ...
+@overload
+def backend_class(role: Literal["base"], name: str) -> type[Base]: ...
+@overload
+def backend_class(role: str, name: str) -> type[Device]: ...
+def backend_class(role: str, name: str) -> type[Device]:
     e = entry(role, name)
-    return _import(e.target, f"{role} backend {name!r}", e.extra)
+    cls: type[Device] = _import(e.target, f"{role} backend {name!r}", e.extra)
+    return cls
 
 
 def require(role: str, name: str) -> None:
@@ -104,6 +121,19 @@ def require(role: str, name: str) -> None:
         extras.require(e.extra, f"the {role} backend {name!r}", e.needs)
 
 
-def create(role: str, name: str, config: Any, context: Any, **inputs: Any) -> Any:
+@overload
+def create(role: Literal["microphone"], name: str, config: object, context: BackendContext, *,
+           explorer: PoseSource | None = None) -> Microphone: ...
+@overload
+def create(role: Literal["speaker"], name: str, config: object, context: BackendContext) -> Speaker: ...
+@overload
+def create(role: Literal["base"], name: str, config: object, context: BackendContext) -> Base: ...
+def create(role: str, name: str, config: object, context: BackendContext, **inputs: Any) -> Device:
     """Import the chosen backend and build it from its validated config, the context and ``inputs``."""
-    return backend_class(role, name).from_config(config, context, **inputs)
+    cls = backend_class(role, name)
+    if not issubclass(cls, ROLE_CLASSES[role]):  # a registration error of ours, not the user's
+        raise TypeError(f"{BACKENDS[role][name].target} is not a {ROLE_CLASSES[role].__name__}")
+    if issubclass(cls, Microphone):
+        return cls.from_config(config, context, **inputs)
+    assert issubclass(cls, (Speaker, Base))  # the three roles of ROLE_CLASSES
+    return cls.from_config(config, context, **inputs)

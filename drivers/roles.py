@@ -4,6 +4,10 @@ Each role is one small abstract class. Shared policy (closed-state checks, clamp
 refusing to drive forward while a cliff or wheel drop is reported, stopping the wheels before a
 base closes) lives here once; a backend implements only the primitives whose names start with
 an underscore. Every driver is a context manager and ``close()`` is idempotent.
+
+A backend is built by the registry through its role's ``from_config(config, context, ...)``;
+``config`` is the backend's own settings dataclass (or None when it has none): the registry
+pairs a backend with its settings class by name, so each backend narrows the parameter itself.
 """
 
 from __future__ import annotations
@@ -12,9 +16,13 @@ import abc
 import math
 import threading
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Self
 
 from robot_runtime.core.errors import DeviceClosedError
 from robot_runtime.core.geometry import Pose
+
+if TYPE_CHECKING:
+    from robot_runtime.drivers.context import BackendContext, PoseSource
 
 __all__ = ["Pose"]  # re-exported for backends: a base reports a Pose
 
@@ -46,7 +54,7 @@ class BaseState:
     bumper: bool = False
     cliff: bool = False
     wheel_drop: bool = False
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, float] = field(default_factory=dict)
     stale: bool = False
 
     @property
@@ -84,10 +92,10 @@ class Device(abc.ABC):
     def _close(self) -> None:  # noqa: B027 - optional hook, default does nothing
         """Backend hook: release resources."""
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
 
@@ -99,6 +107,12 @@ class Microphone(Device):
     #: The largest level this microphone can physically report; the loop takes a larger one as a
     #: fault (a stale sample). A backend that knows its scale says so.
     full_scale: float = math.inf
+
+    @classmethod
+    def from_config(cls, config: Any, context: BackendContext, *, explorer: PoseSource | None = None) -> Self:
+        """Build the backend from its settings and the shared context; ``explorer`` is where the
+        robot is in a simulated sound field (None: the world's own body, or a real microphone)."""
+        raise NotImplementedError(f"{cls.__name__} is not a registered {cls.role} backend (no from_config)")
 
     def read(self) -> Sample | None:
         """Return the next sample of the stream, or ``None`` if none has arrived yet.
@@ -113,7 +127,7 @@ class Microphone(Device):
     @abc.abstractmethod
     def _read(self) -> Sample | None: ...
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """Counters worth reporting (samples delivered, overflows...)."""
         return {}
 
@@ -127,6 +141,11 @@ class Speaker(Device):
         super().__init__()
         self._volume = 1.0
         self._playing = False
+
+    @classmethod
+    def from_config(cls, config: Any, context: BackendContext) -> Self:
+        """Build the backend from its settings and the shared context."""
+        raise NotImplementedError(f"{cls.__name__} is not a registered {cls.role} backend (no from_config)")
 
     @property
     def volume(self) -> float:
@@ -193,6 +212,11 @@ class Base(Device):
         self._last_state = BaseState()
         self._last_command = (0.0, 0.0)
 
+    @classmethod
+    def from_config(cls, config: Any, context: BackendContext) -> Self:
+        """Build the backend from its settings and the shared context."""
+        raise NotImplementedError(f"{cls.__name__} is not a registered {cls.role} backend (no from_config)")
+
     @property
     def last_state(self) -> BaseState:
         """The state returned by the latest ``state()`` call (no device access)."""
@@ -252,5 +276,5 @@ class Base(Device):
     def _release(self) -> None:  # noqa: B027 - optional hook
         """Backend hook: close the port, join threads."""
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         return {}

@@ -40,6 +40,7 @@ from robot_runtime.core.errors import DeviceStartError
 from robot_runtime.drivers.audio.config import MicrophoneConfig
 from robot_runtime.drivers.audio.devices import find_device, import_sounddevice, open_stream
 from robot_runtime.drivers.audio.levels import LevelMeter
+from robot_runtime.drivers.context import BackendContext, PoseSource
 from robot_runtime.drivers.roles import Microphone, Sample
 
 
@@ -88,7 +89,8 @@ class SoundDeviceMicrophone(Microphone):
             raise DeviceStartError(f"cannot start the input stream of {self.device.label()}: {err}") from err
 
     @classmethod
-    def from_config(cls, config: MicrophoneConfig, context, *, explorer=None) -> SoundDeviceMicrophone:
+    def from_config(cls, config: MicrophoneConfig, context: BackendContext, *,
+                    explorer: PoseSource | None = None) -> SoundDeviceMicrophone:
         # ``explorer`` locates the robot in a simulated sound field; a real microphone hears the real one.
         if config.control_rate_hz is None:
             # One level per control step: follow the loop's rate unless told otherwise.

@@ -23,6 +23,7 @@ from robot_runtime.core.errors import DeviceIOError, DeviceStartError
 from robot_runtime.drivers.audio.config import SpeakerConfig
 from robot_runtime.drivers.audio.devices import find_device, import_sounddevice, open_stream
 from robot_runtime.drivers.audio.levels import NoiseSource, VolumeRamp, make_noise
+from robot_runtime.drivers.context import BackendContext
 from robot_runtime.drivers.roles import Speaker
 
 
@@ -52,7 +53,7 @@ class SoundDeviceSpeaker(Speaker):
                                    latency=config.latency)
 
     @classmethod
-    def from_config(cls, config: SpeakerConfig, context) -> SoundDeviceSpeaker:
+    def from_config(cls, config: SpeakerConfig, context: BackendContext) -> SoundDeviceSpeaker:
         return cls(config, rng=context.rng("speaker noise"))
 
     # Runs on PortAudio's thread, once per block; it must always fill the whole buffer.

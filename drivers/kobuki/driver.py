@@ -45,6 +45,7 @@ from robot_runtime.core.errors import (
     MissingDependencyError,
 )
 from robot_runtime.core.extras import install_command
+from robot_runtime.drivers.context import BackendContext
 from robot_runtime.drivers.kobuki import codec
 from robot_runtime.drivers.kobuki.config import KobukiConfig
 from robot_runtime.drivers.kobuki.decoder import FrameDecoder
@@ -168,7 +169,7 @@ class KobukiBase(Base):
             raise
 
     @classmethod
-    def from_config(cls, config: KobukiConfig, context=None) -> KobukiBase:
+    def from_config(cls, config: KobukiConfig, context: BackendContext | None = None) -> KobukiBase:
         return cls(config)
 
     # -- start-up -----------------------------------------------------------------------------

@@ -8,6 +8,7 @@ frame); cliff and wheel drop never trigger.
 from __future__ import annotations
 
 from robot_runtime.core.clock import Clock
+from robot_runtime.drivers.context import BackendContext
 from robot_runtime.drivers.roles import Base, BaseLimits, BaseState
 from robot_runtime.drivers.sim.config import SimBaseConfig
 from robot_runtime.drivers.sim.world import SimWorld, require_world
@@ -22,7 +23,7 @@ class SimBase(Base):
         self.clock = clock
 
     @classmethod
-    def from_config(cls, config: SimBaseConfig | None, context) -> SimBase:
+    def from_config(cls, config: SimBaseConfig | None, context: BackendContext) -> SimBase:
         config = config or SimBaseConfig()
         return cls(require_world(context), context.clock,
                    BaseLimits(config.max_speed_m_s, config.max_turn_rate_rad_s))

@@ -9,14 +9,15 @@ runtime's assembly decides it: the world's body, or a real base's odometry in th
 from __future__ import annotations
 
 from robot_runtime.core.clock import Clock
-from robot_runtime.drivers.context import PoseSource
+from robot_runtime.drivers.context import BackendContext, PoseSource
 from robot_runtime.drivers.roles import Microphone, Sample
 from robot_runtime.drivers.sim.config import SimMicrophoneConfig
 from robot_runtime.drivers.sim.world import SimWorld, require_world
 
 
 class SimMicrophone(Microphone):
-    def __init__(self, world: SimWorld, clock: Clock, config: SimMicrophoneConfig, explorer: PoseSource) -> None:
+    def __init__(self, world: SimWorld, clock: Clock, config: SimMicrophoneConfig,
+                 explorer: PoseSource | None) -> None:
         super().__init__()
         self.world = world
         self.clock = clock
@@ -26,7 +27,8 @@ class SimMicrophone(Microphone):
         self.delivered = 0
 
     @classmethod
-    def from_config(cls, config: SimMicrophoneConfig | None, context, *, explorer: PoseSource) -> SimMicrophone:
+    def from_config(cls, config: SimMicrophoneConfig | None, context: BackendContext, *,
+                    explorer: PoseSource | None = None) -> SimMicrophone:
         return cls(require_world(context), context.clock, config or SimMicrophoneConfig(), explorer)
 
     def _in_dropout(self, t: float) -> bool:
@@ -41,5 +43,5 @@ class SimMicrophone(Microphone):
             self.delivered += 1
         return self._last
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, int]:
         return {"samples": self.delivered}

@@ -6,7 +6,9 @@ Config keys (``backends.speaker``): ``backend: sim``; it plays at the world's co
 
 from __future__ import annotations
 
+from robot_runtime.drivers.context import BackendContext
 from robot_runtime.drivers.roles import Speaker
+from robot_runtime.drivers.sim.config import SimSpeakerConfig
 from robot_runtime.drivers.sim.world import SimWorld, require_world
 
 
@@ -18,7 +20,7 @@ class SimSpeaker(Speaker):
         self.world.volume = 0.0  # silent until started, like a real speaker
 
     @classmethod
-    def from_config(cls, config, context) -> SimSpeaker:
+    def from_config(cls, config: SimSpeakerConfig | None, context: BackendContext) -> SimSpeaker:
         world = require_world(context)
         return cls(world, world.settings.volume)
 

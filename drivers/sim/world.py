@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_runtime.core.geometry import Pose, compose, wrap_angle
-from robot_runtime.drivers.context import PoseSource
+from robot_runtime.drivers.context import BackendContext, PoseSource
 from robot_runtime.drivers.roles import Base
 from robot_runtime.model import motion
 from robot_runtime.model.motion import MotionRealism
@@ -182,9 +182,9 @@ class OdometryInWorld:
         return compose(self.start, self.base.last_state.pose)
 
 
-def require_world(context) -> SimWorld:
+def require_world(context: BackendContext) -> SimWorld:
     """The context's simulated world, or a clear error for a runtime assembled without one."""
     world = context.world
-    if not isinstance(world, SimWorld):
+    if world is None:  # a context made for hardware backends only (no simulated role chosen)
         raise RuntimeError("a simulated backend needs the simulated world, and this runtime has none")
     return world

@@ -145,10 +145,14 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class BackendChoice:
-    """A backend name and its validated settings object (``None`` when it has no settings)."""
+    """A backend name and its validated settings object (``None`` when it has no settings).
+
+    The settings are an instance of the backend's own settings dataclass (``registry.config_class``),
+    which only that backend's ``from_config`` knows how to read.
+    """
 
     name: str
-    settings: Any = None
+    settings: object | None = None
 
 
 @dataclass(frozen=True)

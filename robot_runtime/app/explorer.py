@@ -17,7 +17,7 @@ from robot_runtime.app.config import RuntimeConfig
 from robot_runtime.app.loop import ControlLoop, Decision, Observation, Policy, RunFailed
 from robot_runtime.app.observers import RunStats
 from robot_runtime.app.records import Observers, RunObserver
-from robot_runtime.app.robot import Robot, open_robot, run_info
+from robot_runtime.app.robot import Robot, open_robot, opened, run_info
 from robot_runtime.core.clock import Clock
 from robot_runtime.model.controller import ACTION_NAMES, STOPPED, ChemotaxisController
 
@@ -28,7 +28,7 @@ class ExplorerPolicy(Policy):
     uses_microphone = True
 
     def __init__(self, controller: ChemotaxisController,
-                 nest_position: Callable[[], tuple[float, float]] | None = None) -> None:
+                 nest_position: Callable[[], tuple[float, float] | None] | None = None) -> None:
         if controller.n != 1:
             raise ValueError("the control loop drives one robot; use the swarm simulator for batches")
         self.controller = controller
@@ -60,7 +60,8 @@ def make_explorer_loop(cfg: RuntimeConfig, robot: Robot, observers: Sequence[Run
     """The explorer's loop on an opened robot (base and microphone)."""
     controller = ChemotaxisController(cfg.controller_params(), 1, robot.context.rng("controller"))
     policy = ExplorerPolicy(controller, robot.nest_position if robot.knows_nest else None)
-    return ControlLoop(policy, robot.base, robot.clock, dt_s=cfg.control.dt_s, microphone=robot.microphone,
+    return ControlLoop(policy, opened(robot.base, "base"), robot.clock, dt_s=cfg.control.dt_s,
+                       microphone=opened(robot.microphone, "microphone"),
                        stale_sample_s=cfg.control.stale_sample_s, observers=observers, frame=robot.frame)
 
 
@@ -73,9 +74,10 @@ def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),
 
         def complete(summary: dict) -> dict:
             summary.update(stats.summary())
-            summary["microphone"] = robot.microphone.stats()
-            summary["base"] = robot.base.stats()
-            summary["final_command"] = list(robot.base.last_command)
+            base = opened(robot.base, "base")
+            summary["microphone"] = opened(robot.microphone, "microphone").stats()
+            summary["base"] = base.stats()
+            summary["final_command"] = list(base.last_command)
             return summary
 
         try:

@@ -19,7 +19,7 @@ from robot_runtime.app.config import RuntimeConfig
 from robot_runtime.app.frame import SIMULATED, WORLD, Frame
 from robot_runtime.app.loop import ControlLoop, Decision, Observation, Policy, RunFailed
 from robot_runtime.app.records import Observers, RunObserver
-from robot_runtime.app.robot import open_robot, run_info
+from robot_runtime.app.robot import open_robot, opened, run_info
 from robot_runtime.core.clock import Clock
 from robot_runtime.core.geometry import Pose, compose, wrap_angle
 from robot_runtime.model.nest import NestMotion, NestPath, nest_path
@@ -95,21 +95,22 @@ def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (), clock: C
     """Run the nest robot for ``cfg.run.duration_s``: speaker on, base along its path; the summary."""
     cfg, path, start = place_nest(cfg)
     with open_robot(cfg, ("base", "speaker"), clock) as robot:
-        in_world = robot.base.odometry_in_world_frame
+        base, speaker = opened(robot.base, "base"), opened(robot.speaker, "speaker")
+        in_world = base.odometry_in_world_frame
         # The nest places itself on its path: its odometry's zero is the path's start.
         robot = replace(robot, frame=SIMULATED if in_world else Frame(WORLD, "nest path start + odometry", start))
         policy = NestPolicy(path, cfg.nest_speed_m_s, start, in_world)
-        loop = ControlLoop(policy, robot.base, robot.clock, dt_s=cfg.control.dt_s, observers=observers,
+        loop = ControlLoop(policy, base, robot.clock, dt_s=cfg.control.dt_s, observers=observers,
                            frame=robot.frame)
         try:
-            robot.speaker.set_volume(cfg.nest.volume)
-            robot.speaker.start()
+            speaker.set_volume(cfg.nest.volume)
+            speaker.start()
             summary = loop.run(cfg.run.duration_s, run_info(cfg, "nest", robot))
         except RunFailed as failed:
-            failed.summary["final_command"] = list(robot.base.last_command)
+            failed.summary["final_command"] = list(base.last_command)
             raise
         finally:
-            robot.speaker.stop()
+            speaker.stop()
             Observers(observers).close()
-        summary["final_command"] = list(robot.base.last_command)
+        summary["final_command"] = list(base.last_command)
     return summary

@@ -19,7 +19,7 @@ import contextlib
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TypeVar
 
 from robot_runtime.app.config import RuntimeConfig
 from robot_runtime.app.frame import Frame, base_frame
@@ -31,10 +31,13 @@ from robot_runtime.core.geometry import Pose
 from robot_runtime.core.schema import to_dict
 from robot_runtime.drivers import registry
 from robot_runtime.drivers.context import BackendContext, PoseSource, RandomStreams
+from robot_runtime.drivers.roles import Base, Microphone, Speaker
 from robot_runtime.drivers.sim.world import OdometryInWorld, SimWorld, WorldBody, WorldSettings
 from robot_runtime.model.nest import nest_path
 
 ROLES = ("base", "microphone", "speaker")
+
+D = TypeVar("D", Base, Microphone, Speaker)
 
 
 def make_clock(cfg: RuntimeConfig) -> Clock:
@@ -63,7 +66,7 @@ def make_context(cfg: RuntimeConfig, clock: Clock, roles: Sequence[str] = ROLES)
     return BackendContext(clock=clock, rng=rng, control_period_s=cfg.control.dt_s, world=world)
 
 
-def explorer_pose(context: BackendContext, base: Any) -> PoseSource | None:
+def explorer_pose(context: BackendContext, base: Base | None) -> PoseSource | None:
     """Where the simulated sound field hears the explorer (None without a simulated world).
 
     A simulated base drives the world's own body. A real base (the Kobuki emulator, a Kobuki on
@@ -84,14 +87,14 @@ class Robot:
     config: RuntimeConfig
     clock: Clock
     context: BackendContext
-    base: Any = None
-    microphone: Any = None
-    speaker: Any = None
+    base: Base | None = None
+    microphone: Microphone | None = None
+    speaker: Speaker | None = None
     frame: Frame | None = None  # the frame of every pose the run records (``robot_frame``)
 
-    def nest_position(self):
+    def nest_position(self) -> tuple[float, float] | None:
         """Where the nest is in the run's frame now, or None when the robot cannot know."""
-        if self.context.has_world:
+        if self.context.world is not None:
             x, y, _ = self.context.world.nest_pose()
             return x, y
         return self.frame.nest_xy_m if self.frame is not None else None
@@ -101,13 +104,20 @@ class Robot:
         return self.context.has_world or (self.frame is not None and self.frame.nest_xy_m is not None)
 
 
+def opened(device: D | None, role: str) -> D:
+    """A device of a role the caller opened (``open_robot(cfg, (role, ...))``), never None."""
+    if device is None:
+        raise RuntimeError(f"the robot was opened without its {role}")
+    return device
+
+
 def operator_start_pose(cfg: RuntimeConfig) -> Pose | None:
     """``world.start_pose`` (x, y, heading in degrees; world frame) as a ``Pose``, when given."""
     start = cfg.world.start_pose
     return None if start is None else Pose(start[0], start[1], math.radians(start[2]))
 
 
-def robot_frame(cfg: RuntimeConfig, context: BackendContext, base: Any) -> Frame:
+def robot_frame(cfg: RuntimeConfig, context: BackendContext, base: Base | None) -> Frame:
     """The frame of a run on ``base``: the same start pose the simulated sound field places it at
     (``explorer_pose``), else the operator's start pose, else the odometry's own (world unknown)."""
     in_world = base is None or base.odometry_in_world_frame
@@ -139,7 +149,9 @@ def open_robot(cfg: RuntimeConfig, roles: Sequence[str], clock: Clock | None = N
     clock = clock or make_clock(cfg)
     check_clock(cfg, clock, roles)
     context = make_context(cfg, clock, roles)
-    base = microphone = speaker = None
+    base: Base | None = None
+    microphone: Microphone | None = None
+    speaker: Speaker | None = None
     with contextlib.ExitStack() as stack:
         # The base first: in a simulated sound field the microphone may need the base's odometry.
         if "base" in roles:

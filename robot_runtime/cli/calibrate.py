@@ -296,7 +296,7 @@ def record_command(args) -> int:
     """``calibrate record``: the exit status is 0 only if every run asked for was recorded (or the
     operator chose to stop), 130 after a stop signal, 1 when a run or a drive-back failed."""
     from robot_runtime.app import config as config_mod
-    from robot_runtime.app.robot import open_robot
+    from robot_runtime.app.robot import open_robot, opened
     from robot_runtime.app.signals import StopSignals
     from robot_runtime.calibration.recorder import WalkinRecorder, WalkinSettings
     from robot_runtime.core import provenance
@@ -346,10 +346,11 @@ def record_command(args) -> int:
     # Outside the loops nothing moves, so a stop signal there (at the prompt, while the devices
     # open) ends the session at once; inside a loop the loop's own handling takes over.
     with StopSignals(), open_robot(cfg, ("base", "microphone")) as robot:
-        if settings.speed_m_s > robot.base.limits.max_speed_m_s:
+        base = opened(robot.base, "base")
+        if settings.speed_m_s > base.limits.max_speed_m_s:
             raise CalibrationError(f"--speed {settings.speed_m_s:g} m/s is above the base's limit of "
-                                   f"{robot.base.limits.max_speed_m_s:g} m/s")
-        recorder = WalkinRecorder(robot.base, robot.microphone, robot.clock, settings)
+                                   f"{base.limits.max_speed_m_s:g} m/s")
+        recorder = WalkinRecorder(base, opened(robot.microphone, "microphone"), robot.clock, settings)
         status = _record_session(args, recorder, settings, header, out, outcomes)
     if args.json:
         print_json({"status": status, "runs": [{"path": path, "rows": o.rows, "duration_s": o.duration_s,
