@@ -78,7 +78,7 @@ def fit_section(fit, noise, sources, date: str | None = None) -> dict:
 def write_sound_model(path, model: SoundModel, fit: dict | None = None) -> Path:
     """Write the four model keys (and an optional ``fit`` section) as YAML; return the path."""
     p = Path(path)
-    data = {k: _r(getattr(model, k)) for k in MODEL_KEYS}
+    data: dict[str, object] = {k: _r(getattr(model, k)) for k in MODEL_KEYS}
     if fit:
         data["fit"] = fit
     text = ("# Sound model of the nest signal, A(d) = A0 exp(-alpha_per_m d) + Ae, noise sigma.\n"

@@ -129,7 +129,7 @@ class WalkinPolicy(Policy):
         self.last_time_s = observation.time_s
         self.distance_m = s.start_distance_m - along(self.start, pose)
         sample = observation.sample
-        if sample.timestamp_s > self._last_stamp:
+        if sample is not None and sample.timestamp_s > self._last_stamp:
             self.rows.write(observation.time_s - self.started_at_s, self.distance_m, sample.level)
             self.rows_written += 1
             self._last_stamp = sample.timestamp_s

@@ -105,7 +105,7 @@ def run_swarm(config: ConfigSource = None, *, overrides: Sequence[str] = (), rep
     """Simulate one swarm configuration ``reps`` times: a ``Study`` without axes."""
     _check_runs(reps=reps, seed=seed, workers=workers, chunk_reps=chunk_reps)
     cfg = load_swarm_config(config, overrides)
-    exp, cells = study.single(cfg, source=None if isinstance(config, Mapping) else config and str(config))
+    exp, cells = study.single(cfg, source=None if isinstance(config, Mapping) or config is None else str(config))
     return study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
                           entry="robot_runtime.api.run_swarm")
 

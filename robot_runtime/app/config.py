@@ -181,7 +181,9 @@ class RobotSections:
         """A_th: given directly, or the mean level at d_c."""
         if self.control.threshold_level is not None:
             return self.control.threshold_level
-        return self.sound_model.threshold(self.control.work_area_radius_m)
+        radius = self.control.work_area_radius_m
+        assert radius is not None  # ControlConfig.validate: exactly one of the two is given
+        return self.sound_model.threshold(radius)
 
     @property
     def work_area_radius_m(self) -> float:

@@ -39,7 +39,10 @@ class ExplorerPolicy(Policy):
 
     def update(self, observation: Observation) -> Decision:
         bumper = observation.state.bumper
-        out = self.controller.update(np.array([observation.sample.level]), np.array([bumper]))
+        sample = observation.sample
+        if sample is None:  # the loop calls on_stale instead
+            raise ValueError("ExplorerPolicy.update needs a fresh sample")
+        out = self.controller.update(np.array([sample.level]), np.array([bumper]))
         return Decision(
             speed_m_s=float(out.forward_speed[0]), turn_rate_rad_s=float(out.turn_rate[0]),
             action=ACTION_NAMES[int(out.action[0])], filtered=float(out.filtered[0]),

@@ -39,7 +39,7 @@ class Frame:
 
     def describe(self) -> dict:
         """The frame as the run's meta data declares it."""
-        out = {"name": self.name, "source": self.source}
+        out: dict[str, object] = {"name": self.name, "source": self.source}
         if self.origin is not None:
             out["odometry_origin"] = [self.origin.x_m, self.origin.y_m, math.degrees(self.origin.heading_rad)]
         if self.nest_xy_m is not None:
@@ -64,5 +64,5 @@ def base_frame(odometry_in_world: bool, simulated_start: Pose | None, operator_s
     if operator_start is not None:
         # A moving nest's position is known only to the nest robot (its own log, joined by time).
         return Frame(WORLD, "operator's start pose + odometry", operator_start,
-                     tuple(nest_xy_m) if nest_stationary else None)
+                     (nest_xy_m[0], nest_xy_m[1]) if nest_stationary else None)
     return Frame(ODOMETRY, "odometry only (no start pose)")

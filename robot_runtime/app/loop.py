@@ -270,7 +270,7 @@ class ControlLoop:
         old = self.microphone is not None and (sample is None
                                                 or now - sample.timestamp_s > self.stale_sample_s)
         invalid = None
-        if self.microphone is not None and not old:
+        if self.microphone is not None and sample is not None and not old:  # (not old: a sample arrived)
             invalid = invalid_level(sample.level, getattr(self.microphone, "full_scale", math.inf))
             self.invalid_samples += invalid is not None
         events = safety.events(old, state) + safety.fault_events(invalid, state.stale)

@@ -68,7 +68,7 @@ class NestPolicy(Policy):
         v, w = (0.0, 0.0) if blocked else follow_path(pose, self.path, self.motion.travelled_m, self.speed_m_s)
         # Rotating in place to face the path is not progress along it either.
         self.motion.step(dt, blocked or (v == 0.0 and w != 0.0))
-        events = ()
+        events: tuple[str, ...] = ()
         if blocked and not was_paused:
             events = ("paused: front blocked",)
         elif was_paused and not blocked:

@@ -71,7 +71,7 @@ class StopSignals:
                 raise SignalAbort(lost, second=False)  # nothing installed yet: nothing to undo
             self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
             _scopes.append(self)
-            if lost is not None:
+            if lost is not None and self.request_stop is not None:  # (without one it raised above)
                 self.received.append(lost)
                 self.request_stop(lost)
         return self

@@ -99,7 +99,7 @@ def make_plan(robot: str, conditions: dict[str, dict], reps: int, order: str, se
     # Repetitions are counted in run order, so "rep 1" of a condition is its first trial.
     trials = tuple(Trial(i, c, names[:i].count(c), seed + i) for i, c in enumerate(names, start=1))
     return Plan(robot, conditions, reps, order, seed, float(duration_s),
-                None if start_pose is None else tuple(start_pose), trials)
+                None if start_pose is None else (start_pose[0], start_pose[1], start_pose[2]), trials)
 
 
 def identity(plan: dict, config: dict) -> dict:

@@ -31,6 +31,7 @@ from robot_runtime.app.loop import DURATION, RunFailed
 from robot_runtime.app.observers import CsvLog
 from robot_runtime.app.records import RunObserver
 from robot_runtime.core import provenance
+from robot_runtime.core.clock import Clock
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.core.schema import to_dict
 
@@ -129,7 +130,7 @@ def timeline_start(series: Series, trial: tp.Trial, wall: bool) -> float:
 def run_series(series: Series, configs: dict[int, RuntimeConfig],
                before: Callable[[tp.Trial, int], bool],
                observers_for: Callable[[tp.Trial], Sequence[RunObserver]] = lambda trial: (),
-               clock_for: Callable[[], object] | None = None) -> str:
+               clock_for: Callable[[], Clock] | None = None) -> str:
     """Run the pending trials; returns how the series ended: ``complete``, ``stopped`` (the operator
     declined, or a stop signal ended a trial: the wheels were stopped) or ``fault`` (a device failed,
     or a trial's log misses data). ``before(trial, position)`` returns False to stop before the trial."""
@@ -174,5 +175,5 @@ def run_series(series: Series, configs: dict[int, RuntimeConfig],
             row["status"] = tp.STOPPED
         series.write_manifest()
         if row["status"] != tp.DONE:
-            return row["status"]
+            return str(row["status"])
     return "complete"

@@ -114,7 +114,7 @@ def _printable_streams() -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             if stream.encoding and stream.encoding.lower().replace("-", "") not in ("utf8", "utf16", "utf32"):
-                stream.reconfigure(errors="backslashreplace")
+                stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]  # AttributeError below
         except (AttributeError, ValueError):  # not a text stream that can be reconfigured
             pass
 
@@ -122,11 +122,12 @@ def _printable_streams() -> None:
 def caused_by_interrupt(err: BaseException) -> bool:
     """``err`` was raised because of a ``KeyboardInterrupt`` (its cause or context, at any depth)."""
     seen = set()
-    while err is not None and id(err) not in seen:
-        if isinstance(err, KeyboardInterrupt):
+    at: BaseException | None = err
+    while at is not None and id(at) not in seen:
+        if isinstance(at, KeyboardInterrupt):
             return True
-        seen.add(id(err))
-        err = err.__cause__ or err.__context__
+        seen.add(id(at))
+        at = at.__cause__ or at.__context__
     return False
 
 

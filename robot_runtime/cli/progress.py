@@ -16,9 +16,13 @@ import logging
 import math
 import sys
 import time
+from typing import TYPE_CHECKING, Never
 
 from robot_runtime.app.records import RunInfo, RunObserver, StepRecord
 from robot_runtime.cli import logs
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 log = logging.getLogger(logs.PROGRESS)
 
@@ -55,7 +59,7 @@ class RunProgress(RunObserver):
         self.line_every_s = line_every_s
         self.check_every = max(1, check_every_steps)
         self.lines = 0
-        self._bar = None
+        self._bar: tqdm[Never] | None = None  # no iterable: advanced by hand
         self._shown = 0.0
         self._name = ""
         self._next_line = math.inf

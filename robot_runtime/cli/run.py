@@ -17,11 +17,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import replace
 
 from robot_runtime.app import config as config_mod
 from robot_runtime.app.consistency import check_duration
 from robot_runtime.app.loop import DURATION, RunFailed
+from robot_runtime.app.records import RunObserver
 from robot_runtime.cli import checks, logs
 from robot_runtime.cli.options import add_json, add_overrides, print_json
 
@@ -181,7 +183,7 @@ def _report_failure(failure: RunFailed | None) -> int | None:
     return 1
 
 
-def exit_status(summary: dict, losses: list[str] = ()) -> int:
+def exit_status(summary: dict, losses: Sequence[str] = ()) -> int:
     """0 for a run that lasted its duration with every output complete, 130 after a stop signal,
     1 for any other early end or an output that misses data (``losses``, printed on stderr)."""
     for line in losses:
@@ -232,7 +234,7 @@ def cmd_run(args) -> int:
     check_duration(cfg.run.duration_s, cfg.control, cfg.source, "run.duration_s")
     _check_outputs(args, cfg, log=args.log)  # before anything moves
     tel = _telemetry_observer(args)
-    observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
+    observers: list[RunObserver] = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     log = CsvLog(args.log) if args.log else None
     if log is not None:
         observers.append(log)
@@ -261,7 +263,7 @@ def cmd_nest(args) -> int:
     if cfg.robot.name == "explorer":  # the default name: a nest must not share an explorer's telemetry path
         cfg = replace(cfg, robot=replace(cfg.robot, name="nest"))
     _check_outputs(args, cfg, log=args.log)  # before anything moves
-    observers = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
+    observers: list[RunObserver] = [RunProgress(cfg.run.duration_s, cfg.run.clock)]
     tel = _telemetry_observer(args)
     if tel is not None:
         observers.append(tel)

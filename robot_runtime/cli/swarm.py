@@ -468,7 +468,7 @@ def cmd_design(args) -> int:
                                    chunk_reps=args.chunk_reps, store=store, base=base, source=source,
                                    base_dir=base_dir)
     path = None
-    if out is not None:
+    if out is not None and store is not None:  # (claimed together)
         record = provenance.collect(seed=args.seed, reps=args.reps, started=started,
                                     config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)})
         path = out / "design.json"

@@ -220,7 +220,7 @@ def cmd_run(args) -> int:
         print(f"trial {last['trial']} stopped by {last['stop_reason']}: the wheels were stopped; "
               "run the same command to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
-    if ended == "fault":
+    if ended == "fault" and last is not None:  # (a fault ends the series on its last trial)
         print(f"robot-runtime: trial {last['trial']} ended on a fault ({last['stop_reason']}); it is marked "
               "'fault' in the manifest and left out of the analysis", file=sys.stderr)
         return 1

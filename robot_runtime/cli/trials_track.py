@@ -120,6 +120,7 @@ def cmd_import(args) -> int:
     trials = _trials(sub)
     if not trials:
         raise ConfigError(f"{sub} has no done trial to add a track to", key="FOLDER")
+    estimates: list[float]
     if args.offset is not None:
         offset, estimates = args.offset, []
     else:
@@ -207,7 +208,9 @@ def _write_track(sub, tr, got, nest, offset, length, args, prov) -> dict:
 
     if nest is not None:
         n = tracking.align_trial(nest, tr["timeline"], offset)
-        nx, ny = n["x"], n["y"]
+        # A nest track that misses the whole trial leaves the nest unknown there (as at its gaps).
+        nx = n["x"] if n is not None else np.full_like(got["x"], np.nan)
+        ny = n["y"] if n is not None else np.full_like(got["x"], np.nan)
     else:
         nx = np.full_like(got["x"], args.nest[0] * length)
         ny = np.full_like(got["x"], args.nest[1] * length)

@@ -49,7 +49,7 @@ def xarray():
 
 
 def _attrs(exp: Experiment, provenance: dict | None, measure: str | None = None) -> dict:
-    out = {"experiment": exp.name}
+    out: dict[str, object] = {"experiment": exp.name}
     if measure:
         out.update(measure=measure, units=UNITS.get(measure, ""))
     if provenance:

@@ -40,7 +40,7 @@ def design_config(dw: float, vn: float, duration_s: float, dc: float, m: float, 
         data["control"].pop("threshold_level", None)  # the search chooses d_c (A_th follows from it)
     if isinstance(data.get("run"), dict):
         data["run"].pop("duration_s", None)  # the search's run length, not the robot's
-    sets = {"swarm.distances_m": [dw], "swarm.duration_s": None if moving else duration_s,
+    sets: dict[str, object] = {"swarm.distances_m": [dw], "swarm.duration_s": None if moving else duration_s,
             "control.work_area_radius_m": dc, "control.multiplier_M": m, "control.divisor_D": d}
     if moving:
         sets |= {"nest.motion": "line", "nest.speed_fraction": vn, "nest.line_length_m": 100.0}
@@ -86,7 +86,7 @@ def recommend_study(dw: float, vn: float = 0.0, *, reps: int = 10, seed: int = 1
     def config(dc: float, m: float, d: float) -> swarm_config.SwarmConfig:
         return design_config(dw, vn, duration_s, dc, m, d, base=base, source=source or "design", base_dir=base_dir)
 
-    def evaluate(runner, candidates) -> list[tuple[float, float]]:
+    def evaluate(runner, candidates) -> list[tuple[float, ...]]:
         cfgs = [config(*c) for c in candidates]
         results = distributed.run_sweep(cfgs, seed, reps, runner=runner, chunk_reps=chunk_reps, store=store,
                                         progress=progress)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from robot_runtime.core.errors import MissingDependencyError, RobotRuntimeError
 from robot_runtime.core.extras import install_command
 from robot_runtime.swarm import checkpoint, engine, world
 from robot_runtime.swarm import config as swarm_config
+
+if TYPE_CHECKING:
+    from dask.distributed import Client, LocalCluster
 
 
 @dataclass(frozen=True)
@@ -76,8 +80,8 @@ class Runner:
     def __init__(self, workers: int = 0, scheduler: str | None = None) -> None:
         self.workers = int(workers or 0)
         self.scheduler = scheduler
-        self._client = None
-        self._cluster = None
+        self._client: Client | None = None
+        self._cluster: LocalCluster | None = None
 
     def __enter__(self) -> Runner:
         if not (self.scheduler or self.workers):

@@ -188,6 +188,8 @@ class Cell:
 class Labels(tuple):
     """A cell's axis values, in axis order (``labels[0]``) and by axis name (``labels["M"]``)."""
 
+    names: tuple[str, ...]
+
     def __new__(cls, values, names) -> Labels:
         obj = super().__new__(cls, values)
         obj.names = tuple(names)
@@ -341,6 +343,7 @@ def cells(exp: Experiment) -> list[Cell]:
                     set_dotted(data, k, val)
             else:
                 labels.append(v)
+                assert axis.key is not None  # _check_axis_value: plain values come with a key
                 set_dotted(data, axis.key, v)
         try:
             cfg = swarm_config.load_config(data, source=exp.source,
@@ -378,7 +381,7 @@ def found_by(found_time_s: np.ndarray, times_s) -> np.ndarray:
     return (found_time_s[:, :, None] <= times).sum(axis=1).astype(float)
 
 
-def _r(a) -> list:
+def _r(a) -> list | float | None:
     """Arrays to JSON lists rounded to 4 decimals, NaN -> null."""
     arr = np.asarray(a, float)
     return [_r(x) for x in arr] if arr.ndim else (None if not np.isfinite(arr) else round(float(arr), 4))
@@ -411,6 +414,7 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
     run, and over its first and last ``window_s`` (``mean_distance_first``, ``mean_distance_last``).
     """
     drs = cell.config.swarm.distances_m
+    out: list[tuple[str, float | None, float | None, np.ndarray]]
     out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(drs)]
     out += [("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots)
             for k, dr in enumerate(drs)]
@@ -501,13 +505,13 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
         out.update(case=case, window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
                    mean=_r([[r[0][0], r[1][0]] for r in rows]), ci95=_r([[r[0][1], r[1][1]] for r in rows]))
         # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
-        curves = []
+        curve_list: list[dict[str, object]] = []
         for c, res in zip(cell_list, results):
             m, h = mean_ci(res.mean_distance)
             block_s = c.config.control.block_size * c.config.dt_s
-            curves.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),
-                           "ci95": _r(h)})
-        out["curve"] = curves
+            curve_list.append({"t_s": _r(np.arange(res.mean_distance.shape[1]) * block_s), "mean": _r(m),
+                               "ci95": _r(h)})
+        out["curve"] = curve_list
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))
     return out

@@ -14,6 +14,7 @@ the kernel compiles.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import types
 from pathlib import Path
 
@@ -26,7 +27,7 @@ COMPILED_MODULES = (geometry, chemotaxis_rules, walls, sound_model, nest, motion
 KERNEL_FILE = Path(__file__).resolve().with_name("kernel.py")
 # The kernel's own compiled files (its random streams are compiled into it too).
 KERNEL_FILES = (KERNEL_FILE, KERNEL_FILE.with_name("streams.py"))
-SOURCES = tuple(Path(m.__file__).resolve() for m in COMPILED_MODULES) + KERNEL_FILES
+SOURCES = tuple(Path(inspect.getfile(m)).resolve() for m in COMPILED_MODULES) + KERNEL_FILES
 
 
 def _install_dependency_stamp() -> bool:
@@ -56,7 +57,7 @@ def _install_dependency_stamp() -> bool:
 
     try:
         bases = (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
-        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]  # older Numba
         classes = impl._locator_classes
     except AttributeError:
         return False

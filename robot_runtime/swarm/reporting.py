@@ -12,6 +12,7 @@ loses a simulation; a figure that fails is reported after the rest is written.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from robot_runtime.core.errors import RobotRuntimeError
@@ -147,7 +148,7 @@ class ReportError(RobotRuntimeError):
 
 
 def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recording | None = None, wall=None,
-                 provenance: dict | None = None, timing_s: float | None = None, tables: list[Path] = (),
+                 provenance: dict | None = None, timing_s: float | None = None, tables: Sequence[Path] = (),
                  fmt: str = "png", dpi: int = figures.DEFAULT_DPI, robots: int = 10, targets: int = 0,
                  snapshot_title: str = "", targets_box=None, same_size: bool = True) -> list[Path]:
     """Write NAME.json, the figures and NAME.md into ``out_dir``; return the paths written.

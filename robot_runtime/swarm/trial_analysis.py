@@ -98,8 +98,10 @@ def _nest_from_logs(logs, utc_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | 
     return None
 
 
-def trial_distance(folder: Path, row: dict, block: int, logs) -> tuple[np.ndarray, np.ndarray, str] | str:
-    """(block times, distances, source) of one trial, or why it has none."""
+def trial_distance(folder: Path, row: dict, block: int,
+                   logs) -> tuple[np.ndarray, np.ndarray, str, np.ndarray] | str:
+    """(block times, distances, source, the nest's distance from its start) of one trial, or why it
+    has none."""
     log = folder / row["log"]
     track = log.with_name(log.stem + ".track.csv")
     if track.exists():
@@ -195,19 +197,19 @@ def segment_rows(trials: list[TrialSeries], order: list[str]) -> list[dict]:
     ``SEGMENT_M`` of its journey (its distance from its start), mean and 95 % CI over the trials."""
     rows = []
     for condition in order:
-        group = [t for t in trials if t.condition == condition and t.nest_from_start_m is not None
-                 and np.nanmax(t.nest_from_start_m, initial=0.0) >= 2 * SEGMENT_M]
+        group = [(t, nest) for t in trials if t.condition == condition and (nest := t.nest_from_start_m) is not None
+                 and np.nanmax(nest, initial=0.0) >= 2 * SEGMENT_M]
         if not group:
             continue
-        n_seg = int(max(np.nanmax(t.nest_from_start_m) for t in group) // SEGMENT_M) + 1
+        n_seg = int(max(np.nanmax(nest) for _, nest in group) // SEGMENT_M) + 1
         per = np.full((len(group), n_seg), np.nan)
-        for i, t in enumerate(group):
-            seg = np.floor(t.nest_from_start_m / SEGMENT_M)
+        for i, (t, nest) in enumerate(group):
+            seg = np.floor(nest / SEGMENT_M)
             for k in range(n_seg):
                 inside = seg == k
                 if inside.any():
                     per[i, k] = t.distance_m[inside].mean()
-        sources = "; ".join(sorted({t.source for t in group}))
+        sources = "; ".join(sorted({t.source for t, _ in group}))
         for k in range(n_seg):
             have = per[np.isfinite(per[:, k]), k]
             if not have.size:

@@ -83,7 +83,8 @@ def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
             r = t.radius_m * np.sqrt(u)
         elif t.placement == "uniform-radius":
             r = t.radius_m * u
-        else:
+        else:  # radial-power: the config's validation requires its exponent
+            assert t.radius_exponent is not None
             r = t.radius_m * u ** t.radius_exponent
         a = rng.uniform(0.0, 2.0 * math.pi, t.count)
         return np.column_stack([t.center_xy_m[0] + r * np.cos(a), t.center_xy_m[1] + r * np.sin(a)])

@@ -75,7 +75,7 @@ def read_recording(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"no recording at {path}")
-    parts: dict[str, dict[str, list]] = {}
+    parts: dict[tuple[str, str], dict[str, list]] = {}  # (entity, static or temporal) -> columns
     for chunk in RrdReader(str(path)).stream().to_chunks():
         batch = chunk.to_record_batch()
         kind = "temporal" if "step" in batch.schema.names else "static"

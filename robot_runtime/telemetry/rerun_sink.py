@@ -16,6 +16,7 @@ line turns into a non-zero exit status.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import threading
 
@@ -105,7 +106,7 @@ class RerunObserver(RunObserver):
             missing.append(f"rerun could not finish the file ({session.close_error})")
         if sender.abandoned:
             missing.append("rerun made no progress while closing, so the end of the run is missing")
-        if self.steps and not missing and _holds_nothing(path):
+        if self.steps and not missing and path is not None and _holds_nothing(path):
             return f"the recording {path} holds nothing: rerun wrote no data for the {self.steps} steps of the run"
 
         if not missing:
@@ -123,7 +124,7 @@ class RerunObserver(RunObserver):
             file_sender.max_block_s = self.sim_clock_file_block_s
         for kind, sender in self._senders.items():
             if not sender.started:
-                sender.start(lambda kind=kind: self._open(info, name, kind))
+                sender.start(functools.partial(self._open, info, name, kind))
 
     def on_step(self, record: StepRecord) -> None:
         self.steps += 1

@@ -119,7 +119,7 @@ def open_stream(options: TelemetryOptions, *, blueprint=None, warn=None):
 
     rec = rr.RecordingStream(options.application_id,
                              recording_id=options.recording_id or new_recording_id())
-    if exe is not None:
+    if exe is not None and url is not None:  # (a viewer to spawn always comes with its url)
         port = parse_url(url)[2]
         try:
             rr.spawn(port=port, connect=False, executable_path=exe, hide_welcome_screen=True, recording=rec)
@@ -128,7 +128,7 @@ def open_stream(options: TelemetryOptions, *, blueprint=None, warn=None):
             url = None
             if options.record_path is None:
                 return None
-    sinks = []
+    sinks: list[rr.GrpcSink | rr.FileSink] = []
     if url is not None:
         sinks.append(rr.GrpcSink(url))
     if options.record_path is not None:

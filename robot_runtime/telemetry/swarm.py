@@ -140,9 +140,8 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
                          columns=rr.Points2D.columns(positions=xy))
         rec.send_columns(f"{root}/heading", indexes=indexes(slice(None)),
                          columns=rr.Arrows2D.columns(origins=xy, vectors=heading_vectors(heading)))
-        segs, strips, at = trail_rows(xy[thin], trail_segment_points)
-        segs = np.asarray(segs)
-        at = np.asarray(at)
+        seg_list, strips, at_list = trail_rows(xy[thin], trail_segment_points)
+        segs, at = np.asarray(seg_list), np.asarray(at_list)
         for k in np.unique(segs):
             rows = np.flatnonzero(segs == k)
             path = f"{root}/trail/{k}"
@@ -156,10 +155,10 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
             static=True)
     rec.send_columns("nest", indexes=indexes(nest_rows),
                      columns=rr.Points2D.columns(positions=nest_xy[nest_rows]))
-    for part, radius, color in (("inner", work_area_radius_m, COLORS["inner"]),
+    for part, radius, edge in (("inner", work_area_radius_m, COLORS["inner"]),
                                 ("outer", work_area_radius_m + OUTER_MARGIN_M, COLORS["outer"])):
         rec.log(f"nest/work_area/{part}", rr.Ellipses2D.from_fields(
-            half_sizes=[[radius, radius]], colors=[color], line_radii=[0.03]), static=True)
+            half_sizes=[[radius, radius]], colors=[edge], line_radii=[0.03]), static=True)
         rec.send_columns(f"nest/work_area/{part}", indexes=indexes(nest_rows),
                          columns=rr.Ellipses2D.columns(centers=nest_xy[nest_rows]))
 
