@@ -8,6 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeAlias
+
+import numpy as np
+
+#: A number or an array of numbers: the model's arithmetic works elementwise on both (NumPy in
+#: Python, plain floats inside the compiled kernel).
+Real: TypeAlias = float | np.ndarray
 
 TWO_PI = 2.0 * math.pi
 
@@ -21,7 +28,7 @@ class Pose:
     heading_rad: float = 0.0
 
 
-def wrap_angle(angle_rad):
+def wrap_angle(angle_rad: Real) -> Real:
     """Wrap to [-pi, pi): the rotation that reaches the same heading the shorter way."""
     return (angle_rad + math.pi) % TWO_PI - math.pi
 

@@ -11,12 +11,20 @@ the selected value is exactly ``a`` (P is exactly P_b * M, not P_b * (1 + (M - 1
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+import numpy as np
+
 from robot_runtime.core.geometry import wrap_angle
 
 __all__ = ["wrap_angle"]  # re-exported: the kernel compiles it with the rules
 
+#: One robot's value (a float, as the compiled kernel passes it) or every robot's (an array, as the
+#: controller passes it); the parameters of the rule are plain numbers either way.
+R = TypeVar("R", float, np.ndarray)
 
-def block_gradient(new_mean, previous_mean):
+
+def block_gradient(new_mean: R, previous_mean: R) -> R:
     """Sign of the change between two block means: +1 rising, -1 falling, 0 equal or unknown.
 
     A NaN previous mean (fewer than two blocks so far) compares false both ways and gives 0.
@@ -24,7 +32,8 @@ def block_gradient(new_mean, previous_mean):
     return (new_mean > previous_mean) * 1 - (new_mean < previous_mean) * 1
 
 
-def turn_probability(filtered_level, threshold_level, gradient, p_base, multiplier_m, divisor_d):
+def turn_probability(filtered_level: R, threshold_level: float, gradient: R, p_base: float, multiplier_m: float,
+                     divisor_d: float) -> R:
     """P = P_b, or below the threshold P_b * M when falling and P_b / D when rising.
 
     A NaN filtered level (no block completed yet) compares false and gives P_b.
@@ -34,15 +43,18 @@ def turn_probability(filtered_level, threshold_level, gradient, p_base, multipli
     rising = below * (gradient > 0)
     factor = falling * multiplier_m + (1 - falling) * 1.0
     divisor = rising * divisor_d + (1 - rising) * 1.0
-    return p_base * factor / divisor
+    probability: R = p_base * factor / divisor  # (NumPy types arithmetic on arrays of any dtype as Any)
+    return probability
 
 
-def turn_angle(standard_normal, mean_rad, std_rad):
+def turn_angle(standard_normal: R, mean_rad: float, std_rad: float) -> R:
     """A random turn relative to the heading: Normal(mean, std) from one standard normal draw."""
-    return mean_rad + std_rad * standard_normal
+    angle: R = mean_rad + std_rad * standard_normal
+    return angle
 
 
-def block_decision(new_mean, previous_mean, threshold_level, p_base, multiplier_m, divisor_d):
+def block_decision(new_mean: R, previous_mean: R, threshold_level: float, p_base: float, multiplier_m: float,
+                   divisor_d: float) -> tuple[R, R]:
     """What a completed block decides: (gradient against the previous block, held P).
 
     The controller and the swarm kernel both call this when a block of samples completes, so the
@@ -53,7 +65,7 @@ def block_decision(new_mean, previous_mean, threshold_level, p_base, multiplier_
     return gradient, turn_probability(new_mean, threshold_level, gradient, p_base, multiplier_m, divisor_d)
 
 
-def rotation_step(rotation_left_rad, turn_rate_rad_s, dt_s):
+def rotation_step(rotation_left_rad: R, turn_rate_rad_s: float, dt_s: float) -> tuple[R, R]:
     """One step of an in-place rotation: (turn rate this step, rotation still left after it).
 
     The robot rotates at ``turn_rate_rad_s`` towards the remaining angle; the last step turns

@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.model import chemotaxis_rules as rules
@@ -115,7 +116,7 @@ class ChemotaxisController:
             z[g * k:(g + 1) * k] = gen.standard_normal(k)
         return u, z
 
-    def update(self, levels, contact=None) -> ControllerOutput:
+    def update(self, levels: npt.ArrayLike, contact: npt.ArrayLike | None = None) -> ControllerOutput:
         """Advance one control step with one sample per robot and the contact flags."""
         p = self.params
         levels = np.broadcast_to(np.asarray(levels, dtype=float), (self.n,))

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_runtime.core.errors import ConfigError
+from robot_runtime.core.geometry import Real
 from robot_runtime.core.schema import spec
 from robot_runtime.model.walls import CONTACT_TOLERANCE_M, Wall, confine_circle, confine_rectangle
 
@@ -76,17 +77,18 @@ class MotionRealism:
             raise ConfigError("motion noise and limits must not be negative")
 
 
-def turn(heading_rad, angle_rad):
+def turn(heading_rad: Real, angle_rad: Real) -> Real:
     """The heading after turning by ``angle_rad`` (a rate times a step, or an instant turn)."""
     return heading_rad + angle_rad
 
 
-def drive_straight(x, y, cos_heading, sin_heading, distance_m):
+def drive_straight(x: Real, y: Real, cos_heading: Real, sin_heading: Real, distance_m: Real) -> tuple[Real, Real]:
     """(x, y) after driving ``distance_m`` along the heading given by its cosine and sine."""
     return x + distance_m * cos_heading, y + distance_m * sin_heading
 
 
-def turn_then_drive(x, y, heading_rad, speed_m_s, turn_rate_rad_s, dt_s):
+def turn_then_drive(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real,
+                    dt_s: Real) -> tuple[Real, Real, Real]:
     """One step as the swarm takes it: turn by rate x dt, then drive speed x dt on the new heading.
 
     Returns (x, y, heading). Equal to ``arc`` whenever speed or turn rate is zero.
@@ -96,7 +98,8 @@ def turn_then_drive(x, y, heading_rad, speed_m_s, turn_rate_rad_s, dt_s):
     return x, y, heading_rad
 
 
-def arc(x, y, heading_rad, speed_m_s, turn_rate_rad_s, dt_s):
+def arc(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real,
+        dt_s: Real) -> tuple[Real, Real, Real]:
     """One step of a unicycle at constant (speed, turn rate): the exact arc; returns (x, y, heading).
 
     A turn rate below ``STRAIGHT_BELOW_RAD_S`` drives straight on the old heading (the
@@ -114,12 +117,13 @@ def arc(x, y, heading_rad, speed_m_s, turn_rate_rad_s, dt_s):
             new_heading)
 
 
-def limit_change(current, target, max_change):
+def limit_change(current: Real, target: Real, max_change: Real) -> Real:
     """``target``, but no further than ``max_change`` from ``current`` (an infinite limit: ``target`` exactly)."""
     return np.minimum(np.maximum(target, current - max_change), current + max_change)
 
 
-def perturb(speed_m_s, dt_s, heading_noise, speed_noise, z_heading, z_speed):
+def perturb(speed_m_s: Real, dt_s: Real, heading_noise: Real, speed_noise: Real, z_heading: Real,
+            z_speed: Real) -> tuple[Real, Real]:
     """(speed, heading change) of one step with motion noise, from standard normal draws.
 
     The speed is scaled by 1 + speed_noise z (clipped to +-``SPEED_NOISE_CLIP``); the heading of a
@@ -131,8 +135,9 @@ def perturb(speed_m_s, dt_s, heading_noise, speed_noise, z_heading, z_speed):
     return speed_m_s * factor, driving * (heading_noise * np.sqrt(dt_s) * z_heading)
 
 
-def realize(speed_cmd, rate_cmd, speed_prev, rate_prev, dt_s, heading_noise, speed_noise, max_linear_accel,
-            max_angular_accel, z_heading, z_speed):
+def realize(speed_cmd: Real, rate_cmd: Real, speed_prev: Real, rate_prev: Real, dt_s: Real, heading_noise: Real,
+            speed_noise: Real, max_linear_accel: Real, max_angular_accel: Real, z_heading: Real,
+            z_speed: Real) -> tuple[Real, Real, Real, Real, Real]:
     """What the wheels do with one step's command: (speed, turn rate, heading change, held speed, held rate).
 
     The held speed and rate (after the acceleration limits, before noise) are the next step's
@@ -152,7 +157,8 @@ def wall_numbers(wall: Wall) -> tuple[int, tuple[float, float, float, float, flo
                                    float(wall.max_xy[1]))
 
 
-def confine(x, y, wall_kind, wall_geometry, body_radius_m):
+def confine(x: Real, y: Real, wall_kind: int, wall_geometry: tuple[float, float, float, float, float, float, float],
+            body_radius_m: Real) -> tuple[Real, Real, Real]:
     """Keep bodies inside the wall (``wall_numbers``); returns (x, y, contact)."""
     cx, cy, radius, xmin, ymin, xmax, ymax = wall_geometry
     if wall_kind == WALL_CIRCLE:
@@ -163,7 +169,7 @@ def confine(x, y, wall_kind, wall_geometry, body_radius_m):
     return x, y, 0.0 * x > 1.0
 
 
-def push_out_of_nest(x, y, nest_x, nest_y, min_distance_m):
+def push_out_of_nest(x: Real, y: Real, nest_x: Real, nest_y: Real, min_distance_m: Real) -> tuple[Real, Real, Real]:
     """Keep bodies at least ``min_distance_m`` (robot + nest radius) from the nest's centre.
 
     Returns (x, y, contact). A body already outside keeps its coordinates exactly. A body pushed
@@ -179,7 +185,7 @@ def push_out_of_nest(x, y, nest_x, nest_y, min_distance_m):
             inside)
 
 
-def separate_robots(x, y, contact, min_gap_m):
+def separate_robots(x: np.ndarray, y: np.ndarray, contact: np.ndarray, min_gap_m: float) -> None:
     """Robot-robot contact for one run: push overlapping pairs apart and flag both as in contact.
 
     Works in place on 1-D arrays. Pairs are pushed a hair (1e-9 relative) beyond touching, so a

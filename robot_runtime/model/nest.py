@@ -19,9 +19,13 @@ where the previous one ended, so the path is continuous.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+import numpy.typing as npt
+
+from robot_runtime.core.geometry import Real
 
 
 def _lanes(lo: float, hi: float, spacing: float) -> np.ndarray:
@@ -60,6 +64,8 @@ class NestPath:
     """A polyline the nest follows, by distance travelled ``s`` (metres)."""
 
     waypoints: np.ndarray  # (K, 2)
+    if TYPE_CHECKING:  # set in __post_init__; for the type checker only, so not a field at run time
+        _cumulative: np.ndarray = field(init=False)  # distance along the path at each waypoint
 
     def __post_init__(self) -> None:
         w = np.asarray(self.waypoints, float).reshape(-1, 2)
@@ -117,7 +123,7 @@ class NestPath:
                 break
         return cls(np.array(points))
 
-    def position(self, s):
+    def position(self, s: Real) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, heading) at distance ``s`` along the path; ``s`` may be an array.
 
         Beyond the end the nest stays at the last waypoint. A stationary path has heading 0.
@@ -135,7 +141,33 @@ class NestPath:
         return x, y, heading
 
 
-def nest_path(nest, work_area_radius_m: float, robot_speed_m_s: float, duration_s: float | None) -> NestPath:
+class NestSettings(Protocol):
+    """The ``nest`` section's keys a path is made of (``app.config.NestConfig``)."""
+
+    @property
+    def motion(self) -> str: ...
+    @property
+    def start_xy_m(self) -> tuple[float, float]: ...
+    @property
+    def heading_deg(self) -> float: ...
+    @property
+    def speed_fraction(self) -> float: ...
+    @property
+    def line_length_m(self) -> float: ...
+    @property
+    def sweep_min_xy_m(self) -> tuple[float, float]: ...
+    @property
+    def sweep_max_xy_m(self) -> tuple[float, float]: ...
+    @property
+    def sweep_lane_spacing_m(self) -> float | None: ...
+    @property
+    def sweep_inset_m(self) -> float | None: ...
+    @property
+    def sweep_passes(self) -> int | None: ...
+
+
+def nest_path(nest: NestSettings, work_area_radius_m: float, robot_speed_m_s: float,
+              duration_s: float | None) -> NestPath:
     """The path of a ``NestConfig`` (``nest`` section).
 
     A nest that does not move (``stationary``, or speed fraction 0) stays at ``start_xy_m``. A sweep
@@ -152,7 +184,8 @@ def nest_path(nest, work_area_radius_m: float, robot_speed_m_s: float, duration_
                           nest.sweep_lane_spacing_m, nest.sweep_inset_m, nest.sweep_passes)
 
 
-def in_front(nest_x, nest_y, cos_heading, sin_heading, x, y, nest_radius_m, other_radius_m, pause_distance_m):
+def in_front(nest_x: Real, nest_y: Real, cos_heading: Real, sin_heading: Real, x: Real, y: Real, nest_radius_m: Real,
+             other_radius_m: Real, pause_distance_m: Real) -> Real:
     """True where a body at (x, y) is within ``pause_distance_m`` of the nest's front.
 
     "Front" is the half-plane ahead of the nest's centre; a body is in the way when the gap between
@@ -165,8 +198,8 @@ def in_front(nest_x, nest_y, cos_heading, sin_heading, x, y, nest_radius_m, othe
         np.hypot(rx, ry) - nest_radius_m - other_radius_m < pause_distance_m)
 
 
-def front_blocked(nest_xy, nest_heading, others_xy, nest_radius_m: float, other_radius_m: float,
-                  pause_distance_m: float):
+def front_blocked(nest_xy: npt.ArrayLike, nest_heading: npt.ArrayLike, others_xy: npt.ArrayLike, nest_radius_m: float,
+                  other_radius_m: float, pause_distance_m: float) -> np.ndarray | np.bool_:
     """True where any of the bodies ``others_xy`` is ``in_front`` of the nest.
 
     Works on a batch: ``nest_xy`` (..., 2), ``nest_heading`` (...), ``others_xy`` (..., N, 2) -> (...)
@@ -177,7 +210,8 @@ def front_blocked(nest_xy, nest_heading, others_xy, nest_radius_m: float, other_
     heading = np.asarray(nest_heading, float)[..., None]
     hit = in_front(nest_xy[..., None, 0], nest_xy[..., None, 1], np.cos(heading), np.sin(heading),
                    others[..., 0], others[..., 1], nest_radius_m, other_radius_m, pause_distance_m)
-    return np.any(hit, axis=-1)
+    blocked: np.ndarray | np.bool_ = np.any(hit, axis=-1)  # a single nest: one NumPy bool
+    return blocked
 
 
 class NestMotion:

@@ -18,20 +18,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_runtime.core.errors import ConfigError
+from robot_runtime.core.geometry import Real
 from robot_runtime.core.schema import spec
 
 
-def attenuation(distance_m, alpha_per_m):
+def attenuation(distance_m: Real, alpha_per_m: Real) -> Real:
     """exp(-alpha d): the fraction of the source level left at ``distance_m``."""
     return np.exp(-alpha_per_m * distance_m)
 
 
-def level_from_attenuation(attenuation_factor, A0, Ae, volume):
+def level_from_attenuation(attenuation_factor: Real, A0: Real, Ae: Real, volume: Real) -> Real:
     """volume A0 exp(-alpha d) + Ae, given exp(-alpha d)."""
     return volume * A0 * attenuation_factor + Ae
 
 
-def mean_level(distance_m, A0, alpha_per_m, Ae, volume):
+def mean_level(distance_m: Real, A0: Real, alpha_per_m: Real, Ae: Real, volume: Real) -> Real:
     """A(d) = volume A0 exp(-alpha d) + Ae (NumPy arrays, or plain floats in compiled code)."""
     return level_from_attenuation(attenuation(distance_m, alpha_per_m), A0, Ae, volume)
 
@@ -45,11 +46,11 @@ class SoundModel:
     Ae: float = spec(48.1824, ge=0, doc="ambient level far from the nest (level units)")
     sigma: float = spec(0.06, ge=0, lt=1, doc="relative noise: std/mean of one sample")
 
-    def level(self, distance_m, volume=1.0):
+    def level(self, distance_m: Real, volume: Real = 1.0) -> Real:
         """Mean level at ``distance_m`` metres with the speaker at ``volume`` (0..1)."""
         return mean_level(np.asarray(distance_m, float), self.A0, self.alpha_per_m, self.Ae, volume)
 
-    def distance(self, level):
+    def distance(self, level: Real) -> np.ndarray:
         """Inverse of ``level``: d = -ln((A - Ae) / A0) / alpha.
 
         Levels at or below ambient have no finite distance and give ``inf``; levels above A(0)
@@ -64,7 +65,7 @@ class SoundModel:
         """A_th = A(d_c): the level at the edge of the work area."""
         return float(self.level(work_area_radius_m))
 
-    def sample(self, distance_m, rng: np.random.Generator, volume=1.0):
+    def sample(self, distance_m: Real, rng: np.random.Generator, volume: Real = 1.0) -> Real:
         """Noisy samples A_i = A(d) (1 - e), e ~ Normal(0, sigma), one per distance given."""
         mean = self.level(distance_m, volume)
         return mean * (1.0 - self.sigma * rng.standard_normal(np.shape(mean)))

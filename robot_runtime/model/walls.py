@@ -12,10 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot_runtime.core.geometry import Real
+
 CONTACT_TOLERANCE_M = 1e-9
 
 
-def confine_circle(x, y, cx, cy, radius_m, body_radius_m):
+def confine_circle(x: Real, y: Real, cx: Real, cy: Real, radius_m: Real,
+                   body_radius_m: Real) -> tuple[Real, Real, Real]:
     """Keep a body of ``body_radius_m`` inside the circle; returns (x, y, contact)."""
     dx = x - cx
     dy = y - cy
@@ -28,7 +31,8 @@ def confine_circle(x, y, cx, cy, radius_m, body_radius_m):
     return cx + dx * scale, cy + dy * scale, over
 
 
-def confine_rectangle(x, y, xmin, ymin, xmax, ymax, body_radius_m):
+def confine_rectangle(x: Real, y: Real, xmin: Real, ymin: Real, xmax: Real, ymax: Real,
+                      body_radius_m: Real) -> tuple[Real, Real, Real]:
     """Keep a body inside the axis-aligned rectangle; returns (x, y, contact)."""
     nx = np.minimum(np.maximum(x, xmin + body_radius_m), xmax - body_radius_m)
     ny = np.minimum(np.maximum(y, ymin + body_radius_m), ymax - body_radius_m)
@@ -45,7 +49,7 @@ class Wall:
     min_xy: tuple[float, float] = (0.0, 0.0)
     max_xy: tuple[float, float] = (0.0, 0.0)
 
-    def confine(self, x, y, body_radius_m):
+    def confine(self, x: Real, y: Real, body_radius_m: Real) -> tuple[Real, Real, Real]:
         if self.kind == "circle":
             return confine_circle(x, y, self.center[0], self.center[1], self.radius_m, body_radius_m)
         if self.kind == "rectangle":
@@ -53,10 +57,11 @@ class Wall:
                                      body_radius_m)
         return x, y, np.zeros(np.shape(x), dtype=bool) if np.ndim(x) else False
 
-    def contains(self, x, y) -> np.ndarray:
+    def contains(self, x: Real, y: Real) -> np.ndarray:
         """True where a point lies inside the wall (everywhere for "none")."""
         if self.kind == "circle":
-            return np.hypot(np.asarray(x) - self.center[0], np.asarray(y) - self.center[1]) <= self.radius_m
+            inside: np.ndarray = np.hypot(np.asarray(x) - self.center[0], np.asarray(y) - self.center[1]) <= self.radius_m
+            return inside
         if self.kind == "rectangle":
             x, y = np.asarray(x), np.asarray(y)
             return ((x >= self.min_xy[0]) & (x <= self.max_xy[0]) & (y >= self.min_xy[1])
