@@ -190,7 +190,9 @@ class RobotSections:
         """d_c: given directly, or the distance at which the mean level falls to A_th."""
         if self.control.work_area_radius_m is not None:
             return self.control.work_area_radius_m
-        return float(self.sound_model.distance(self.control.threshold_level))
+        level = self.control.threshold_level
+        assert level is not None  # ControlConfig.validate: exactly one of the two is given
+        return float(self.sound_model.distance(level))
 
     @property
     def nest_moving(self) -> bool:

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import TypeAlias, TypeVar
 
 import numpy as np
 
 #: A number or an array of numbers: the model's arithmetic works elementwise on both (NumPy in
 #: Python, plain floats inside the compiled kernel).
 Real: TypeAlias = float | np.ndarray
+#: One of the two, the same in and out: a function of a float gives a float, of an array an array.
+RealT = TypeVar("RealT", float, np.ndarray)
 
 TWO_PI = 2.0 * math.pi
 
@@ -28,9 +30,10 @@ class Pose:
     heading_rad: float = 0.0
 
 
-def wrap_angle(angle_rad: Real) -> Real:
+def wrap_angle(angle_rad: RealT) -> RealT:
     """Wrap to [-pi, pi): the rotation that reaches the same heading the shorter way."""
-    return (angle_rad + math.pi) % TWO_PI - math.pi
+    wrapped: RealT = (angle_rad + math.pi) % TWO_PI - math.pi  # (NumPy types this arithmetic as Any)
+    return wrapped
 
 
 def compose(start: Pose, relative: Pose) -> Pose:

@@ -11,17 +11,13 @@ the selected value is exactly ``a`` (P is exactly P_b * M, not P_b * (1 + (M - 1
 
 from __future__ import annotations
 
-from typing import TypeVar
-
-import numpy as np
-
+from robot_runtime.core.geometry import RealT as R
 from robot_runtime.core.geometry import wrap_angle
 
 __all__ = ["wrap_angle"]  # re-exported: the kernel compiles it with the rules
 
-#: One robot's value (a float, as the compiled kernel passes it) or every robot's (an array, as the
-#: controller passes it); the parameters of the rule are plain numbers either way.
-R = TypeVar("R", float, np.ndarray)
+# R: one robot's value (a float, as the compiled kernel passes it) or every robot's (an array, as
+# the controller passes it); the parameters of the rules are plain numbers either way.
 
 
 def block_gradient(new_mean: R, previous_mean: R) -> R:

@@ -60,7 +60,8 @@ class Wall:
     def contains(self, x: Real, y: Real) -> np.ndarray:
         """True where a point lies inside the wall (everywhere for "none")."""
         if self.kind == "circle":
-            inside: np.ndarray = np.hypot(np.asarray(x) - self.center[0], np.asarray(y) - self.center[1]) <= self.radius_m
+            dist = np.hypot(np.asarray(x) - self.center[0], np.asarray(y) - self.center[1])
+            inside: np.ndarray = dist <= self.radius_m
             return inside
         if self.kind == "rectangle":
             x, y = np.asarray(x), np.asarray(y)

@@ -198,13 +198,14 @@ def run_plain(cfg: SwarmConfig, init: InitialState, controller_rngs, sound_rngs,
         speed, rate = out.forward_speed.reshape(R, N), out.turn_rate.reshape(R, N)
         if realism:
             z_heading, z_speed = _motion_draws(motion_rngs, N, heading_noise > 0, speed_noise > 0)
-            speed, rate, kick, held_speed, held_rate = motion.realize(
+            # The model works on floats and arrays alike; here every value is an array (np.asarray: the same).
+            speed, rate, kick, held_speed, held_rate = (np.asarray(v) for v in motion.realize(
                 speed, rate, held_speed, held_rate, c.dt_s, heading_noise, speed_noise, max_lin, max_ang,
-                z_heading, z_speed)
-            x, y, heading = motion.arc(x, y, motion.turn(heading, kick), speed, rate, c.dt_s)
+                z_heading, z_speed))
+            x, y, heading = (np.asarray(v) for v in motion.arc(x, y, motion.turn(heading, kick), speed, rate, c.dt_s))
         else:
-            x, y, heading = motion.turn_then_drive(x, y, heading, speed, rate, c.dt_s)
-        x, y, contact = motion.confine(x, y, wall_kind, wall, rb.radius_m)
+            x, y, heading = (np.asarray(v) for v in motion.turn_then_drive(x, y, heading, speed, rate, c.dt_s))
+        x, y, contact = (np.asarray(v) for v in motion.confine(x, y, wall_kind, wall, rb.radius_m))
         if cfg.swarm.robot_contact:
             for i in range(R):
                 motion.separate_robots(x[i], y[i], contact[i], 2.0 * rb.radius_m)
