@@ -38,7 +38,7 @@ def package_version() -> str | None:
         return __version__
 
 
-def git_commit(root: Path | None = None) -> dict | None:
+def git_commit(root: Path | None = None) -> dict[str, Any] | None:
     """{"commit", "dirty"} when ``root`` (default: the package's parent) is a git checkout's top."""
     top = (root or PACKAGE_ROOT.parent).resolve()
     if not (top / ".git").exists():  # an installed copy, or a tree exported without git
@@ -68,8 +68,8 @@ def cpu_model() -> str | None:
     return platform.processor() or None
 
 
-def machine() -> dict:
-    libraries = {}
+def machine() -> dict[str, Any]:
+    libraries: dict[str, str | None] = {}
     for name in _LIBRARIES:
         try:
             libraries[name] = metadata.version(name)
@@ -147,7 +147,7 @@ def json_safe(value: Any) -> Any:
 
 
 def collect(*, seed: int | None = None, reps: int | None = None, config: Any = None,
-            command: list[str] | None = None, started: str | None = None, **extra: Any) -> dict:
+            command: list[str] | None = None, started: str | None = None, **extra: Any) -> dict[str, Any]:
     """The provenance of one output; ``config`` is the resolved configuration (a mapping or a list).
 
     ``extra`` adds keys of the caller's (the experiment file, the engine, the dpi...).
@@ -157,7 +157,8 @@ def collect(*, seed: int | None = None, reps: int | None = None, config: Any = N
            "machine": machine()}
     out.update(extra)
     out["config"] = portable_config(json_safe(config))  # no machine paths in a result that is shared
-    return json_safe(out)
+    safe: dict[str, Any] = json_safe(out)
+    return safe
 
 
 def sidecar_path(path: str | Path) -> Path:
@@ -166,7 +167,7 @@ def sidecar_path(path: str | Path) -> Path:
     return p.with_name(f"{p.stem}.meta.json")
 
 
-def write_sidecar(path: str | Path, provenance: dict, **more: Any) -> Path:
+def write_sidecar(path: str | Path, provenance: dict[str, Any], **more: Any) -> Path:
     """Write ``NAME.meta.json`` beside ``path``: ``{"provenance": ..., **more}``; returns its path."""
     meta = sidecar_path(path)
     meta.parent.mkdir(parents=True, exist_ok=True)

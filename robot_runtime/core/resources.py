@@ -29,8 +29,13 @@ UDEV_RULE = "99-kobuki.rules"
 
 def shipped_dir() -> Path:
     """The folder of the shipped files, as a real path (the package is installed as plain files)."""
-    folder = resources.files("robot_runtime") / "configs"
+    return _real_path(resources.files("robot_runtime") / "configs")
+
+
+def _real_path(folder: object) -> Path:
     # A wheel installs unpacked, so this is a file-system path; a zipped install is not supported.
+    if not isinstance(folder, os.PathLike):
+        raise TypeError(f"the package's files are not on the file system ({folder!r}): install it unpacked")
     return Path(os.fspath(folder))
 
 
@@ -41,7 +46,7 @@ def shipped_file(*parts: str) -> Path:
 
 def shipped_example(name: str) -> Path:
     """One shipped example script or notebook."""
-    return Path(os.fspath(resources.files("robot_runtime") / "examples")) / name
+    return _real_path(resources.files("robot_runtime") / "examples") / name
 
 
 def _is_name(text: str) -> bool:

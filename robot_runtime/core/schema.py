@@ -13,8 +13,10 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import operator
 import types
 import typing
+from collections.abc import Mapping
 from typing import Any
 
 from robot_runtime.core.errors import ConfigError
@@ -22,7 +24,7 @@ from robot_runtime.core.errors import ConfigError
 
 def spec(default: Any = dataclasses.MISSING, *, doc: str = "", ge: float | None = None,
          gt: float | None = None, le: float | None = None, lt: float | None = None,
-         choices: tuple | None = None, default_factory: Any = dataclasses.MISSING):
+         choices: tuple[Any, ...] | None = None, default_factory: Any = dataclasses.MISSING) -> Any:
     """A dataclass field with documentation and validation metadata."""
     meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices}
     if default_factory is not dataclasses.MISSING:
@@ -63,7 +65,7 @@ def _coerce(value: Any, tp: Any, source: str | None, key: str) -> Any:
                 errors.append(err)
         allowed = " or ".join(_type_name(a) for a in non_none)
         _fail(f"{value!r} is not {allowed}", source, key)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             _fail(f"expected a mapping of settings, got {value!r}", source, key)
         return build(tp, value, source=source, prefix=key)
@@ -104,7 +106,7 @@ def _coerce(value: Any, tp: Any, source: str | None, key: str) -> Any:
     return value
 
 
-def _check_range(value: Any, meta: dict, source: str | None, key: str) -> None:
+def _check_range(value: Any, meta: Mapping[str, Any], source: str | None, key: str) -> None:
     if value is None:
         return
     choices = meta.get("choices")
@@ -114,14 +116,14 @@ def _check_range(value: Any, meta: dict, source: str | None, key: str) -> None:
         _fail(f"{value!r} is not allowed: choose one of {', '.join(map(str, choices))}{hint}",
               source, key)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        for bound, op, word in (("ge", lambda a, b: a >= b, ">="), ("gt", lambda a, b: a > b, ">"),
-                                ("le", lambda a, b: a <= b, "<="), ("lt", lambda a, b: a < b, "<")):
+        for bound, op, word in (("ge", operator.ge, ">="), ("gt", operator.gt, ">"),
+                                ("le", operator.le, "<="), ("lt", operator.lt, "<")):
             limit = meta.get(bound)
             if limit is not None and not op(value, limit):
                 _fail(f"{value!r} is out of range: must be {word} {limit}", source, key)
 
 
-def build(cls: type, data: dict | None, *, source: str | None = None, prefix: str = "") -> Any:
+def build(cls: type, data: dict[str, Any] | None, *, source: str | None = None, prefix: str = "") -> Any:
     """Build dataclass ``cls`` from ``data``; raise ``ConfigError`` naming the bad key."""
     data = {} if data is None else data
     if not isinstance(data, dict):

@@ -22,8 +22,9 @@ mapping is refused with its name (PyYAML would silently keep the last value).
 from __future__ import annotations
 
 import re
+from collections.abc import Hashable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import yaml
 
@@ -46,12 +47,12 @@ class _Limited(Exception):
 class _LimitedLoader(yaml.SafeLoader):
     """``SafeLoader`` that counts nesting depth and the values aliases expand to while composing."""
 
-    def __init__(self, stream) -> None:
+    def __init__(self, stream: str | bytes | IO[str] | IO[bytes]) -> None:
         super().__init__(stream)
         self._depth = 0
         self._weight: dict[int, int] = {}  # id(node) -> values it stands for, aliases expanded
 
-    def compose_node(self, parent, index):
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
         self._depth += 1
         if self._depth > MAX_DEPTH:
             raise _Limited(f"is nested more than {MAX_DEPTH} levels deep")
@@ -74,10 +75,10 @@ class _LimitedLoader(yaml.SafeLoader):
 
     # -- YAML 1.2 meanings: what 1.1 (PyYAML) would misread is refused with the key's line --------
 
-    def construct_mapping(self, node, deep=False):
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Hashable, Any]:
         """Refuse a key given twice: PyYAML silently keeps the last value."""
         if isinstance(node, yaml.MappingNode):
-            seen: dict = {}
+            seen: dict[object, int] = {}
             for key_node, _ in node.value:
                 if key_node.tag == "tag:yaml.org,2002:merge":
                     continue
@@ -92,15 +93,15 @@ class _LimitedLoader(yaml.SafeLoader):
                 seen[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep=deep)
 
-    def construct_yaml_int(self, node):
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
         _refuse_1_1_number(node)
         return super().construct_yaml_int(node)
 
-    def construct_yaml_float(self, node):
+    def construct_yaml_float(self, node: yaml.ScalarNode) -> float:
         _refuse_1_1_number(node)
         return super().construct_yaml_float(node)
 
-    def construct_yaml_bool(self, node):
+    def construct_yaml_bool(self, node: yaml.ScalarNode) -> bool:
         text = node.value
         if text.lower() not in ("true", "false"):
             raise _Misread(f"line {node.start_mark.line + 1}: {text!r} is a boolean in YAML 1.1 but a word in "
@@ -118,7 +119,7 @@ _OCTAL_1_1 = re.compile(r"^[-+]?0[0-9_]+$")
 _SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
 
 
-def _refuse_1_1_number(node) -> None:
+def _refuse_1_1_number(node: yaml.ScalarNode) -> None:
     text = str(node.value)
     where = f"line {node.start_mark.line + 1}: {text!r}"
     if _SEXAGESIMAL.match(text):
