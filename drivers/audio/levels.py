@@ -29,7 +29,8 @@ def highpass_sos(corner_hz: float, sample_rate_hz: float, order: int = 2) -> np.
     """Butterworth high-pass as second-order sections (designed once, at construction)."""
     from scipy import signal
 
-    return signal.butter(order, corner_hz, btype="highpass", fs=sample_rate_hz, output="sos")
+    sos: np.ndarray = signal.butter(order, corner_hz, btype="highpass", fs=sample_rate_hz, output="sos")
+    return sos
 
 
 class LevelMeter:

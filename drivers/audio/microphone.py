@@ -32,6 +32,7 @@ keeps old samples looking old instead of fresh.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -98,7 +99,7 @@ class SoundDeviceMicrophone(Microphone):
         return cls(config, clock=context.clock)
 
     # Runs on PortAudio's thread, once per block.
-    def _callback(self, indata, frames, time, status) -> None:
+    def _callback(self, indata: np.ndarray, frames: int, time: Any, status: Any) -> None:
         if status:
             if status.input_overflow:
                 self._overflows += 1
@@ -152,7 +153,7 @@ class SoundDeviceMicrophone(Microphone):
         now = self.clock.now()
         return [self._sample(k, offset, now) for k in range(first, count)]
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         return {"samples": self._count, "overflows": self._overflows, "underflows": self._underflows,
                 "repeated": self._repeated, "skipped": self._skipped,
                 "block_frames": self.block_frames, "sample_rate_hz": self.sample_rate_hz,

@@ -16,6 +16,7 @@ then stops the stream after its buffers have played, so starting and stopping ne
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class SoundDeviceSpeaker(Speaker):
         return cls(config, rng=context.rng("speaker noise"))
 
     # Runs on PortAudio's thread, once per block; it must always fill the whole buffer.
-    def _callback(self, outdata, frames, time_info, status) -> None:
+    def _callback(self, outdata: np.ndarray, frames: int, time_info: object, status: Any) -> None:
         if status and status.output_underflow:
             self._underflows += 1
         self._source.fill(outdata)
@@ -102,7 +103,7 @@ class SoundDeviceSpeaker(Speaker):
         """The gain the stream is playing at this moment (lags ``volume`` by the ramp)."""
         return self._source.ramp.current
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         return {"blocks": self._blocks, "underflows": self._underflows,
                 "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
                 "device": self.device.label()}

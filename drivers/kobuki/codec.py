@@ -20,9 +20,13 @@ command, exactly as the firmware expects it, and the geometry constants it depen
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
-from robot_runtime.drivers.kobuki.formats import INT16_MAX, INT16_MIN, Field, PacketFormat, Samples
+from robot_runtime.drivers.kobuki.formats import INT16_MAX as INT16_MAX  # the emulator clamps with them
+from robot_runtime.drivers.kobuki.formats import INT16_MIN as INT16_MIN
+from robot_runtime.drivers.kobuki.formats import Field, PacketFormat, Samples
 from robot_runtime.drivers.kobuki.formats import subpayload as subpayload  # part of the codec's API
 
 HEADER = b"\xaa\x55"
@@ -243,7 +247,7 @@ def _u8(*names: str) -> tuple[Field, ...]:
     return tuple(Field(n, "B") for n in names)
 
 
-def _versions(sub_id: int, name: str, old_numbers: dict) -> tuple[PacketFormat, PacketFormat]:
+def _versions(sub_id: int, name: str, old_numbers: dict[int, tuple[Any, ...]]) -> tuple[PacketFormat, PacketFormat]:
     """The version formats: patch, minor, major, 0; and old firmware's 2-byte number."""
     return (PacketFormat(sub_id, name, _u8("patch", "minor", "major"), unused=1, packet=Version),
             PacketFormat(sub_id, name, (Field("number", "H"),), packet=Version, known=old_numbers,
@@ -291,9 +295,9 @@ def raw_gyro_length_ok(length: int) -> bool:
     return FEEDBACK_FORMATS[FB_RAW_GYRO][0].length_ok(length)
 
 
-def parse_feedback(subpayloads) -> Feedback:
+def parse_feedback(subpayloads: Iterable[tuple[int, bytes]]) -> Feedback:
     """Typed packets from the (id, data) pairs of one validated feedback frame."""
-    fields: dict = {}
+    fields: dict[str, Any] = {}
     unknown = []
     for sub_id, data in subpayloads:
         data = bytes(data)
@@ -344,16 +348,16 @@ def fb_old_version(sub_id: int, number: int) -> bytes:
     return FEEDBACK_FORMATS[sub_id][1].build(number=number)
 
 
-def fb_raw_gyro(frame_id: int, raw_samples) -> bytes:
+def fb_raw_gyro(frame_id: int, raw_samples: Iterable[Sequence[int]]) -> bytes:
     """``raw_samples``: (x, y, z) int16 triplets in the chip's own axes."""
     return _fb(FB_RAW_GYRO).build(frame_id=frame_id, samples=raw_samples)
 
 
-def fb_gp_input(digital: int = 0, analog=(0, 0, 0, 0)) -> bytes:
+def fb_gp_input(digital: int = 0, analog: Sequence[int] = (0, 0, 0, 0)) -> bytes:
     return _fb(FB_GP_INPUT).build(digital=digital, analog=analog)
 
 
-def fb_udid(udid) -> bytes:
+def fb_udid(udid: Sequence[int]) -> bytes:
     return _fb(FB_UDID).build(udid=udid)
 
 
@@ -430,10 +434,10 @@ class Command:
     """A command as the base sees it (the emulator and ``kobuki decode --commands``)."""
 
     name: str
-    values: dict
+    values: dict[str, Any]
 
 
-def parse_commands(subpayloads) -> list[Command]:
+def parse_commands(subpayloads: Iterable[tuple[int, bytes]]) -> list[Command]:
     """Typed commands from the (id, data) pairs of one validated host-to-base frame."""
     out = []
     for sub_id, data in subpayloads:

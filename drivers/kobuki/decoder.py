@@ -86,7 +86,7 @@ class FrameDecoder:
         self._offset += len(self._buf)
         self._buf.clear()
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, int | dict[str, int]]:
         return {"frames": self.frames, "bytes_in": self.bytes_in, "bytes_skipped": self.bytes_skipped,
                 "rejected": dict(self.rejected)}
 
@@ -126,7 +126,7 @@ class FrameDecoder:
                 # The stream has ended: this candidate can never be completed, but a real frame may
                 # start inside it (a fake header ``AA 55 FF`` just before a frame), so search on.
                 verdict = "truncated"
-            if verdict == "ok":
+            if verdict == "ok" and subs is not None:  # ("ok" always comes with its sub-payloads)
                 length = buf[j + 2]
                 out.append(Frame(bytes(buf[j + 3:j + 3 + length]), subs, self._offset + j))
                 self.frames += 1
@@ -139,7 +139,7 @@ class FrameDecoder:
         self._offset += pos
         return out
 
-    def _examine(self, buf: bytearray, j: int, n: int):
+    def _examine(self, buf: bytearray, j: int, n: int) -> tuple[str | None, tuple[tuple[int, bytes], ...] | None]:
         """("ok", subs), (reason, None), or (None, None) when more bytes are needed to decide."""
         verdict, subs = self._examine_one(buf, j, n)
         if verdict != "ok":
@@ -160,7 +160,8 @@ class FrameDecoder:
             k = buf.find(codec.HEADER, k + 1, limit)
         return verdict, subs
 
-    def _examine_one(self, buf: bytearray, j: int, n: int):
+    def _examine_one(self, buf: bytearray, j: int,
+                     n: int) -> tuple[str | None, tuple[tuple[int, bytes], ...] | None]:
         """The checks of one candidate on its own (structure, then checksum)."""
         if n - j < 3:
             return None, None

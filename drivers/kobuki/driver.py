@@ -36,6 +36,8 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 from robot_runtime.core.errors import (
     ConfigError,
@@ -53,6 +55,11 @@ from robot_runtime.drivers.kobuki.guardian_client import GuardianClient, Guardia
 from robot_runtime.drivers.kobuki.odometry import Odometry
 from robot_runtime.drivers.roles import Base, BaseLimits, BaseState, Pose
 
+if TYPE_CHECKING:
+    from serial import Serial
+
+    from robot_runtime.drivers.kobuki.decoder import Frame
+
 log = logging.getLogger("robot_runtime.drivers.kobuki")
 
 _VERSION_REQUEST_PERIOD_S = 0.2
@@ -63,7 +70,7 @@ _READ_TIMEOUT_S = 0.01
 FeedbackListener = Callable[[codec.Feedback, float], None]
 
 
-def _import_serial():
+def _import_serial() -> ModuleType:
     try:
         import serial
     except ImportError as err:
@@ -71,14 +78,15 @@ def _import_serial():
     return serial
 
 
-def open_port(url: str, serial_module=None):
+def open_port(url: str, serial_module: ModuleType | None = None) -> Serial:
     """Open a Kobuki port (device path or pyserial URL) at 115200 8N1, translating errors."""
     serial = serial_module or _import_serial()
     try:
-        return serial.serial_for_url(
+        port: Serial = serial.serial_for_url(
             url, baudrate=115200, bytesize=serial.EIGHTBITS, parity=serial.PARITY_NONE,
             stopbits=serial.STOPBITS_ONE, rtscts=False, xonxoff=False, dsrdtr=False,
             timeout=_READ_TIMEOUT_S, write_timeout=0.5, exclusive=True)
+        return port
     except ValueError as err:
         raise ConfigError(f"cannot use {url!r} as a serial port ({err}); give a device path such as "
                           "/dev/kobuki or a pyserial URL such as spy:///dev/kobuki", key="port") from err
@@ -96,10 +104,13 @@ def open_port(url: str, serial_module=None):
         raise DeviceStartError(f"cannot open the Kobuki port {url}: {hint}") from err
 
 
-def port_fd(port) -> int | None:
+def port_fd(port: Serial | None) -> int | None:
     """The open port's file descriptor, or None for a URL without one (``loop://``)."""
+    if port is None:
+        return None
     try:
-        return port.fileno()
+        fd: int = port.fileno()
+        return fd
     except Exception:  # pyserial raises several kinds for "no descriptor"
         return None
 
@@ -118,7 +129,7 @@ class KobukiBase(Base):
         self._decoder = FrameDecoder()
         self._odom = Odometry(use_gyro=cfg.use_gyro)
         self._listeners: list[FeedbackListener] = []
-        self._port = None
+        self._port: Serial | None = None
         self._thread_error: BaseException | None = None
         # Why this driver can no longer drive (the guardian is gone, the base did not come back).
         self._failure: DeviceIOError | None = None
@@ -136,9 +147,9 @@ class KobukiBase(Base):
         self._outbox: list[bytes] = []
         self._gp_shadow = codec.GP_OUTPUT_DEFAULT
         # Latest feedback.
-        self._feedback: dict = {}
+        self._feedback: dict[str, Any] = {}
         self._last_frame_time: float | None = None
-        self._frame_times: collections.deque = collections.deque()
+        self._frame_times: collections.deque[float] = collections.deque()
         self._link_was_up = False
         self.hw_version: codec.Version | None = None
         self.fw_version: codec.Version | None = None
@@ -275,7 +286,7 @@ class KobukiBase(Base):
         with self._lock:
             return codec.Feedback(**self._feedback)
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         with self._lock:
             return self._stats_locked()
 
@@ -284,7 +295,7 @@ class KobukiBase(Base):
         with self._lock:
             self._outbox.append(sub)
 
-    def _stats_locked(self) -> dict:
+    def _stats_locked(self) -> dict[str, Any]:
         now = time.monotonic()
         while self._frame_times and now - self._frame_times[0] > 1.0:
             self._frame_times.popleft()
@@ -353,6 +364,8 @@ class KobukiBase(Base):
 
     def _poll_once(self) -> None:
         port = self._port
+        if port is None:  # (the reader reconnects before it polls)
+            return
         data = port.read(max(1, min(4096, port.in_waiting)))
         now = time.monotonic()
         lockstep = False
@@ -390,7 +403,7 @@ class KobukiBase(Base):
             expired = self._target_time is None or now - self._target_time > self.config.dead_man_s
             return expired and self._sent != (0, 0)
 
-    def _handle(self, frame, now: float) -> bool:
+    def _handle(self, frame: Frame, now: float) -> bool:
         fb = codec.parse_feedback(frame.subpayloads)
         with self._lock:
             for name in ("basic", "docking_ir", "inertial", "cliff_adc", "current", "raw_gyro", "gp_input"):
@@ -447,7 +460,9 @@ class KobukiBase(Base):
                 self._last_version_request = now
                 subs += [codec.request_extra(codec.REQUEST_HW_VERSION | codec.REQUEST_FW_VERSION
                                              | codec.REQUEST_UDID), codec.get_controller_gain()]
-        self._port.write(codec.frame(*subs))
+        port = self._port
+        assert port is not None  # called by _poll_once, on an open port
+        port.write(codec.frame(*subs))
         self._sent = sr
         self._last_sent_time = now
 
@@ -469,7 +484,7 @@ class KobukiBase(Base):
             self._backoff_s = self.config.reconnect_min_s
             self._next_attempt = now + self._backoff_s
 
-    def _guardian_call(self, method: str, *args) -> None:
+    def _guardian_call(self, method: str, *args: object) -> None:
         if self._guardian is not None and not self._guardian_gone:
             try:
                 getattr(self._guardian, method)(*args)
@@ -537,7 +552,7 @@ class KobukiBase(Base):
             log.warning("the Kobuki on %s came back after the run gave up on it: a stop command was sent",
                         self.config.port)
 
-    def _write_stop(self, port) -> bool:
+    def _write_stop(self, port: Serial) -> bool:
         try:
             port.write(codec.frame(codec.base_control(0, 0)))
             port.flush()

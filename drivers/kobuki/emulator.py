@@ -33,6 +33,7 @@ import threading
 import time
 import tty
 from collections.abc import Callable
+from typing import Any
 
 from robot_runtime.core import clock
 from robot_runtime.core.errors import InputError
@@ -49,13 +50,13 @@ class KobukiEmulator:
                  rate_hz: float = 50.0, seed: int = 0, initial_ticks: tuple[int, int] = (65300, 40),
                  gyro_offset_deg: float = 37.5, battery_v: float = 16.2) -> None:
         self.link = link
-        self.firmware = tuple(firmware)
-        self.hardware = tuple(hardware)
+        self.firmware = (firmware[0], firmware[1], firmware[2])
+        self.hardware = (hardware[0], hardware[1], hardware[2])
         self.udid = tuple(udid)
         self.old_version_format = old_version_format
         self.answer_requests = answer_requests
         self.period_s = 1.0 / rate_hz
-        self.world: Callable[[float, float, float, float], dict | None] | None = None
+        self.world: Callable[[float, float, float, float], dict[str, Any] | None] | None = None
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -85,12 +86,12 @@ class KobukiEmulator:
         self._return_at: float | None = None
         self._request: str | None = None
         # Accounting.
-        self.commands: collections.Counter = collections.Counter()
-        self.base_control_log: collections.deque = collections.deque(maxlen=20000)
+        self.commands: collections.Counter[str] = collections.Counter()
+        self.base_control_log: collections.deque[tuple[float, int, int]] = collections.deque(maxlen=20000)
         self.last_command_time: float | None = None
         self.frames_sent = 0
         self.frames_intact = 0
-        self.intact_timestamps: collections.deque = collections.deque(maxlen=200000)
+        self.intact_timestamps: collections.deque[int] = collections.deque(maxlen=200000)
         self.dropped_bytes = 0
         self.disconnects = 0
         self._frame_counter = 0
@@ -120,7 +121,7 @@ class KobukiEmulator:
     def __enter__(self) -> KobukiEmulator:
         return self.start()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     @property
@@ -185,7 +186,7 @@ class KobukiEmulator:
             self._faults.set_rate(rate, kinds)
 
     @property
-    def faults_injected(self) -> collections.Counter:
+    def faults_injected(self) -> collections.Counter[str]:
         """How many frames got each kind of fault."""
         with self._lock:
             return collections.Counter(self._faults.injected)

@@ -111,8 +111,8 @@ class FaultInjector:
         self.rng = random.Random(seed)
         self.rate = 0.0
         self.kinds: tuple[str, ...] = FAULT_KINDS
-        self.pending: collections.Counter = collections.Counter()
-        self.injected: collections.Counter = collections.Counter()
+        self.pending: collections.Counter[str] = collections.Counter()
+        self.injected: collections.Counter[str] = collections.Counter()
 
     def inject(self, kind: str, count: int = 1) -> None:
         """Apply ``kind`` to the next ``count`` frames (one fault per frame)."""

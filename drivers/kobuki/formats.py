@@ -10,8 +10,10 @@ typed packet. The protocol's own tables live in ``codec``; this module knows not
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 INT16_MIN, INT16_MAX = -32768, 32767
 
@@ -43,8 +45,8 @@ class Field:
     def struct_code(self) -> str:
         return f"{self.count}{self.code}" if self.count > 1 else self.code
 
-    def raw(self, value) -> list[int]:
-        """The wire integers of ``value``, checked against the field's range."""
+    def raw(self, value: Any) -> list[int]:
+        """The wire integers of ``value`` (an int, or ``count`` of them), checked against the field's range."""
         values = list(value) if self.count > 1 else [value]
         if len(values) != self.count:
             raise ValueError(f"{self.name} needs {self.count} values, got {len(values)}")
@@ -76,7 +78,7 @@ class Samples:
     def size(self) -> int:
         return self.width * struct.calcsize(f"<{self.code}")
 
-    def raw(self, samples) -> list[int]:
+    def raw(self, samples: Iterable[Sequence[int]]) -> list[int]:
         lo, hi = CODE_RANGES[self.code]
         out = []
         for sample in samples:
@@ -97,8 +99,8 @@ class PacketFormat:
     unused: int = 0  # trailing bytes sent as zero and ignored on reading
     samples: Samples | None = None
     packet: type | None = None  # the packet dataclass (feedback); None: a dict of the fields
-    known: dict | None = None  # legacy form: the one field indexes this table of packet values
-    known_default: tuple = ()  # the packet values of a number the table does not list
+    known: dict[int, tuple[Any, ...]] | None = None  # legacy form: the one field indexes this table of packet values
+    known_default: tuple[Any, ...] = ()  # the packet values of a number the table does not list
 
     @cached_property
     def wire(self) -> struct.Struct:
@@ -117,7 +119,7 @@ class PacketFormat:
         extra = length - self.size
         return extra >= self.samples.size and extra % self.samples.size == 0
 
-    def build(self, *, samples=(), **values) -> bytes:
+    def build(self, *, samples: Iterable[Sequence[int]] = (), **values: Any) -> bytes:
         """The sub-payload for these field values (wire integers); ``samples``: raw integer tuples."""
         raw_samples: list[int] = []
         if self.samples is not None:
@@ -127,15 +129,15 @@ class PacketFormat:
         if sorted(values) != sorted(names):
             raise ValueError(f"{self.name} has the fields {', '.join(names) or 'none'}, got {', '.join(values)}")
         data = self.wire.pack(*(v for f in self.fields for v in f.raw(values[f.name])))
-        if raw_samples:
+        if raw_samples and self.samples is not None:
             data += struct.pack(f"<{len(raw_samples)}{self.samples.code}", *raw_samples)
         return subpayload(self.sub_id, data)
 
-    def build_packet(self, packet) -> bytes:
+    def build_packet(self, packet: object) -> bytes:
         """The sub-payload of a typed packet (the inverse of ``parse``)."""
         return self.build(**{f.name: getattr(packet, f.name) for f in self.fields})
 
-    def values(self, data: bytes) -> dict:
+    def values(self, data: bytes) -> dict[str, Any]:
         """Field name -> raw value(s) of a sub-payload's data; samples typed (scaled, in robot axes)."""
         flat = iter(self.wire.unpack_from(data))
         out = {f.name: (tuple(next(flat) for _ in range(f.count)) if f.count > 1 else next(flat))
@@ -149,10 +151,10 @@ class PacketFormat:
                                 for k in range(n))
         return out
 
-    def parse(self, data: bytes):
+    def parse(self, data: bytes) -> Any:
         """The typed packet (or, without a packet type, the dict of field values)."""
         values = self.values(data)
-        if self.known is not None:
+        if self.known is not None and self.packet is not None:  # (a table always comes with its packet)
             (number,) = values.values()
             return self.packet(*self.known.get(number, self.known_default))
         return values if self.packet is None else self.packet(**values)

@@ -33,7 +33,9 @@ import signal
 import socket
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from types import FrameType
 
 HEARTBEAT, PORT, DROP_PORT, QUIT = b"h", b"p", b"d", b"q"
 ALIVE, TRIPPED, STOP_FRAME_WRITTEN = b"a", b"t", b"s"
@@ -111,14 +113,14 @@ class _Stop(Exception):
     """A stop signal sent to the guardian itself."""
 
 
-def _on_signal(signum, frame) -> None:
+def _on_signal(signum: int, frame: FrameType | None) -> None:
     raise _Stop(signum)
 
 
 class Guardian:
     """The process's state: the socket, the port it may write to, and what it has written."""
 
-    def __init__(self, settings: GuardianSettings, clock=time.monotonic) -> None:
+    def __init__(self, settings: GuardianSettings, clock: Callable[[], float] = time.monotonic) -> None:
         self.settings = settings
         self.clock = clock
         self.sock = socket.socket(fileno=settings.socket_fd)
@@ -158,7 +160,7 @@ class Guardian:
                         self._stop_wheels(f"the runtime (pid {self.settings.runtime_pid}) is gone")
                         return 0
         except _Stop as stop:
-            (signum,) = stop.args
+            signum: int = stop.args[0]
             for s in _SIGNALS:
                 signal.signal(s, signal.SIG_IGN)  # a second signal must not cut the stop short
             self._stop_wheels(f"{signal.Signals(signum).name} received")
@@ -206,13 +208,14 @@ class Guardian:
         """Write the stop frame ``repeats`` times; log one line; returns the frames written."""
         s = self.settings
         written, error = 0, None
-        if self.port_fd is None:
+        fd = self.port_fd
+        if fd is None:
             error = "no port (the base was unplugged)"
-        for k in range(s.repeats if self.port_fd is not None else 0):
+        for k in range(s.repeats if fd is not None else 0):
             if k:
                 time.sleep(s.repeat_gap_s)
             try:
-                if _write_all(self.port_fd, self.stop_frame):
+                if fd is not None and _write_all(fd, self.stop_frame):
                     written += 1
             except OSError as err:
                 error = err.strerror or str(err)

@@ -44,7 +44,7 @@ class GuardianNews:
         return bool(self.stops or self.frames)
 
 
-def _import_path_env() -> dict:
+def _import_path_env() -> dict[str, str]:
     """The environment for the guardian: a runtime started from a source tree (``python -m
     robot_runtime`` in a checkout) has that tree first on its path, and so must the guardian, so
     both run the same code. An installed package is found without help."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_runtime.core.geometry import Pose, compose, wrap_angle
+from robot_runtime.core.geometry import Pose, Real, compose, wrap_angle
 from robot_runtime.drivers.context import BackendContext, PoseSource
 from robot_runtime.drivers.roles import Base
 from robot_runtime.model import motion
@@ -125,6 +125,8 @@ class SimWorld:
 
     def _integrate(self, h: float) -> None:
         # One step of the shared motion model (``model.motion``) on a batch of one robot.
+        v: Real
+        w: Real
         v, w = self.command
         if self._realism is not None:
             # Draw order as the swarm's plain path: heading, then speed, each only when that noise is on.
@@ -134,14 +136,14 @@ class SimWorld:
             v, w, kick, *held = motion.realize(v, w, *self._held, h, heading_noise, speed_noise, max_lin, max_ang,
                                                z_heading, z_speed)
             self._held = (float(held[0]), float(held[1]))
-            self.heading = motion.turn(self.heading, float(kick))
-        x, y, self.heading = motion.arc(self.x, self.y, self.heading, v, w, h)
+            self.heading = float(motion.turn(self.heading, float(kick)))
+        x, y, heading = motion.arc(self.x, self.y, self.heading, v, w, h)
         x, y, hit = motion.confine(x, y, *motion.wall_numbers(self.wall), self.robot_radius)
         nx, ny, nh = self.nest.pose()
         if self.settings.nest_is_obstacle:
             x, y, on_nest = motion.push_out_of_nest(x, y, nx, ny, self.robot_radius + self.settings.nest_radius_m)
-            hit = hit | on_nest
-        self.x, self.y, self.heading = float(x), float(y), float(self.heading)
+            hit = bool(hit) | bool(on_nest)
+        self.x, self.y, self.heading = float(x), float(y), float(heading)
         self.bumper_latched |= bool(hit)
         pose = self.pose_of_explorer()
         blocked = front_blocked((nx, ny), nh, [(pose.x_m, pose.y_m)], self.settings.nest_radius_m,
