@@ -32,6 +32,7 @@ keeps old samples looking old instead of fresh.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +41,7 @@ from robot_runtime.core.errors import DeviceStartError
 from robot_runtime.drivers.audio.config import MicrophoneConfig
 from robot_runtime.drivers.audio.devices import find_device, import_sounddevice, open_stream
 from robot_runtime.drivers.audio.levels import LevelMeter
+from robot_runtime.drivers.context import BackendContext, PoseSource
 from robot_runtime.drivers.roles import Microphone, Sample
 
 
@@ -88,7 +90,8 @@ class SoundDeviceMicrophone(Microphone):
             raise DeviceStartError(f"cannot start the input stream of {self.device.label()}: {err}") from err
 
     @classmethod
-    def from_config(cls, config: MicrophoneConfig, context, *, explorer=None) -> SoundDeviceMicrophone:
+    def from_config(cls, config: MicrophoneConfig, context: BackendContext, *,
+                    explorer: PoseSource | None = None) -> SoundDeviceMicrophone:
         # ``explorer`` locates the robot in a simulated sound field; a real microphone hears the real one.
         if config.control_rate_hz is None:
             # One level per control step: follow the loop's rate unless told otherwise.
@@ -96,7 +99,7 @@ class SoundDeviceMicrophone(Microphone):
         return cls(config, clock=context.clock)
 
     # Runs on PortAudio's thread, once per block.
-    def _callback(self, indata, frames, time, status) -> None:
+    def _callback(self, indata: np.ndarray, frames: int, time: Any, status: Any) -> None:
         if status:
             if status.input_overflow:
                 self._overflows += 1
@@ -150,7 +153,7 @@ class SoundDeviceMicrophone(Microphone):
         now = self.clock.now()
         return [self._sample(k, offset, now) for k in range(first, count)]
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         return {"samples": self._count, "overflows": self._overflows, "underflows": self._underflows,
                 "repeated": self._repeated, "skipped": self._skipped,
                 "block_frames": self.block_frames, "sample_rate_hz": self.sample_rate_hz,

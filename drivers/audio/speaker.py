@@ -16,6 +16,7 @@ then stops the stream after its buffers have played, so starting and stopping ne
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from robot_runtime.core.errors import DeviceIOError, DeviceStartError
 from robot_runtime.drivers.audio.config import SpeakerConfig
 from robot_runtime.drivers.audio.devices import find_device, import_sounddevice, open_stream
 from robot_runtime.drivers.audio.levels import NoiseSource, VolumeRamp, make_noise
+from robot_runtime.drivers.context import BackendContext
 from robot_runtime.drivers.roles import Speaker
 
 
@@ -52,11 +54,11 @@ class SoundDeviceSpeaker(Speaker):
                                    latency=config.latency)
 
     @classmethod
-    def from_config(cls, config: SpeakerConfig, context) -> SoundDeviceSpeaker:
+    def from_config(cls, config: SpeakerConfig, context: BackendContext) -> SoundDeviceSpeaker:
         return cls(config, rng=context.rng("speaker noise"))
 
     # Runs on PortAudio's thread, once per block; it must always fill the whole buffer.
-    def _callback(self, outdata, frames, time_info, status) -> None:
+    def _callback(self, outdata: np.ndarray, frames: int, time_info: object, status: Any) -> None:
         if status and status.output_underflow:
             self._underflows += 1
         self._source.fill(outdata)
@@ -101,7 +103,7 @@ class SoundDeviceSpeaker(Speaker):
         """The gain the stream is playing at this moment (lags ``volume`` by the ramp)."""
         return self._source.ramp.current
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         return {"blocks": self._blocks, "underflows": self._underflows,
                 "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
                 "device": self.device.label()}

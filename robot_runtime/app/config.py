@@ -145,10 +145,14 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class BackendChoice:
-    """A backend name and its validated settings object (``None`` when it has no settings)."""
+    """A backend name and its validated settings object (``None`` when it has no settings).
+
+    The settings are an instance of the backend's own settings dataclass (``registry.config_class``),
+    which only that backend's ``from_config`` knows how to read.
+    """
 
     name: str
-    settings: Any = None
+    settings: object | None = None
 
 
 @dataclass(frozen=True)
@@ -177,14 +181,18 @@ class RobotSections:
         """A_th: given directly, or the mean level at d_c."""
         if self.control.threshold_level is not None:
             return self.control.threshold_level
-        return self.sound_model.threshold(self.control.work_area_radius_m)
+        radius = self.control.work_area_radius_m
+        assert radius is not None  # ControlConfig.validate: exactly one of the two is given
+        return self.sound_model.threshold(radius)
 
     @property
     def work_area_radius_m(self) -> float:
         """d_c: given directly, or the distance at which the mean level falls to A_th."""
         if self.control.work_area_radius_m is not None:
             return self.control.work_area_radius_m
-        return float(self.sound_model.distance(self.control.threshold_level))
+        level = self.control.threshold_level
+        assert level is not None  # ControlConfig.validate: exactly one of the two is given
+        return float(self.sound_model.distance(level))
 
     @property
     def nest_moving(self) -> bool:
@@ -198,6 +206,11 @@ class RobotSections:
     @property
     def dt_s(self) -> float:
         return self.control.dt_s
+
+    @property
+    def duration_s(self) -> float | None:
+        """The run's length: each configuration that extends this defines it."""
+        raise NotImplementedError
 
     def nest_path(self) -> NestPath:
         """The nest's path for the run's length (a sweep covers it): ``duration_s``, which the runtime's

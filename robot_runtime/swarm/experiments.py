@@ -192,6 +192,8 @@ class Cell:
 class Labels(tuple):
     """A cell's axis values, in axis order (``labels[0]``) and by axis name (``labels["M"]``)."""
 
+    names: tuple[str, ...]
+
     def __new__(cls, values, names) -> Labels:
         obj = super().__new__(cls, values)
         obj.names = tuple(names)
@@ -332,6 +334,7 @@ def cells(exp: Experiment) -> list[Cell]:
                     runtime_config.set_dotted(data, k, val)
             else:
                 labels.append(v)
+                assert axis.key is not None  # _check_axis_value: plain values come with a key
                 runtime_config.set_dotted(data, axis.key, v)
         try:
             cfg = swarm_config.load_config(data, source=exp.source,
@@ -369,7 +372,7 @@ def found_by(found_time_s: np.ndarray, times_s) -> np.ndarray:
     return (found_time_s[:, :, None] <= times).sum(axis=1).astype(float)
 
 
-def json_rounded(a) -> list:
+def json_rounded(a) -> list | float | None:
     """Arrays to JSON lists rounded to 4 decimals, NaN -> null."""
     arr = np.asarray(a, float)
     return [json_rounded(x) for x in arr] if arr.ndim else (None if not np.isfinite(arr) else round(float(arr), 4))
@@ -402,6 +405,7 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
     run, and over its first and last ``window_s`` (``mean_distance_first``, ``mean_distance_last``).
     """
     drs = cell.config.swarm.distances_m
+    out: list[tuple[str, float | None, float | None, np.ndarray]]
     out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(drs)]
     out += [("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots)
             for k, dr in enumerate(drs)]
@@ -495,13 +499,13 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
                    mean=json_rounded([[r[0][0], r[1][0]] for r in rows]),
                    ci95=json_rounded([[r[0][1], r[1][1]] for r in rows]))
         # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
-        curves = []
+        curve_list: list[dict[str, object]] = []
         for c, res in zip(cell_list, results, strict=True):
             m, h = mean_ci(res.mean_distance)
             block_s = c.config.control.block_size * c.config.dt_s
-            curves.append({"t_s": json_rounded(np.arange(res.mean_distance.shape[1]) * block_s),
-                           "mean": json_rounded(m), "ci95": json_rounded(h)})
-        out["curve"] = curves
+            curve_list.append({"t_s": json_rounded(np.arange(res.mean_distance.shape[1]) * block_s),
+                               "mean": json_rounded(m), "ci95": json_rounded(h)})
+        out["curve"] = curve_list
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))
     return out

@@ -305,11 +305,12 @@ def single_statistics(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> d
     CI half-width arrays) and, with targets, ``t_s`` (five times) and ``found`` (mean, half-width)."""
     import numpy as np
 
-    out = {"duration_s": experiments.run_length_s(cfg), "dr": [float(d) for d in cfg.swarm.distances_m],
-           "within": experiments.mean_ci(res.within)}
+    duration_s = experiments.run_length_s(cfg)
+    out: dict[str, Any] = {"duration_s": duration_s, "dr": [float(d) for d in cfg.swarm.distances_m],
+                           "within": experiments.mean_ci(res.within)}
     if cfg.swarm.targets.count:
-        out["t_s"] = np.linspace(0, out["duration_s"], 6)[1:]
-        out["found"] = experiments.mean_ci(experiments.found_by(res.found_time_s, out["t_s"]))
+        out["t_s"] = t_s = np.linspace(0, duration_s, 6)[1:]
+        out["found"] = experiments.mean_ci(experiments.found_by(res.found_time_s, t_s))
     return out
 
 
