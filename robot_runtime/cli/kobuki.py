@@ -27,6 +27,7 @@ from robot_runtime.app.config import MAX_DURATION_S
 from robot_runtime.cli import checks, logs
 from robot_runtime.core import extras
 from robot_runtime.core.errors import InputError
+from robot_runtime.core.provenance import json_safe
 
 
 def register(sub) -> None:
@@ -90,16 +91,6 @@ def _int(text: str, name: str) -> int:
         raise ValueError(f"{name} must be an integer (decimal or 0x hex), got {text!r}") from None
 
 
-def _plain(value):
-    if dataclasses.is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, (tuple, list)):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 #: Bytes read from a capture file at a time: the decoder holds at most one frame beyond this.
 READ_CHUNK = 1 << 16
 
@@ -137,7 +128,7 @@ def _frame_entry(frame, commands: bool) -> dict:
         for f in dataclasses.fields(fb):
             value = getattr(fb, f.name)
             if value is not None and value != ():
-                entry[f.name] = _plain(value)
+                entry[f.name] = json_safe(value)
     return entry
 
 
