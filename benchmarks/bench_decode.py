@@ -28,10 +28,27 @@ from robot_runtime.drivers.kobuki import codec  # noqa: E402 - after the path fi
 def write_capture(path: Path, megabytes: float) -> int:
     """Write the capture block by block (this process stays small, so the child's peak is its own);
     returns the number of valid frames."""
-    basic = codec.BasicSensors(timestamp_ms=1, bumper=0, wheel_drop=0, cliff=0, left_encoder=100, right_encoder=200,
-                               left_pwm=0, right_pwm=0, buttons=0, charger=0, battery_raw=160, over_current=0)
-    frame = codec.frame(codec.fb_basic(basic), codec.fb_inertial(1234, -5), codec.fb_cliff_adc(1, 2, 3),
-                        codec.fb_current(4, 5), codec.fb_raw_gyro(7, [(1, 2, 3), (4, 5, 6)]))
+    basic = codec.BasicSensors(
+        timestamp_ms=1,
+        bumper=0,
+        wheel_drop=0,
+        cliff=0,
+        left_encoder=100,
+        right_encoder=200,
+        left_pwm=0,
+        right_pwm=0,
+        buttons=0,
+        charger=0,
+        battery_raw=160,
+        over_current=0,
+    )
+    frame = codec.frame(
+        codec.fb_basic(basic),
+        codec.fb_inertial(1234, -5),
+        codec.fb_cliff_adc(1, 2, 3),
+        codec.fb_current(4, 5),
+        codec.fb_raw_gyro(7, [(1, 2, 3), (4, 5, 6)]),
+    )
     block = frame * 100 + b"\xaa\x55\xff"
     n = max(1, int(megabytes * 1e6) // len(block))
     with open(path, "wb") as fh:
@@ -49,16 +66,23 @@ def main() -> None:
         frames = write_capture(path, args.megabytes)
         t0 = time.perf_counter()
         with open(os.devnull, "w") as sink:
-            done = subprocess.run([sys.executable, "-m", "robot_runtime", "kobuki", "decode", "--file", str(path)],
-                                  cwd=ROOT, stdout=sink, stderr=subprocess.PIPE, text=True)
+            done = subprocess.run(
+                [sys.executable, "-m", "robot_runtime", "kobuki", "decode", "--file", str(path)],
+                cwd=ROOT,
+                stdout=sink,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
         elapsed = time.perf_counter() - t0
         size = path.stat().st_size
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # kB on Linux; the child's own peak
     if done.returncode != 0:
         sys.exit(f"decode failed ({done.returncode}): {done.stderr.strip()}")
-    print(f"capture {size / 1e6:.1f} MB, {frames} frames: decoded in {elapsed:.1f} s "
-          f"({frames / elapsed:,.0f} frames/s), peak resident memory {peak / 1e6:.0f} MB "
-          f"({peak / size:.2f} x the capture)")
+    print(
+        f"capture {size / 1e6:.1f} MB, {frames} frames: decoded in {elapsed:.1f} s "
+        f"({frames / elapsed:,.0f} frames/s), peak resident memory {peak / 1e6:.0f} MB "
+        f"({peak / size:.2f} x the capture)"
+    )
 
 
 if __name__ == "__main__":

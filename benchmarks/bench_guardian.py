@@ -58,8 +58,13 @@ def cpu_seconds(pid: int) -> float:
 
 
 def start_emulator(link: Path) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", "kobuki", "emulate", "--link", str(link)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robot_runtime", "kobuki", "emulate", "--link", str(link)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     if proc.stdout.readline().strip() != str(link):
         proc.kill()
         raise SystemExit("the emulator did not start")
@@ -80,10 +85,16 @@ def main() -> None:
             overruns = {True: 0, False: 0}
             guardian_cpu_s = 0.0
             for k in range(args.rounds):
-                for guarded in ((True, False) if k % 2 else (False, True)):  # neither always goes first
-                    cfg = config.load(ROOT / "configs" / "kobuki-emulator.yaml", [
-                        f"backends.base.port={link}", f"backends.base.guardian={str(guarded).lower()}",
-                        f"run.duration_s={args.seconds}", "run.seed=1"])
+                for guarded in (True, False) if k % 2 else (False, True):  # neither always goes first
+                    cfg = config.load(
+                        ROOT / "configs" / "kobuki-emulator.yaml",
+                        [
+                            f"backends.base.port={link}",
+                            f"backends.base.guardian={str(guarded).lower()}",
+                            f"run.duration_s={args.seconds}",
+                            "run.seed=1",
+                        ],
+                    )
                     probe = Lateness()
                     summary = run_explorer(cfg, [probe])
                     results[guarded] += probe.values
@@ -97,11 +108,15 @@ def main() -> None:
     for guarded in (False, True):
         late = np.array(results[guarded]) * 1000.0
         name = "with the guardian" if guarded else "without guardian"
-        print(f"  {name:<18} steps {late.size:6d}  lateness median {np.median(late):5.2f} ms  "
-              f"p99 {np.percentile(late, 99):5.2f} ms  worst {late.max():6.2f} ms  overruns {overruns[guarded]}")
+        print(
+            f"  {name:<18} steps {late.size:6d}  lateness median {np.median(late):5.2f} ms  "
+            f"p99 {np.percentile(late, 99):5.2f} ms  worst {late.max():6.2f} ms  overruns {overruns[guarded]}"
+        )
     total_s = args.rounds * args.seconds
-    print(f"  the guardian process used {guardian_cpu_s:.2f} s of CPU in {total_s:g} s "
-          f"({100 * guardian_cpu_s / total_s:.2f} % of one core)")
+    print(
+        f"  the guardian process used {guardian_cpu_s:.2f} s of CPU in {total_s:g} s "
+        f"({100 * guardian_cpu_s / total_s:.2f} % of one core)"
+    )
 
 
 if __name__ == "__main__":

@@ -26,8 +26,24 @@ ROOT = Path(__file__).resolve().parents[1]
 def outside_loop_s(duration: float, record: Path, extra: list[str]) -> tuple[float, int]:
     record.unlink(missing_ok=True)
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "robot_runtime", "run", "--duration", str(duration), "--json",
-                           "--record", str(record), *extra], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "robot_runtime",
+            "run",
+            "--duration",
+            str(duration),
+            "--json",
+            "--record",
+            str(record),
+            *extra,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     took = time.perf_counter() - t0
     return took - json.loads(done.stdout)["wall_time_s"], done.returncode
 
@@ -57,18 +73,27 @@ def main() -> None:
             with socket.socket() as peer:  # a fresh peer each time: its backlog never fills
                 peer.bind(("127.0.0.1", 0))
                 peer.listen(16)
-                lag, code = outside_loop_s(args.duration, record, ["--telemetry", "connect", "--telemetry-url",
-                                                                   f"127.0.0.1:{peer.getsockname()[1]}"])
+                lag, code = outside_loop_s(
+                    args.duration,
+                    record,
+                    ["--telemetry", "connect", "--telemetry-url", f"127.0.0.1:{peer.getsockname()[1]}"],
+                )
             hung.append(lag)
             codes.add(code)
         kept = steps_in(record)
     expected = round(args.duration * 40)
-    print(f"outside the loop, --record alone:         median {statistics.median(alone):.2f} s "
-          f"(min {min(alone):.2f}, max {max(alone):.2f})")
-    print(f"outside the loop, --record + hung viewer: median {statistics.median(hung):.2f} s "
-          f"(min {min(hung):.2f}, max {max(hung):.2f}), exit status {sorted(codes)}")
-    print(f"extra delay from the hung viewer: median {statistics.median(hung) - statistics.median(alone):+.2f} s, "
-          f"worst {max(hung) - min(alone):.2f} s; the last file holds {kept} of {expected} steps")
+    print(
+        f"outside the loop, --record alone:         median {statistics.median(alone):.2f} s "
+        f"(min {min(alone):.2f}, max {max(alone):.2f})"
+    )
+    print(
+        f"outside the loop, --record + hung viewer: median {statistics.median(hung):.2f} s "
+        f"(min {min(hung):.2f}, max {max(hung):.2f}), exit status {sorted(codes)}"
+    )
+    print(
+        f"extra delay from the hung viewer: median {statistics.median(hung) - statistics.median(alone):+.2f} s, "
+        f"worst {max(hung) - min(alone):.2f} s; the last file holds {kept} of {expected} steps"
+    )
 
 
 if __name__ == "__main__":

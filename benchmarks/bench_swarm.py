@@ -46,14 +46,18 @@ MOVING_NEST = {"nest": {"motion": "line", "speed_fraction": 0.25}}
 CONTACT = {"swarm": {"robot_contact": True}}
 
 
-def robot_steps_per_s(repeats: int, motion: dict | None = None,
-                      extra: dict | None = None) -> tuple[float, list[float], float]:
+def robot_steps_per_s(
+    repeats: int, motion: dict | None = None, extra: dict | None = None
+) -> tuple[float, list[float], float]:
     """(median robot-steps per wall second, each repeat's, median per CPU-second) of the compiled path."""
     from robot_runtime.swarm import config as swarm_config
     from robot_runtime.swarm import engine
 
-    data = {"swarm": {"duration_s": 1500, "engine": "compiled"}, "control": {"work_area_radius_m": 10},
-            "robot": {"motion": motion or {}}}
+    data = {
+        "swarm": {"duration_s": 1500, "engine": "compiled"},
+        "control": {"work_area_radius_m": 10},
+        "robot": {"motion": motion or {}},
+    }
     for section, values in (extra or {}).items():
         data.setdefault(section, {}).update(values)
     cfg = swarm_config.load_config(data)
@@ -72,8 +76,9 @@ def plain_steps_per_s() -> float:
     from robot_runtime.swarm import config as swarm_config
     from robot_runtime.swarm import engine
 
-    cfg = swarm_config.load_config({"swarm": {"duration_s": 60, "engine": "plain"},
-                                    "control": {"work_area_radius_m": 10}})
+    cfg = swarm_config.load_config(
+        {"swarm": {"duration_s": 60, "engine": "plain"}, "control": {"work_area_radius_m": 10}}
+    )
     t0 = time.perf_counter()
     engine.simulate(cfg, 1, 0, range(30))
     return 30 * cfg.swarm.robots * cfg.n_steps / (time.perf_counter() - t0)
@@ -113,31 +118,43 @@ def main() -> int:
     args = ap.parse_args()
     import numba
 
-    print(f"machine: {cpu_model()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, "
-          f"numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, Python "
-          f"{platform.python_version()}")
+    print(
+        f"machine: {cpu_model()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, "
+        f"numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, Python "
+        f"{platform.python_version()}"
+    )
     repro = reproduction_noise()
     off = None
-    for name, motion in (("motion noise off", None),
-                         (f"the reproduction files' motion noise {repro}", repro),
-                         (f"full motion realism {FULL_REALISM}", FULL_REALISM)):
+    for name, motion in (
+        ("motion noise off", None),
+        (f"the reproduction files' motion noise {repro}", repro),
+        (f"full motion realism {FULL_REALISM}", FULL_REALISM),
+    ):
         median, rates, cpu = robot_steps_per_s(args.repeats, motion)
         off = off or (median, cpu)
         ratio = "" if motion is None else f", {median / off[0]:.2f} x noise off ({cpu / off[1]:.2f} per CPU-second)"
-        print(f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz), {name}: "
-              f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)}; "
-              f"{cpu:.3g} per CPU-second)")
-    for name, motion, extra in (("moving nest (v_n = 0.25), motion noise off", None, MOVING_NEST),
-                                (f"moving nest (v_n = 0.25), {repro}", repro, MOVING_NEST),
-                                ("robot contact, motion noise off", None, CONTACT)):
+        print(
+            f"compiled path, containment workload (10 robots x 30 runs x 1500 s, 40 Hz), {name}: "
+            f"{median:.3g} robot-steps/s{ratio} (median of {len(rates)}: {', '.join(f'{r:.3g}' for r in rates)}; "
+            f"{cpu:.3g} per CPU-second)"
+        )
+    for name, motion, extra in (
+        ("moving nest (v_n = 0.25), motion noise off", None, MOVING_NEST),
+        (f"moving nest (v_n = 0.25), {repro}", repro, MOVING_NEST),
+        ("robot contact, motion noise off", None, CONTACT),
+    ):
         median, rates, cpu = robot_steps_per_s(args.repeats, motion, extra)
-        print(f"compiled path, the same workload with {name}: {median:.3g} robot-steps/s (median of {len(rates)}; "
-              f"{cpu:.3g} per CPU-second)")
+        print(
+            f"compiled path, the same workload with {name}: {median:.3g} robot-steps/s (median of {len(rates)}; "
+            f"{cpu:.3g} per CPU-second)"
+        )
     print(f"plain controller path (same workload, 60 s): {plain_steps_per_s():.3g} robot-steps/s")
     if not args.skip_all:
         wall, cpu, peak = reproduce_all()
-        print(f"reproduce all as shipped (each file's runs and motion noise): {wall:.1f} s wall time, "
-              f"{cpu:.1f} s CPU time, peak memory {peak:.0f} MB (load average now {os.getloadavg()[0]:.1f})")
+        print(
+            f"reproduce all as shipped (each file's runs and motion noise): {wall:.1f} s wall time, "
+            f"{cpu:.1f} s CPU time, peak memory {peak:.0f} MB (load average now {os.getloadavg()[0]:.1f})"
+        )
     return 0
 
 

@@ -101,8 +101,10 @@ def _jacobian(params, distance_m):
 
 def _check_data(d: np.ndarray, y: np.ndarray, opts: FitOptions) -> None:
     if d.size == 0:
-        raise CalibrationError("no samples to fit: the walk-in files contain no data rows "
-                               "(record some with `robot-runtime calibrate record`)")
+        raise CalibrationError(
+            "no samples to fit: the walk-in files contain no data rows "
+            "(record some with `robot-runtime calibrate record`)"
+        )
     if d.shape != y.shape:
         raise CalibrationError(f"{d.size} distances but {y.size} levels: they must pair up")
     if not (np.all(np.isfinite(d)) and np.all(np.isfinite(y))):
@@ -110,13 +112,15 @@ def _check_data(d: np.ndarray, y: np.ndarray, opts: FitOptions) -> None:
     if d.size < opts.min_samples:
         raise CalibrationError(
             f"runs too short to fit: {d.size} samples, at least {opts.min_samples} are needed "
-            "(a 15 m walk-in at 0.1 m/s and 40 Hz gives 6000 per run)")
+            "(a 15 m walk-in at 0.1 m/s and 40 Hz gives 6000 per run)"
+        )
     span = float(d.max() - d.min())
     if span < opts.min_span_m:
         raise CalibrationError(
             f"the distances cover only {span:.2f} m ({d.min():.2f} to {d.max():.2f} m); the fit needs "
             f"at least {opts.min_span_m:g} m to tell attenuation from ambient level: start the "
-            "walk-in further away (the paper starts at 15 m, --start-distance 15)")
+            "walk-in further away (the paper starts at 15 m, --start-distance 15)"
+        )
     quarter = span / 4.0
     near = y[d <= d.min() + quarter]
     far = y[d >= d.max() - quarter]
@@ -127,7 +131,8 @@ def _check_data(d: np.ndarray, y: np.ndarray, opts: FitOptions) -> None:
             f"the levels do not fall with distance: mean {near.mean():.4g} within {quarter:.1f} m of "
             f"the nearest point, {far.mean():.4g} in the farthest {quarter:.1f} m. Is the speaker "
             "playing (and loud enough), pointing up into the cone, and is the microphone on the "
-            "explorer the one being recorded?")
+            "explorer the one being recorded?"
+        )
 
 
 def rough_guess(d: np.ndarray, y: np.ndarray) -> dict:
@@ -169,8 +174,7 @@ def initial_guess(d: np.ndarray, y: np.ndarray) -> dict:
 def _start_vector(initial: dict) -> np.ndarray:
     unknown = set(initial) - set(PARAMETERS)
     if unknown:
-        raise CalibrationError(f"unknown starting value(s) {', '.join(sorted(unknown))}: "
-                               f"use {', '.join(PARAMETERS)}")
+        raise CalibrationError(f"unknown starting value(s) {', '.join(sorted(unknown))}: use {', '.join(PARAMETERS)}")
     x0 = np.array([float(initial[p]) for p in PARAMETERS])
     if not np.all(np.isfinite(x0)):
         raise CalibrationError(f"starting values must be finite numbers, got {initial}")
@@ -191,16 +195,17 @@ def fit_sound_model(distance_m, level, options: FitOptions | None = None) -> Fit
     if opts.loss not in LOSSES:
         raise CalibrationError(f"loss {opts.loss!r} is not allowed: choose one of {', '.join(LOSSES)}")
     if opts.weighting not in WEIGHTINGS:
-        raise CalibrationError(f"weighting {opts.weighting!r} is not allowed: "
-                               f"choose one of {', '.join(WEIGHTINGS)}")
+        raise CalibrationError(f"weighting {opts.weighting!r} is not allowed: choose one of {', '.join(WEIGHTINGS)}")
     d = np.asarray(distance_m, float).ravel()
     y = np.asarray(level, float).ravel()
     _check_data(d, y, opts)
 
     guess = dict(opts.initial) if opts.initial else initial_guess(d, y)
     x0 = _start_vector(guess)
-    hint = (f"try other starting values with --initial {_fmt_guess(rough_guess(d, y))} "
-            "(rough values from the near and far ends)")
+    hint = (
+        f"try other starting values with --initial {_fmt_guess(rough_guess(d, y))} "
+        "(rough values from the near and far ends)"
+    )
 
     def run(x_start, weights, loss, f_scale):
         def residuals(p):
@@ -209,9 +214,17 @@ def fit_sound_model(distance_m, level, options: FitOptions | None = None) -> Fit
         def jac(p):
             return _jacobian(p, d) * weights[:, None]
 
-        return optimize.least_squares(residuals, x_start, jac=jac, bounds=(LOWER, UPPER), method="trf",
-                                      x_scale="jac", loss=loss, f_scale=f_scale,
-                                      max_nfev=opts.max_evaluations)
+        return optimize.least_squares(
+            residuals,
+            x_start,
+            jac=jac,
+            bounds=(LOWER, UPPER),
+            method="trf",
+            x_scale="jac",
+            loss=loss,
+            f_scale=f_scale,
+            max_nfev=opts.max_evaluations,
+        )
 
     ones = np.ones_like(d)
     first = run(x0, ones, "linear", 1.0)
@@ -231,18 +244,23 @@ def fit_sound_model(distance_m, level, options: FitOptions | None = None) -> Fit
     if result.status <= 0:
         raise CalibrationError(
             f"the fit did not converge: {result.message} (after {evaluations} evaluations, starting "
-            f"from {_fmt_guess(guess)}); {hint}, or allow more with --max-evaluations")
+            f"from {_fmt_guess(guess)}); {hint}, or allow more with --max-evaluations"
+        )
     p = result.x
-    at_bound = [PARAMETERS[i] for i in range(3)
-                if result.active_mask[i] != 0
-                or abs(p[i] - LOWER[i]) <= 1e-6 * max(1.0, abs(LOWER[i]))
-                or (np.isfinite(UPPER[i]) and abs(UPPER[i] - p[i]) <= 1e-6 * UPPER[i])]
+    at_bound = [
+        PARAMETERS[i]
+        for i in range(3)
+        if result.active_mask[i] != 0
+        or abs(p[i] - LOWER[i]) <= 1e-6 * max(1.0, abs(LOWER[i]))
+        or (np.isfinite(UPPER[i]) and abs(UPPER[i] - p[i]) <= 1e-6 * UPPER[i])
+    ]
     if at_bound:
         values = ", ".join(f"{name}={p[PARAMETERS.index(name)]:.4g}" for name in at_bound)
         raise CalibrationError(
             f"the fit did not converge to a usable model: {values} ended on its bound (the levels do "
             "not follow an exponential fall to an ambient floor; a floor of 0 usually means the walk "
-            f"did not reach the ambient level, an alpha at its minimum a straight-line fall); {hint}")
+            f"did not reach the ambient level, an alpha at its minimum a straight-line fall); {hint}"
+        )
 
     n, k = d.size, 3
     dof = n - k
@@ -252,28 +270,40 @@ def fit_sound_model(distance_m, level, options: FitOptions | None = None) -> Fit
     if keep.sum() < k:
         raise CalibrationError(
             "the fit did not converge to a unique model: A0, alpha and Ae cannot be told apart from "
-            f"these data (singular Jacobian at {_fmt_guess(dict(zip(PARAMETERS, p, strict=True)))}); {hint}")
+            f"these data (singular Jacobian at {_fmt_guess(dict(zip(PARAMETERS, p, strict=True)))}); {hint}"
+        )
     s_sq = 2.0 * float(result.cost) / dof
     cov = (vt.T / s**2) @ vt * s_sq
     stderr = np.sqrt(np.diag(cov))
     if not np.all(np.isfinite(stderr)):
         raise CalibrationError(f"the fit did not converge: standard errors are not finite; {hint}")
     tq = float(stats.t.ppf(0.5 + opts.confidence / 2.0, dof))
-    estimates = [Estimate(name, float(p[i]), float(stderr[i]), float(p[i] - tq * stderr[i]),
-                          float(p[i] + tq * stderr[i])) for i, name in enumerate(PARAMETERS)]
+    estimates = [
+        Estimate(name, float(p[i]), float(stderr[i]), float(p[i] - tq * stderr[i]), float(p[i] + tq * stderr[i]))
+        for i, name in enumerate(PARAMETERS)
+    ]
 
     fitted = model_level(p, d)
     raw = y - fitted
     ss_tot = float(np.sum((y - y.mean()) ** 2))
     return FitResult(
-        A0=estimates[0], alpha_per_m=estimates[1], Ae=estimates[2],
+        A0=estimates[0],
+        alpha_per_m=estimates[1],
+        Ae=estimates[2],
         r_squared=1.0 - float(np.sum(raw**2)) / ss_tot if ss_tot > 0 else float("nan"),
         residual_rms=float(np.sqrt(np.mean(raw**2))),
         relative_rms=float(np.sqrt(np.mean((raw / fitted) ** 2))),
-        n_samples=n, dof=dof, distance_min_m=float(d.min()), distance_max_m=float(d.max()),
-        loss=opts.loss, weighting=opts.weighting, confidence=opts.confidence,
-        initial={k_: float(v) for k_, v in guess.items()}, evaluations=evaluations,
-        message=str(result.message))
+        n_samples=n,
+        dof=dof,
+        distance_min_m=float(d.min()),
+        distance_max_m=float(d.max()),
+        loss=opts.loss,
+        weighting=opts.weighting,
+        confidence=opts.confidence,
+        initial={k_: float(v) for k_, v in guess.items()},
+        evaluations=evaluations,
+        message=str(result.message),
+    )
 
 
 def parse_initial(text: str) -> dict:
@@ -285,14 +315,12 @@ def parse_initial(text: str) -> dict:
         if name == "alpha":
             name = "alpha_per_m"
         if not sep or name not in PARAMETERS:
-            raise CalibrationError(f"--initial {text!r}: expected NAME=VALUE pairs for "
-                                   f"{', '.join(PARAMETERS)}")
+            raise CalibrationError(f"--initial {text!r}: expected NAME=VALUE pairs for {', '.join(PARAMETERS)}")
         try:
             out[name] = float(value)
         except ValueError:
             raise CalibrationError(f"--initial {text!r}: {value.strip()!r} is not a number") from None
     missing = [p for p in PARAMETERS if p not in out]
     if missing:
-        raise CalibrationError(f"--initial {text!r}: give all three starting values (missing "
-                               f"{', '.join(missing)})")
+        raise CalibrationError(f"--initial {text!r}: give all three starting values (missing {', '.join(missing)})")
     return out

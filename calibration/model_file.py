@@ -53,9 +53,14 @@ def fit_section(fit, noise, sources, date: str | None = None) -> dict:
         "loss": fit.loss,
         "weighting": fit.weighting,
         "confidence": float(fit.confidence),
-        "parameters": {e.name: {"value": round_significant(e.value), "stderr": round_significant(e.stderr, 3),
-                                f"ci{level}": [round_significant(e.ci_low), round_significant(e.ci_high)]}
-                       for e in fit.estimates},
+        "parameters": {
+            e.name: {
+                "value": round_significant(e.value),
+                "stderr": round_significant(e.stderr, 3),
+                f"ci{level}": [round_significant(e.ci_low), round_significant(e.ci_high)],
+            }
+            for e in fit.estimates
+        },
         "r_squared": round_significant(fit.r_squared, 5),
         "residual_rms": round_significant(fit.residual_rms, 5),
         "relative_rms": round_significant(fit.relative_rms, 5),
@@ -66,11 +71,15 @@ def fit_section(fit, noise, sources, date: str | None = None) -> dict:
             "segments": len(noise.segments),
             "sigma": round_significant(noise.sigma, 5),
             "sigma_mean_of_segments": round_significant(noise.sigma_mean, 5),
-            f"sigma_mean_ci{level}": [round_significant(noise.sigma_ci_low, 5),
-                                      round_significant(noise.sigma_ci_high, 5)],
+            f"sigma_mean_ci{level}": [
+                round_significant(noise.sigma_ci_low, 5),
+                round_significant(noise.sigma_ci_high, 5),
+            ],
             "ratio_slope_per_level": round_significant(noise.slope_per_level, 4),
-            f"ratio_slope_ci{level}": [round_significant(noise.slope_ci_low, 4),
-                                       round_significant(noise.slope_ci_high, 4)],
+            f"ratio_slope_ci{level}": [
+                round_significant(noise.slope_ci_low, 4),
+                round_significant(noise.slope_ci_high, 4),
+            ],
             "ratio_relative_change": round_significant(noise.relative_change, 3),
             "ratio_constant": bool(noise.constant),
             "verdict": noise.verdict(),
@@ -84,10 +93,12 @@ def write_sound_model(path, model: SoundModel, fit: dict | None = None) -> Path:
     data: dict[str, object] = {k: round_significant(getattr(model, k)) for k in MODEL_KEYS}
     if fit:
         data["fit"] = fit
-    text = ("# Sound model of the nest signal, A(d) = A0 exp(-alpha_per_m d) + Ae, noise sigma.\n"
-            "# Written by `robot-runtime calibrate fit`. Use it in a runtime config with\n"
-            "#   sound_model: {include: " + p.name + "}\n"
-            "# The fit section is a record of where the numbers came from; the runtime ignores it.\n")
+    text = (
+        "# Sound model of the nest signal, A(d) = A0 exp(-alpha_per_m d) + Ae, noise sigma.\n"
+        "# Written by `robot-runtime calibrate fit`. Use it in a runtime config with\n"
+        "#   sound_model: {include: " + p.name + "}\n"
+        "# The fit section is a record of where the numbers came from; the runtime ignores it.\n"
+    )
     text += dump_yaml(data)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(text, encoding="utf-8")
@@ -104,5 +115,4 @@ def load_sound_model(path) -> SoundModel:
     return read_sound_model_file(path)[0]
 
 
-__all__ = ["MODEL_KEYS", "fit_section", "load_sound_model", "read_model_file", "round_significant",
-           "write_sound_model"]
+__all__ = ["MODEL_KEYS", "fit_section", "load_sound_model", "read_model_file", "round_significant", "write_sound_model"]

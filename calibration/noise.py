@@ -60,12 +60,13 @@ class NoiseResult:
             return f"yes: {change}, slope interval contains 0"
         if self.constant:
             return f"yes, within {100 * self.tolerance:.0f} %: {change}"
-        return (f"no: {change}; the paper's constant-ratio noise is only an approximation for this "
-                "hardware (consider fitting sigma over the working range only)")
+        return (
+            f"no: {change}; the paper's constant-ratio noise is only an approximation for this "
+            "hardware (consider fitting sigma over the working range only)"
+        )
 
 
-def segment_run(distance_m, level, run: int = 0, segment_m: float = 1.0,
-                min_samples: int = 10) -> list[Segment]:
+def segment_run(distance_m, level, run: int = 0, segment_m: float = 1.0, min_samples: int = 10) -> list[Segment]:
     """The segments of one run that hold at least ``min_samples`` samples."""
     d = np.asarray(distance_m, float)
     y = np.asarray(level, float)
@@ -90,26 +91,40 @@ def segment_run(distance_m, level, run: int = 0, segment_m: float = 1.0,
         std = float(np.sqrt(np.sum(resid**2) / dof))
         mean = float(yk.mean())
         start = (first + k) * segment_m
-        out.append(Segment(run=run, start_m=float(start), end_m=float(start + segment_m), n=n,
-                           mean_distance_m=float(dk.mean()), mean_level=mean, std_about_line=std,
-                           ratio=std / mean if mean > 0 else float("nan")))
+        out.append(
+            Segment(
+                run=run,
+                start_m=float(start),
+                end_m=float(start + segment_m),
+                n=n,
+                mean_distance_m=float(dk.mean()),
+                mean_level=mean,
+                std_about_line=std,
+                ratio=std / mean if mean > 0 else float("nan"),
+            )
+        )
     return out
 
 
-def analyse_noise(runs: Sequence[tuple], segment_m: float = 1.0, min_samples: int = 10,
-                  confidence: float = 0.95, tolerance: float = 0.25) -> NoiseResult:
+def analyse_noise(
+    runs: Sequence[tuple],
+    segment_m: float = 1.0,
+    min_samples: int = 10,
+    confidence: float = 0.95,
+    tolerance: float = 0.25,
+) -> NoiseResult:
     """Relative noise per segment and overall; ``runs`` is a sequence of (distance, level) arrays."""
     from scipy import stats
 
     if not segment_m > 0:
         raise CalibrationError(f"segment length must be positive, got {segment_m!r} m")
-    segments = [s for i, (d, y) in enumerate(runs)
-                for s in segment_run(d, y, i, segment_m, min_samples)]
+    segments = [s for i, (d, y) in enumerate(runs) for s in segment_run(d, y, i, segment_m, min_samples)]
     segments = [s for s in segments if math.isfinite(s.ratio)]
     if not segments:
         raise CalibrationError(
             f"no {segment_m:g} m segment holds {min_samples} samples with a positive level: the runs "
-            "are too short or too sparse to measure the noise (record at the control rate, 40 Hz)")
+            "are too short or too sparse to measure the noise (record at the control rate, 40 Hz)"
+        )
     ratio = np.array([s.ratio for s in segments])
     dof = np.array([s.n - 2 for s in segments], float)
     sigma = float(np.sqrt(np.sum(dof * ratio**2) / np.sum(dof)))
@@ -131,7 +146,19 @@ def analyse_noise(runs: Sequence[tuple], segment_m: float = 1.0, min_samples: in
             lo, hi = slope - tq * float(reg.stderr), slope + tq * float(reg.stderr)
             change = slope * float(np.ptp(level)) / sigma if sigma > 0 else float("nan")
             constant = bool(lo <= 0.0 <= hi or abs(change) <= tolerance)
-    return NoiseResult(segments=tuple(segments), segment_m=segment_m, sigma=sigma, sigma_mean=mean,
-                       sigma_ci_low=mean - half, sigma_ci_high=mean + half, slope_per_level=slope,
-                       slope_ci_low=lo, slope_ci_high=hi, intercept=intercept, relative_change=change,
-                       constant=constant, tolerance=tolerance, confidence=confidence)
+    return NoiseResult(
+        segments=tuple(segments),
+        segment_m=segment_m,
+        sigma=sigma,
+        sigma_mean=mean,
+        sigma_ci_low=mean - half,
+        sigma_ci_high=mean + half,
+        slope_per_level=slope,
+        slope_ci_low=lo,
+        slope_ci_high=hi,
+        intercept=intercept,
+        relative_change=change,
+        constant=constant,
+        tolerance=tolerance,
+        confidence=confidence,
+    )

@@ -30,12 +30,25 @@ def plot_calibration(path, runs, fit, noise, title: str | None = None) -> Path:
             continue
         dmax = max(dmax, float(d.max()))
         step = max(1, d.size // 4000)  # keep the file small; the shape is what matters
-        ax.plot(d[::step], y[::step], ".", ms=1.5, alpha=0.35, color=colours(i % 10),
-                label=f"run {i + 1} ({Path(run.path).name})", rasterized=True)
+        ax.plot(
+            d[::step],
+            y[::step],
+            ".",
+            ms=1.5,
+            alpha=0.35,
+            color=colours(i % 10),
+            label=f"run {i + 1} ({Path(run.path).name})",
+            rasterized=True,
+        )
     grid = np.linspace(0.0, max(dmax, fit.distance_max_m), 300)
     curve = fit.level(grid)
-    ax.plot(grid, curve, "k-", lw=2,
-            label=f"fit: {fit.A0.value:.4g} exp(-{fit.alpha_per_m.value:.4g} d) + {fit.Ae.value:.4g}")
+    ax.plot(
+        grid,
+        curve,
+        "k-",
+        lw=2,
+        label=f"fit: {fit.A0.value:.4g} exp(-{fit.alpha_per_m.value:.4g} d) + {fit.Ae.value:.4g}",
+    )
     if noise is not None:
         band = 1.96 * noise.sigma
         ax.plot(grid, curve * (1 + band), "k--", lw=0.8, label=f"95 % of samples (sigma = {noise.sigma:.3g})")
@@ -57,8 +70,13 @@ def plot_calibration(path, runs, fit, noise, title: str | None = None) -> Path:
         bx.axhline(noise.sigma, color="k", lw=1.5, label=f"sigma = {noise.sigma:.3g}")
         if np.isfinite(noise.slope_per_level):
             xs = np.linspace(lv.min(), lv.max(), 2)
-            bx.plot(xs, noise.intercept + noise.slope_per_level * xs, "r--", lw=1,
-                    label=f"trend ({100 * noise.relative_change:+.0f} % across levels)")
+            bx.plot(
+                xs,
+                noise.intercept + noise.slope_per_level * xs,
+                "r--",
+                lw=1,
+                label=f"trend ({100 * noise.relative_change:+.0f} % across levels)",
+            )
         bx.set_ylim(0, max(float(ratio.max()) * 1.2, noise.sigma * 2))
         bx.legend(fontsize=7)
     bx.set_xlabel(f"segment mean level ({noise.segment_m:g} m segments)" if noise else "mean level")

@@ -43,7 +43,7 @@ RUN_FAULTS = {
     "wheel_drop": "a wheel dropped",
     "microphone_stale": "the microphone stopped delivering samples",
     "no_sample": f"the microphone delivered no sample within {FIRST_SAMPLE_TIMEOUT_S:g} s: "
-                 "is it connected and capturing?",
+    "is it connected and capturing?",
     "timeout": "the time limit passed before the robot got there (stuck?)",
 }
 INTERRUPTED = "interrupted"
@@ -66,8 +66,10 @@ class WalkinSettings:
         if not self.min_distance_m >= 0:
             raise CalibrationError(f"--min-distance must be >= 0, got {self.min_distance_m:g} m")
         if not self.start_distance_m > self.min_distance_m:
-            raise CalibrationError(f"--start-distance {self.start_distance_m:g} m must be larger than "
-                                   f"--min-distance {self.min_distance_m:g} m")
+            raise CalibrationError(
+                f"--start-distance {self.start_distance_m:g} m must be larger than "
+                f"--min-distance {self.min_distance_m:g} m"
+            )
 
     @property
     def time_limit_s(self) -> float:
@@ -107,8 +109,7 @@ def heading_hold(settings: WalkinSettings, pose: Pose, heading_rad: float) -> fl
 
 def along(start: Pose, pose: Pose) -> float:
     """How far ``pose`` lies from ``start`` along the start heading (metres, negative behind)."""
-    return ((pose.x_m - start.x_m) * math.cos(start.heading_rad)
-            + (pose.y_m - start.y_m) * math.sin(start.heading_rad))
+    return (pose.x_m - start.x_m) * math.cos(start.heading_rad) + (pose.y_m - start.y_m) * math.sin(start.heading_rad)
 
 
 class WalkinPolicy(Policy):
@@ -147,8 +148,9 @@ class WalkinPolicy(Policy):
             return Decision(done="cliff" if state.cliff else "wheel_drop")
         if observation.time_s - self.started_at_s > s.time_limit_s:
             return Decision(done="timeout")
-        return Decision(speed_m_s=s.speed_m_s, turn_rate_rad_s=heading_hold(s, pose, self.start.heading_rad),
-                        action="forward")
+        return Decision(
+            speed_m_s=s.speed_m_s, turn_rate_rad_s=heading_hold(s, pose, self.start.heading_rad), action="forward"
+        )
 
     def on_stale(self, observation: Observation) -> Decision:
         if self.start is not None:
@@ -187,8 +189,9 @@ class DriveBackPolicy(Policy):
         if observation.time_s > self.time_limit_s:
             return Decision(done="timeout")
         v = min(self.speed_m_s, left / s.dt_s)
-        return Decision(speed_m_s=-v, turn_rate_rad_s=heading_hold(s, state.pose, self.start.heading_rad),
-                        action="reversing")
+        return Decision(
+            speed_m_s=-v, turn_rate_rad_s=heading_hold(s, state.pose, self.start.heading_rad), action="reversing"
+        )
 
 
 class WalkinRecorder:
@@ -203,16 +206,23 @@ class WalkinRecorder:
 
     def _loop(self, policy: Policy) -> ControlLoop:
         s = self.settings
-        return ControlLoop(policy, self.base, self.clock, dt_s=s.dt_s, microphone=self.microphone,
-                           stale_sample_s=s.stale_sample_s)
+        return ControlLoop(
+            policy, self.base, self.clock, dt_s=s.dt_s, microphone=self.microphone, stale_sample_s=s.stale_sample_s
+        )
 
     def record_run(self, writer: RowSink) -> RunOutcome:
         """Drive one walk-in, writing rows to ``writer``; the wheels are stopped on return."""
         policy = WalkinPolicy(self.settings, writer)
         summary = self._loop(policy).run()
         reason = INTERRUPTED if summary["interrupted"] else summary["stop_reason"]
-        return RunOutcome(reason, policy.rows_written, policy.distance_m,
-                          policy.last_time_s - policy.started_at_s, policy.start, summary)
+        return RunOutcome(
+            reason,
+            policy.rows_written,
+            policy.distance_m,
+            policy.last_time_s - policy.started_at_s,
+            policy.start,
+            summary,
+        )
 
     def drive_back(self, start: Pose) -> str:
         """Reverse along the walk-in line to ``start``; returns why it stopped ("start" when there)."""

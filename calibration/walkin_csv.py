@@ -84,8 +84,10 @@ class WalkinWriter:
         try:
             yield
         except OSError as err:
-            raise OutputError(f"could not write {what} of the walk-in file {self.path} ({err.strerror or err}); "
-                              f"it holds at most the first {self.flushed_rows} of {self.rows} rows") from None
+            raise OutputError(
+                f"could not write {what} of the walk-in file {self.path} ({err.strerror or err}); "
+                f"it holds at most the first {self.flushed_rows} of {self.rows} rows"
+            ) from None
 
     def comment(self, key: str, value) -> None:
         text = " ".join(str(value).split())  # one line, whatever the value
@@ -144,30 +146,33 @@ def read_walkin(path) -> WalkinRun:
         fields = [f.strip() for f in line.split(",")]
         if not header_seen:
             if tuple(fields) != COLUMNS:
-                raise CalibrationError(f"{where}: expected the column header {','.join(COLUMNS)!r}, "
-                                       f"got {line[:60]!r} (is this a walk-in CSV from calibrate record?)")
+                raise CalibrationError(
+                    f"{where}: expected the column header {','.join(COLUMNS)!r}, "
+                    f"got {line[:60]!r} (is this a walk-in CSV from calibrate record?)"
+                )
             header_seen = True
             continue
         rows.append(_data_row(fields, line, where))
     if not header_seen:
-        raise CalibrationError(f"{p}: no column header {','.join(COLUMNS)!r}: not a walk-in CSV "
-                               "(or an empty file)")
+        raise CalibrationError(f"{p}: no column header {','.join(COLUMNS)!r}: not a walk-in CSV (or an empty file)")
     arr = np.array(rows, float).reshape(-1, 3)
-    return WalkinRun(path=str(p), metadata=metadata, time_s=arr[:, 0], distance_m=arr[:, 1],
-                     level=arr[:, 2])
+    return WalkinRun(path=str(p), metadata=metadata, time_s=arr[:, 0], distance_m=arr[:, 1], level=arr[:, 2])
 
 
 def _data_row(fields: list[str], line: str, where: str) -> tuple[float, float, float]:
     """One data line's (time, distance, level), each a finite number, the distance a plausible one."""
     if len(fields) != len(COLUMNS):
-        raise CalibrationError(f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), "
-                               f"got {len(fields)}: {line[:60]!r}")
+        raise CalibrationError(
+            f"{where}: expected {len(COLUMNS)} values ({','.join(COLUMNS)}), got {len(fields)}: {line[:60]!r}"
+        )
     values = [_number(name, f, where) for name, f in zip(COLUMNS, fields, strict=True)]
     if values[1] < 0:
         raise CalibrationError(f"{where}: distance_m {fields[1]} is negative")
     if values[1] > MAX_DISTANCE_M:
-        raise CalibrationError(f"{where}: distance_m {fields[1][:20]} is beyond {MAX_DISTANCE_M:g} m: a walk-in "
-                               "covers metres to tens of metres (is the column in millimetres?)")
+        raise CalibrationError(
+            f"{where}: distance_m {fields[1][:20]} is beyond {MAX_DISTANCE_M:g} m: a walk-in "
+            "covers metres to tens of metres (is the column in millimetres?)"
+        )
     return values[0], values[1], values[2]
 
 

@@ -37,8 +37,9 @@ class RandomStreams:
     """
 
     seed: int
-    _made: dict[tuple[int, ...], np.random.Generator] = field(default_factory=dict, init=False, repr=False,
-                                                              compare=False)
+    _made: dict[tuple[int, ...], np.random.Generator] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def __call__(self, purpose: str) -> np.random.Generator:
         return self._stream(tuple(ord(c) for c in purpose))

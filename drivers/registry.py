@@ -41,27 +41,46 @@ _PKG = "robot_runtime.drivers"
 
 BACKENDS: dict[str, dict[str, BackendEntry]] = {
     "microphone": {
-        "sim": BackendEntry(f"{_PKG}.sim.microphone:SimMicrophone", f"{_PKG}.sim.config:SimMicrophoneConfig",
-                            "samples the simulated sound field at the robot's position"),
-        "sounddevice": BackendEntry(f"{_PKG}.audio.microphone:SoundDeviceMicrophone",
-                                    f"{_PKG}.audio.config:MicrophoneConfig",
-                                    "RMS level of a real microphone through PortAudio",
-                                    "robot", ("sounddevice",)),
+        "sim": BackendEntry(
+            f"{_PKG}.sim.microphone:SimMicrophone",
+            f"{_PKG}.sim.config:SimMicrophoneConfig",
+            "samples the simulated sound field at the robot's position",
+        ),
+        "sounddevice": BackendEntry(
+            f"{_PKG}.audio.microphone:SoundDeviceMicrophone",
+            f"{_PKG}.audio.config:MicrophoneConfig",
+            "RMS level of a real microphone through PortAudio",
+            "robot",
+            ("sounddevice",),
+        ),
     },
     "speaker": {
-        "sim": BackendEntry(f"{_PKG}.sim.speaker:SimSpeaker", f"{_PKG}.sim.config:SimSpeakerConfig",
-                            "its volume scales the simulated sound field"),
-        "sounddevice": BackendEntry(f"{_PKG}.audio.speaker:SoundDeviceSpeaker",
-                                    f"{_PKG}.audio.config:SpeakerConfig",
-                                    "white noise on a real output through PortAudio",
-                                    "robot", ("sounddevice",)),
+        "sim": BackendEntry(
+            f"{_PKG}.sim.speaker:SimSpeaker",
+            f"{_PKG}.sim.config:SimSpeakerConfig",
+            "its volume scales the simulated sound field",
+        ),
+        "sounddevice": BackendEntry(
+            f"{_PKG}.audio.speaker:SoundDeviceSpeaker",
+            f"{_PKG}.audio.config:SpeakerConfig",
+            "white noise on a real output through PortAudio",
+            "robot",
+            ("sounddevice",),
+        ),
     },
     "base": {
-        "sim": BackendEntry(f"{_PKG}.sim.base:SimBase", f"{_PKG}.sim.config:SimBaseConfig",
-                            "unicycle kinematics with a bumper at the simulated walls"),
-        "kobuki": BackendEntry(f"{_PKG}.kobuki.driver:KobukiBase", f"{_PKG}.kobuki.config:KobukiConfig",
-                               "a TurtleBot2 Kobuki base over its USB serial link",
-                               "robot", ("serial",)),
+        "sim": BackendEntry(
+            f"{_PKG}.sim.base:SimBase",
+            f"{_PKG}.sim.config:SimBaseConfig",
+            "unicycle kinematics with a bumper at the simulated walls",
+        ),
+        "kobuki": BackendEntry(
+            f"{_PKG}.kobuki.driver:KobukiBase",
+            f"{_PKG}.kobuki.config:KobukiConfig",
+            "a TurtleBot2 Kobuki base over its USB serial link",
+            "robot",
+            ("serial",),
+        ),
     },
 }
 
@@ -84,7 +103,9 @@ def entry(role: str, name: str, *, source: str | None = None, key: str | None = 
         raise BackendNotFoundError(
             f"unknown {role} backend {name!r}{did_you_mean(name, known, brackets=True)}; "
             f"choose one of {', '.join(sorted(known))}",
-            source=source, key=key)
+            source=source,
+            key=key,
+        )
     return known[name]
 
 
@@ -121,8 +142,14 @@ def require(role: str, name: str) -> None:
 
 
 @overload
-def create(role: Literal["microphone"], name: str, config: object, context: BackendContext, *,
-           explorer: PoseSource | None = None) -> Microphone: ...
+def create(
+    role: Literal["microphone"],
+    name: str,
+    config: object,
+    context: BackendContext,
+    *,
+    explorer: PoseSource | None = None,
+) -> Microphone: ...
 @overload
 def create(role: Literal["speaker"], name: str, config: object, context: BackendContext) -> Speaker: ...
 @overload

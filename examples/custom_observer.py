@@ -27,12 +27,15 @@ class Distances(api.RunObserver):
 
 def main() -> None:
     watch = Distances()
-    summary = api.run_robot(overrides=["nest.motion=line", "nest.speed_fraction=0.125"], duration_s=300,
-                            seed=2, observers=[watch])
+    summary = api.run_robot(
+        overrides=["nest.motion=line", "nest.speed_fraction=0.125"], duration_s=300, seed=2, observers=[watch]
+    )
     far = sum(d > 14 for d in watch.distances) / len(watch.distances)
     print(f"{summary['steps']} steps, {watch.turns} turns (the loop counted {summary['turns']})")
-    print(f"mean distance {sum(watch.distances) / len(watch.distances):.2f} m, "
-          f"beyond 14 m {far:.1%} of the time, {len(watch.events)} events")
+    print(
+        f"mean distance {sum(watch.distances) / len(watch.distances):.2f} m, "
+        f"beyond 14 m {far:.1%} of the time, {len(watch.events)} events"
+    )
 
 
 if __name__ == "__main__":

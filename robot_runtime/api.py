@@ -34,9 +34,22 @@ from robot_runtime.swarm.experiments import EXPERIMENT_NAMES, Experiment
 from robot_runtime.swarm.results import LabelledArray  # deprecated: Study.array returns an xarray DataArray
 from robot_runtime.swarm.study import Study
 
-__all__ = ["EXPERIMENT_NAMES", "Experiment", "LabelledArray", "RunInfo", "RunObserver", "StepRecord", "Study",
-           "load_experiment", "load_robot_config", "load_swarm_config", "mean_ci", "run_robot", "run_study",
-           "run_swarm"]
+__all__ = [
+    "EXPERIMENT_NAMES",
+    "Experiment",
+    "LabelledArray",
+    "RunInfo",
+    "RunObserver",
+    "StepRecord",
+    "Study",
+    "load_experiment",
+    "load_robot_config",
+    "load_swarm_config",
+    "mean_ci",
+    "run_robot",
+    "run_study",
+    "run_swarm",
+]
 
 ConfigSource = str | Path | Mapping | None
 
@@ -65,10 +78,20 @@ def load_experiment(experiment: str | Path | Mapping) -> Experiment:
     return study.prepare(experiment)[0]
 
 
-def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None = None, seed: int = 1,
-              workers: int = 0, scheduler: str | None = None, chunk_reps: int = 30,
-              out: str | Path | None = None, force: bool = False, resume: bool = False, fmt: str = "png",
-              dpi: int = 200) -> Study:
+def run_study(
+    experiment: str | Path | Mapping | Experiment,
+    *,
+    reps: int | None = None,
+    seed: int = 1,
+    workers: int = 0,
+    scheduler: str | None = None,
+    chunk_reps: int = 30,
+    out: str | Path | None = None,
+    force: bool = False,
+    resume: bool = False,
+    fmt: str = "png",
+    dpi: int = 200,
+) -> Study:
     """Simulate an experiment's sweep; with ``out``, also write its files into ``out/NAME/seed-S/``.
 
     ``reps`` defaults to the experiment's. The experiment and the result folder (when ``out`` is
@@ -85,13 +108,29 @@ def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None
     folder = store = None
     if out is not None:
         folder = results.result_dir(out, exp.name, seed)
-        store = study.claim(folder, exp.name, study.identity(exp, cells, seed, reps, chunk_reps), len(cells) * reps,
-                            force=force, resume=resume, key="out")
+        store = study.claim(
+            folder,
+            exp.name,
+            study.identity(exp, cells, seed, reps, chunk_reps),
+            len(cells) * reps,
+            force=force,
+            resume=resume,
+            key="out",
+        )
     elif resume:
         raise ValueError("resume=True needs out (the folder of the interrupted study)")
     try:
-        result = study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
-                                store=store, entry="robot_runtime.api.run_study")
+        result = study.simulate(
+            exp,
+            cells,
+            seed,
+            reps,
+            workers=workers,
+            scheduler=scheduler,
+            chunk_reps=chunk_reps,
+            store=store,
+            entry="robot_runtime.api.run_study",
+        )
         if folder is not None:
             result.write(folder, fmt=fmt, dpi=dpi)
     finally:
@@ -100,18 +139,41 @@ def run_study(experiment: str | Path | Mapping | Experiment, *, reps: int | None
     return result
 
 
-def run_swarm(config: ConfigSource = None, *, overrides: Sequence[str] = (), reps: int = 30, seed: int = 1,
-              workers: int = 0, scheduler: str | None = None, chunk_reps: int = 30) -> Study:
+def run_swarm(
+    config: ConfigSource = None,
+    *,
+    overrides: Sequence[str] = (),
+    reps: int = 30,
+    seed: int = 1,
+    workers: int = 0,
+    scheduler: str | None = None,
+    chunk_reps: int = 30,
+) -> Study:
     """Simulate one swarm configuration ``reps`` times: a ``Study`` without axes."""
     _check_runs(reps=reps, seed=seed, workers=workers, chunk_reps=chunk_reps)
     cfg = load_swarm_config(config, overrides)
     exp, cells = study.single(cfg, source=None if isinstance(config, Mapping) or config is None else str(config))
-    return study.simulate(exp, cells, seed, reps, workers=workers, scheduler=scheduler, chunk_reps=chunk_reps,
-                          entry="robot_runtime.api.run_swarm")
+    return study.simulate(
+        exp,
+        cells,
+        seed,
+        reps,
+        workers=workers,
+        scheduler=scheduler,
+        chunk_reps=chunk_reps,
+        entry="robot_runtime.api.run_swarm",
+    )
 
 
-def run_robot(config: ConfigSource = None, *, overrides: Sequence[str] = (), observers: Sequence[RunObserver] = (),
-              duration_s: float | None = None, seed: int | None = None, role: str = "explorer") -> dict[str, Any]:
+def run_robot(
+    config: ConfigSource = None,
+    *,
+    overrides: Sequence[str] = (),
+    observers: Sequence[RunObserver] = (),
+    duration_s: float | None = None,
+    seed: int | None = None,
+    role: str = "explorer",
+) -> dict[str, Any]:
     """Run one robot (``explorer`` or ``nest``) through the control loop; returns the run's summary.
 
     ``observers`` receive ``on_start(RunInfo)``, ``on_step(StepRecord)`` every step and
@@ -139,6 +201,7 @@ def run_robot(config: ConfigSource = None, *, overrides: Sequence[str] = (), obs
 
 
 # -- the arguments, checked as the command line checks its options (one line, ConfigError) ------
+
 
 def _whole(name: str, value, *, lo: int, hi: int | None = None) -> int:
     """``value`` must be a whole number (an int, not a bool or a float) within [lo, hi]."""
@@ -174,10 +237,10 @@ def _observers(observers) -> list:
     try:
         found = list(observers)
     except TypeError:
-        raise ConfigError(f"observers must be a list of RunObserver, got {type(observers).__name__}",
-                          key="observers") from None
+        raise ConfigError(
+            f"observers must be a list of RunObserver, got {type(observers).__name__}", key="observers"
+        ) from None
     wrong = [o for o in found if not isinstance(o, RunObserver)]
     if wrong:
-        raise ConfigError(f"observers must be RunObserver instances, got {type(wrong[0]).__name__}",
-                          key="observers")
+        raise ConfigError(f"observers must be RunObserver instances, got {type(wrong[0]).__name__}", key="observers")
     return found

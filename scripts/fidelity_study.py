@@ -55,8 +55,11 @@ def _fmt(v, digits=2) -> str:
 
 def one_at_a_time_table(study, rows: dict) -> list[str]:
     fit, cont = study.fit, [n for n in study.scored if n != study.fit][0]
-    lines = [f"| choice | variant | {fit}: mean abs diff | largest | {cont}: mean abs diff | largest | "
-             "Unbounded at 1000 s | d_c = 10 at 200 s |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"| choice | variant | {fit}: mean abs diff | largest | {cont}: mean abs diff | largest | "
+        "Unbounded at 1000 s | d_c = 10 at 200 s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for label, r in rows.items():
         if fit not in r:
             continue
@@ -65,9 +68,11 @@ def one_at_a_time_table(study, rows: dict) -> list[str]:
         unb = s["mean"][cases.index("Unbounded")][-1] if "Unbounded" in cases else None
         dc10 = s["mean"][cases.index("d_c = 10")][0] if "d_c = 10" in cases else None
         c = r.get(cont, {}).get("score", {})
-        lines.append(f"| {r['group']} | {label} | {_fmt(r[fit]['score']['mean_abs'])} | "
-                     f"{_fmt(r[fit]['score']['max_abs'])} | {_fmt(c.get('mean_abs'), 3)} | {_fmt(c.get('max_abs'))} | "
-                     f"{_fmt(unb, 1)} | {_fmt(dc10, 1)} |")
+        lines.append(
+            f"| {r['group']} | {label} | {_fmt(r[fit]['score']['mean_abs'])} | "
+            f"{_fmt(r[fit]['score']['max_abs'])} | {_fmt(c.get('mean_abs'), 3)} | {_fmt(c.get('max_abs'))} | "
+            f"{_fmt(unb, 1)} | {_fmt(dc10, 1)} |"
+        )
     return lines
 
 
@@ -76,19 +81,25 @@ def search_table(summary: dict, paper: dict) -> list[str]:
     lines = ["| case | " + " | ".join(f"{t:g} s" for t in times) + " |", "|---|" + "---|" * len(times)]
     for case, row in zip(summary["case"], summary["mean"], strict=True):
         ref = paper.get(case)
-        cells = [f"{m:.1f}" + ("" if ref is None else f" / {p:.1f} / {m - p:+.1f}") for m, p in
-                 zip(row, ref or row, strict=True)]
+        cells = [
+            f"{m:.1f}" + ("" if ref is None else f" / {p:.1f} / {m - p:+.1f}")
+            for m, p in zip(row, ref or row, strict=True)
+        ]
         lines.append(f"| {case} | " + " | ".join(cells) + " |")
     return lines
 
 
 def containment_table(summary: dict, paper: dict) -> list[str]:
     diff = fidelity.differences(summary, paper)
-    lines = ["| d_r \\ d_c | " + " | ".join(f"{c:g}" for c in summary["dc"]) + " |",
-             "|---|" + "---|" * len(summary["dc"])]
+    lines = [
+        "| d_r \\ d_c | " + " | ".join(f"{c:g}" for c in summary["dc"]) + " |",
+        "|---|" + "---|" * len(summary["dc"]),
+    ]
     for i, dr in enumerate(summary["dr"]):
-        cells = ["" if summary["mean"][i][j] is None else f"{summary['mean'][i][j]:.2f} ({diff[i, j]:+.2f})"
-                 for j in range(len(summary["dc"]))]
+        cells = [
+            "" if summary["mean"][i][j] is None else f"{summary['mean'][i][j]:.2f} ({diff[i, j]:+.2f})"
+            for j in range(len(summary["dc"]))
+        ]
         lines.append(f"| {dr:g} | " + " | ".join(cells) + " |")
     return lines
 
@@ -96,13 +107,18 @@ def containment_table(summary: dict, paper: dict) -> list[str]:
 def grid_table(study, grid: dict) -> list[str]:
     keys = list(study.grid)
     cont = [n for n in study.scored if n != study.fit][0]
-    lines = ["| " + " | ".join(fidelity._short(k) for k in keys) + f" | {study.fit}: mean abs diff | largest | "
-             f"{cont}: mean abs diff | largest |", "|---" * (len(keys) + 4) + "|"]
+    lines = [
+        "| " + " | ".join(fidelity._short(k) for k in keys) + f" | {study.fit}: mean abs diff | largest | "
+        f"{cont}: mean abs diff | largest |",
+        "|---" * (len(keys) + 4) + "|",
+    ]
     for r in grid.values():
         vals = [str(r["set"][k]) for k in keys]
         f, c = r[study.fit]["score"], r[cont]["score"]
-        lines.append("| " + " | ".join(vals) + f" | {_fmt(f['mean_abs'])} | {_fmt(f['max_abs'])} | "
-                     f"{_fmt(c['mean_abs'], 3)} | {_fmt(c['max_abs'])} |")
+        lines.append(
+            "| " + " | ".join(vals) + f" | {_fmt(f['mean_abs'])} | {_fmt(f['max_abs'])} | "
+            f"{_fmt(c['mean_abs'], 3)} | {_fmt(c['max_abs'])} |"
+        )
     return lines
 
 
@@ -113,8 +129,9 @@ def moving_table(moving: dict) -> list[str]:
     cases = list(plain)
     lines = ["| choice | variant | " + " | ".join(cases) + " |", "|---|---|" + "---|" * len(cases)]
     for label, r in moving.items():
-        cells = [f"{r['final'][c]:.1f}" + ("" if label == "plain" else f" ({r['final'][c] - plain[c]:+.1f})")
-                 for c in cases]
+        cells = [
+            f"{r['final'][c]:.1f}" + ("" if label == "plain" else f" ({r['final'][c] - plain[c]:+.1f})") for c in cases
+        ]
         lines.append(f"| {r['group']} | {moving_label(label, r)} | " + " | ".join(cells) + " |")
     return lines
 
@@ -182,8 +199,13 @@ def plot_grid(study, grid: dict, path: Path) -> Path | None:
         cont_curves[label] = tuple(r[cont]["score"]["max_abs"] for r in rs)
     if len(set(cont_curves.values())) == 1:
         # The series key does not reach this experiment (targets do not change containment): one line, said so.
-        axes[1].plot(xs, next(iter(cont_curves.values())), "o-", color="k",
-                     label=f"every {fidelity._short(keys[1])} (no effect here)")
+        axes[1].plot(
+            xs,
+            next(iter(cont_curves.values())),
+            "o-",
+            color="k",
+            label=f"every {fidelity._short(keys[1])} (no effect here)",
+        )
     else:
         for label, curve in cont_curves.items():
             axes[1].plot(xs, curve, "o-", label=label)
@@ -197,8 +219,10 @@ def plot_grid(study, grid: dict, path: Path) -> Path | None:
         ax.set_xlabel(fidelity._short(keys[0]))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"Combinations with {', '.join(f'{fidelity._short(k)} = {v}' for k, v in study.grid_fixed.items())}",
-                 fontsize=10)
+    fig.suptitle(
+        f"Combinations with {', '.join(f'{fidelity._short(k)} = {v}' for k, v in study.grid_fixed.items())}",
+        fontsize=10,
+    )
     return _save(plt, fig, path)
 
 
@@ -222,8 +246,11 @@ def plot_search_fit(summaries: dict[str, dict], paper: dict, path: Path, reps: i
     axes[0].set_ylabel("targets found")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=8)
-    fig.suptitle(f"Targets found around a stationary nest: mean of {reps} runs per curve (seed {seed}) "
-                 "against the paper's table", fontsize=10)
+    fig.suptitle(
+        f"Targets found around a stationary nest: mean of {reps} runs per curve (seed {seed}) "
+        "against the paper's table",
+        fontsize=10,
+    )
     return _save(plt, fig, path, rect=(0, 0.13, 1, 1))
 
 
@@ -240,11 +267,11 @@ def plot_moving(moving: dict, path: Path, reps: int) -> Path:
     for i in range(diffs.shape[0]):
         for j in range(diffs.shape[1]):
             dark = abs(diffs[i, j]) > 0.6 * np.abs(diffs).max()  # white on the darkest cells, to stay legible
-            ax.text(j, i, f"{diffs[i, j]:+.1f}", ha="center", va="center", fontsize=6,
-                    color="white" if dark else "black")
+            ax.text(
+                j, i, f"{diffs[i, j]:+.1f}", ha="center", va="center", fontsize=6, color="white" if dark else "black"
+            )
     fig.colorbar(im, ax=ax, label="targets found at the end minus plain")
-    ax.set_title(f"Moving-nest search: change of targets found by the last time ({reps} runs per cell)",
-                 fontsize=10)
+    ax.set_title(f"Moving-nest search: change of targets found by the last time ({reps} runs per cell)", fontsize=10)
     return _save(plt, fig, path, bbox_inches="tight")  # the colour bar's label is the widest part
 
 
@@ -256,13 +283,25 @@ def main() -> int:
     ap.add_argument("--moving-reps", type=int, default=None)
     ap.add_argument("--skip-moving", action="store_true")
     ap.add_argument("--skip-grid", action="store_true")
-    ap.add_argument("--from-json", default=None, metavar="FILE",
-                    help="rewrite the tables and figures from a fidelity.json instead of running")
+    ap.add_argument(
+        "--from-json",
+        default=None,
+        metavar="FILE",
+        help="rewrite the tables and figures from a fidelity.json instead of running",
+    )
     ap.add_argument("--joint", action="store_true", help="run the joint study (every table at once) instead")
-    ap.add_argument("--only", action="append", default=None, metavar="LABEL",
-                    help="with --joint: run only this candidate (repeatable); the tables show every finished one")
-    ap.add_argument("--mechanism", action="store_true",
-                    help="with --joint: record moving-nest runs of the first and the best candidate and draw them")
+    ap.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="LABEL",
+        help="with --joint: run only this candidate (repeatable); the tables show every finished one",
+    )
+    ap.add_argument(
+        "--mechanism",
+        action="store_true",
+        help="with --joint: record moving-nest runs of the first and the best candidate and draw them",
+    )
     ap.add_argument("--mechanism-reps", type=int, default=10, help="recorded runs per v_n and set-up")
     args = ap.parse_args()
     study = fidelity.load_study(args.study)
@@ -277,8 +316,17 @@ def main() -> int:
     t0 = time.perf_counter()
     if args.from_json:
         data = json.loads(Path(args.from_json).read_text())
-        write_outputs(study, exps, out, data["reps"], data["moving_reps"], data["one_at_a_time"], data["grid"],
-                      data["best"], data["moving"])
+        write_outputs(
+            study,
+            exps,
+            out,
+            data["reps"],
+            data["moving_reps"],
+            data["one_at_a_time"],
+            data["grid"],
+            data["best"],
+            data["moving"],
+        )
         return 0
 
     rows: dict = {}
@@ -287,16 +335,22 @@ def main() -> int:
             continue
         rows[v.label] = {"group": v.group, "set": v.set, **scored_runs(study, exps, v, reps)}
         s = rows[v.label].get(study.fit, {}).get("score", {})
-        print(f"[{time.perf_counter() - t0:6.0f} s] {v.group}: {v.label}: {study.fit} mean abs diff "
-              f"{_fmt(s.get('mean_abs'))}, largest {_fmt(s.get('max_abs'))}", flush=True)
+        print(
+            f"[{time.perf_counter() - t0:6.0f} s] {v.group}: {v.label}: {study.fit} mean abs diff "
+            f"{_fmt(s.get('mean_abs'))}, largest {_fmt(s.get('max_abs'))}",
+            flush=True,
+        )
     grid: dict = {}
     chosen = None
     if not args.skip_grid and study.grid:
         for v in fidelity.grid_variants(study):
             grid[v.label] = {"group": v.group, "set": v.set, **scored_runs(study, exps, v, reps)}
             s = grid[v.label][study.fit]["score"]
-            print(f"[{time.perf_counter() - t0:6.0f} s] {v.label}: mean abs diff {s['mean_abs']:.2f}, "
-                  f"largest {s['max_abs']:.2f}", flush=True)
+            print(
+                f"[{time.perf_counter() - t0:6.0f} s] {v.label}: mean abs diff {s['mean_abs']:.2f}, "
+                f"largest {s['max_abs']:.2f}",
+                flush=True,
+            )
         cont = [n for n in study.scored if n != study.fit][0]
         scores = {label: {n: r[n]["score"] for n in study.scored} for label, r in grid.items()}
         chosen = fidelity.best(scores, study.fit, cont, study.containment_limit)
@@ -304,8 +358,9 @@ def main() -> int:
     if study.moving and not args.skip_moving:
         candidates = [v for v in study.variants if study.moving not in v.skip]
         if chosen is not None:
-            candidates.append(fidelity.for_moving(study, fidelity.Variant("best combination", chosen,
-                                                                          grid[chosen]["set"])))
+            candidates.append(
+                fidelity.for_moving(study, fidelity.Variant("best combination", chosen, grid[chosen]["set"]))
+            )
         for v in candidates:
             summary = run(fidelity.variant_experiment(exps[study.moving], study.plain, v), moving_reps, study.seed)
             moving[v.label] = {"group": v.group, "set": v.set, "final": fidelity.final_counts(summary)}
@@ -317,9 +372,12 @@ def main() -> int:
     return 0
 
 
-_PHRASES = {"swarm.targets.placement": "{} targets", "swarm.targets.radius_exponent": "p = {}",
-            "robot.motion.heading_noise_rad_per_sqrt_s": "heading noise {} rad/sqrt(s)",
-            "sound_model.sigma": "sigma = {}"}
+_PHRASES = {
+    "swarm.targets.placement": "{} targets",
+    "swarm.targets.radius_exponent": "p = {}",
+    "robot.motion.heading_noise_rad_per_sqrt_s": "heading noise {} rad/sqrt(s)",
+    "sound_model.sigma": "sigma = {}",
+}
 
 
 def describe(keys: dict) -> str:
@@ -329,8 +387,14 @@ def describe(keys: dict) -> str:
 
 def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen, moving) -> None:
     paper = exps[study.fit].paper
-    md = [f"# Fidelity study ({reps} runs per configuration, seed {study.seed}; moving nest {moving_reps} runs)", "",
-          "## One open choice at a time", "", *one_at_a_time_table(study, rows), ""]
+    md = [
+        f"# Fidelity study ({reps} runs per configuration, seed {study.seed}; moving nest {moving_reps} runs)",
+        "",
+        "## One open choice at a time",
+        "",
+        *one_at_a_time_table(study, rows),
+        "",
+    ]
     figures = [plot_one_at_a_time(study, rows, out / "fidelity-one-at-a-time.png")]
     if grid:
         md += ["## Combinations", "", *grid_table(study, grid), "", f"Best combination: {chosen}", ""]
@@ -341,25 +405,49 @@ def write_outputs(study, exps, out: Path, reps, moving_reps, rows, grid, chosen,
         if r["group"] == "placement":
             fit_summaries[label] = r[study.fit]["summary"]
     if chosen is not None:
-        fit_summaries[f"best combination ({describe(grid[chosen]['set'])})"] = \
-            grid[chosen][study.fit]["summary"]
+        fit_summaries[f"best combination ({describe(grid[chosen]['set'])})"] = grid[chosen][study.fit]["summary"]
         cont = [n for n in study.scored if n != study.fit][0]
-        md += [f"## {study.fit} with the best combination (ours / paper / difference)", "",
-               *search_table(grid[chosen][study.fit]["summary"], paper), "",
-               f"## {cont} with the best combination (difference from the paper)", "",
-               *containment_table(grid[chosen][cont]["summary"], exps[cont].paper), ""]
-    md += [f"## {study.fit}, plain (ours / paper / difference)", "",
-           *search_table(rows["plain"][study.fit]["summary"], paper), ""]
+        md += [
+            f"## {study.fit} with the best combination (ours / paper / difference)",
+            "",
+            *search_table(grid[chosen][study.fit]["summary"], paper),
+            "",
+            f"## {cont} with the best combination (difference from the paper)",
+            "",
+            *containment_table(grid[chosen][cont]["summary"], exps[cont].paper),
+            "",
+        ]
+    md += [
+        f"## {study.fit}, plain (ours / paper / difference)",
+        "",
+        *search_table(rows["plain"][study.fit]["summary"], paper),
+        "",
+    ]
     figures.append(plot_search_fit(fit_summaries, paper, out / "fidelity-search-fit.png", reps, study.seed))
     if moving:
-        md += ["## Moving-nest search: targets found by the last time (change from plain)", "",
-               *moving_table(moving), ""]
+        md += [
+            "## Moving-nest search: targets found by the last time (change from plain)",
+            "",
+            *moving_table(moving),
+            "",
+        ]
         figures.append(plot_moving(moving, out / "fidelity-moving.png", moving_reps))
     md += [f"![{p.stem}]({p.name})" for p in figures]
     (out / "fidelity.md").write_text("\n".join(md) + "\n")
-    (out / "fidelity.json").write_text(json.dumps({"reps": reps, "moving_reps": moving_reps, "seed": study.seed,
-                                                   "one_at_a_time": rows, "grid": grid, "best": chosen,
-                                                   "moving": moving}, indent=1))
+    (out / "fidelity.json").write_text(
+        json.dumps(
+            {
+                "reps": reps,
+                "moving_reps": moving_reps,
+                "seed": study.seed,
+                "one_at_a_time": rows,
+                "grid": grid,
+                "best": chosen,
+                "moving": moving,
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {out / 'fidelity.md'}, {out / 'fidelity.json'} and {len(figures)} figures")
 
 
@@ -391,11 +479,21 @@ def joint_candidate(study, exps: dict, cand, reps: int, cache: dict) -> dict:
             v = fidelity.for_moving(study, cand) if name == study.moving else cand
             summary, reused = run(fidelity.variant_experiment(exps[name], study.plain, v), reps, study.seed), None
             cache[key] = (summary, cand.label)
-        out[name] = {"summary": summary, "score": fidelity.score(summary, exps[name].paper),
-                     **({"same_runs_as": reused} if reused else {})}
+        out[name] = {
+            "summary": summary,
+            "score": fidelity.score(summary, exps[name].paper),
+            **({"same_runs_as": reused} if reused else {}),
+        }
     verdict = fidelity.verdict({n: r["score"] for n, r in out.items()}, study.limits)
-    return {"label": cand.label, "group": cand.group, "set": cand.set, "reps": reps, "seed": study.seed,
-            "results": out, "verdict": verdict}
+    return {
+        "label": cand.label,
+        "group": cand.group,
+        "set": cand.set,
+        "reps": reps,
+        "seed": study.seed,
+        "results": out,
+        "verdict": verdict,
+    }
 
 
 def _same_run(done: dict, cand, reps: int, seed: int) -> bool:
@@ -428,18 +526,23 @@ def joint_main(study, args) -> int:
                 continue
             if cand in wanted:
                 # Never replace an earlier result silently: it was made with other keys, runs or seed.
-                print(f"error: {path} holds {cand.label!r} with other keys, runs or seed; use another --out",
-                      file=sys.stderr)
+                print(
+                    f"error: {path} holds {cand.label!r} with other keys, runs or seed; use another --out",
+                    file=sys.stderr,
+                )
                 return 2
         if cand not in wanted:
             continue
         result = joint_candidate(study, exps, cand, reps, cache)
         path.write_text(json.dumps(result, indent=1))
         done[cand.label] = result
-        scores = ", ".join(f"{n}: {r['score']['mean_abs']:.2f} / {r['score']['max_abs']:.2f}"
-                           for n, r in result["results"].items())
-        print(f"[{time.perf_counter() - t0:6.0f} s] {cand.label}: {scores}; worst/limit "
-              f"{result['verdict']['worst']:.2f}", flush=True)
+        scores = ", ".join(
+            f"{n}: {r['score']['mean_abs']:.2f} / {r['score']['max_abs']:.2f}" for n, r in result["results"].items()
+        )
+        print(
+            f"[{time.perf_counter() - t0:6.0f} s] {cand.label}: {scores}; worst/limit {result['verdict']['worst']:.2f}",
+            flush=True,
+        )
     ordered = {c.label: done[c.label] for c in study.joint if c.label in done}
     chosen = fidelity.best_joint({label: r["verdict"] for label, r in ordered.items()})
     mech = None
@@ -476,20 +579,24 @@ def mechanism_runs(study, exp, setups: dict, reps: int) -> dict:
             mean = np.mean(within, axis=0)
             bins = len(mean) // 100
             t_s = rec.times_s[: bins * 100].reshape(bins, 100).mean(axis=1)
-            per_case[str(cell.labels[0])] = {"t_s": t_s.tolist(),
-                                             "within": mean[: bins * 100].reshape(bins, 100).mean(axis=1)
-                                             .round(3).tolist(),
-                                             "final_distance_m": np.round(final, 2).tolist(),
-                                             "lost_at_s": lost_at, "runs": reps, "robots": cell.config.swarm.robots}
+            per_case[str(cell.labels[0])] = {
+                "t_s": t_s.tolist(),
+                "within": mean[: bins * 100].reshape(bins, 100).mean(axis=1).round(3).tolist(),
+                "final_distance_m": np.round(final, 2).tolist(),
+                "lost_at_s": lost_at,
+                "runs": reps,
+                "robots": cell.config.swarm.robots,
+            }
         out[label] = per_case
-    return {"seed": study.seed, "reps": reps, "d_c_m": float(exp.base["control"]["work_area_radius_m"]),
-            "setups": out}
+    return {"seed": study.seed, "reps": reps, "d_c_m": float(exp.base["control"]["work_area_radius_m"]), "setups": out}
 
 
 def joint_table(study, done: dict) -> list[str]:
     heads = " | ".join(f"{n}: mean / largest" for n in study.joint_scored)
-    lines = [f"| group | candidate | {heads} | worst / limit | meets |",
-             "|---|---|" + "---|" * (len(study.joint_scored) + 2)]
+    lines = [
+        f"| group | candidate | {heads} | worst / limit | meets |",
+        "|---|---|" + "---|" * (len(study.joint_scored) + 2),
+    ]
     for label, r in done.items():
         cells = []
         for n in study.joint_scored:
@@ -497,8 +604,10 @@ def joint_table(study, done: dict) -> list[str]:
             digits = 3 if n == "containment" else 2
             cells.append(f"{_fmt(sc['mean_abs'], digits)} / {_fmt(sc['max_abs'])}")
         v = r["verdict"]
-        lines.append(f"| {r['group']} | {label} | " + " | ".join(cells) + f" | {v['worst']:.2f} | "
-                     f"{'yes' if v['meets'] else 'no: ' + ', '.join(n for n, x in v['ratio'].items() if x > 1)} |")
+        lines.append(
+            f"| {r['group']} | {label} | " + " | ".join(cells) + f" | {v['worst']:.2f} | "
+            f"{'yes' if v['meets'] else 'no: ' + ', '.join(n for n, x in v['ratio'].items() if x > 1)} |"
+        )
     return lines
 
 
@@ -515,16 +624,16 @@ def plot_joint(study, done: dict, path: Path, reps: int) -> Path:
     y = np.arange(len(labels))
     h = 0.8 / len(tables)
     for k, n in enumerate(tables):
-        ax.barh(y + (k - (len(tables) - 1) / 2) * h, [done[lab]["verdict"]["ratio"][n] for lab in labels], h,
-                label=n)
+        ax.barh(y + (k - (len(tables) - 1) / 2) * h, [done[lab]["verdict"]["ratio"][n] for lab in labels], h, label=n)
     ax.axvline(1.0, color="k", ls="--", lw=1, label="on the limit")
     ax.set_yticks(y, labels, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("largest (or mean) |ours - paper| divided by its limit (below 1: within)")
     ax.grid(axis="x", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(f"Joint study: each candidate on all three tables ({reps} runs per cell, seed {study.seed})",
-                 fontsize=10)
+    ax.set_title(
+        f"Joint study: each candidate on all three tables ({reps} runs per cell, seed {study.seed})", fontsize=10
+    )
     return _save(plt, fig, path)
 
 
@@ -537,8 +646,9 @@ def _mechanism_figure(mech: dict, rows: int, height: float, sharey):
     return plt, fig, axes, setups, cases
 
 
-def _save_mechanism_figure(plt, fig, legend_ax, ncol: int, title: str, fontsize: float, bottom: float,
-                           path: Path) -> Path:
+def _save_mechanism_figure(
+    plt, fig, legend_ax, ncol: int, title: str, fontsize: float, bottom: float, path: Path
+) -> Path:
     """The legend of ``legend_ax`` below the panels, the title above them, the file written."""
     handles, labels = legend_ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8)
@@ -558,8 +668,16 @@ def plot_mechanism_within(mech: dict, path: Path) -> Path:
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel(f"robots within d_c = {mech['d_c_m']:g} m of the nest")
     return _save_mechanism_figure(
-        plt, fig, np.atleast_1d(axes)[0], 2, f"Robots that keep up with the sweeping nest (100 s means over "
-        f"{mech['reps']} recorded runs, seed {mech['seed']}, 10 robots)", 10, 0.1, path)
+        plt,
+        fig,
+        np.atleast_1d(axes)[0],
+        2,
+        f"Robots that keep up with the sweeping nest (100 s means over "
+        f"{mech['reps']} recorded runs, seed {mech['seed']}, 10 robots)",
+        10,
+        0.1,
+        path,
+    )
 
 
 def plot_mechanism_lost(mech: dict, path: Path) -> Path:
@@ -575,8 +693,9 @@ def plot_mechanism_lost(mech: dict, path: Path) -> Path:
             c = mech["setups"][label][case]
             per_run = 1.0 / c["runs"]
             lost = np.array(c["lost_at_s"])
-            axes[0, j].hist(lost, bins=edges, weights=np.full(lost.size, per_run), histtype="step", lw=1.5,
-                            color=color, label=label)
+            axes[0, j].hist(
+                lost, bins=edges, weights=np.full(lost.size, per_run), histtype="step", lw=1.5, color=color, label=label
+            )
             counts.append(f"{lost.size * per_run:.1f}")
             d = np.sort(c["final_distance_m"])
             axes[1, j].plot(d, np.arange(1, d.size + 1) / d.size, color=color, label=label)
@@ -591,15 +710,29 @@ def plot_mechanism_lost(mech: dict, path: Path) -> Path:
     axes[0, 0].set_ylabel("lost robots per run")
     axes[1, 0].set_ylabel("fraction of robots (cumulative)")
     return _save_mechanism_figure(
-        plt, fig, axes[1, 0], 3, f"When robots lose the sweeping nest for good (top: further than d_c + 4 m at the "
+        plt,
+        fig,
+        axes[1, 0],
+        3,
+        f"When robots lose the sweeping nest for good (top: further than d_c + 4 m at the "
         f"end, by the last time they were nearer) and how far they end up (bottom); {mech['reps']} recorded "
-        "runs per set-up and case", 9, 0.06, path)
+        "runs per set-up and case",
+        9,
+        0.06,
+        path,
+    )
     return path
 
 
 def write_joint(study, exps, out: Path, reps: int, done: dict, chosen, mech) -> None:
-    md = [f"# Joint fidelity study ({reps} runs per cell, seed {study.seed})", "", limits_line(study), "",
-          *joint_table(study, done), ""]
+    md = [
+        f"# Joint fidelity study ({reps} runs per cell, seed {study.seed})",
+        "",
+        limits_line(study),
+        "",
+        *joint_table(study, done),
+        "",
+    ]
     figures = [plot_joint(study, done, out / "fidelity-joint.png", reps)] if done else []
     if chosen is not None:
         first = next(iter(done))
@@ -608,20 +741,36 @@ def write_joint(study, exps, out: Path, reps: int, done: dict, chosen, mech) -> 
         # first candidate and the best.
         for label in done:
             if study.moving in study.joint_scored and label not in (first, chosen):
-                md += [f"## {study.moving}, {label} (ours / paper / difference)", "",
-                       *search_table(done[label]["results"][study.moving]["summary"], exps[study.moving].paper), ""]
+                md += [
+                    f"## {study.moving}, {label} (ours / paper / difference)",
+                    "",
+                    *search_table(done[label]["results"][study.moving]["summary"], exps[study.moving].paper),
+                    "",
+                ]
         for label in dict.fromkeys([first, chosen]):
             for n in study.joint_scored:
                 s = done[label]["results"][n]["summary"]
                 table = containment_table(s, exps[n].paper) if n == "containment" else search_table(s, exps[n].paper)
-                md += [f"## {n}, {label} (" + ("difference from the paper" if n == "containment"
-                                               else "ours / paper / difference") + ")", "", *table, ""]
+                md += [
+                    f"## {n}, {label} ("
+                    + ("difference from the paper" if n == "containment" else "ours / paper / difference")
+                    + ")",
+                    "",
+                    *table,
+                    "",
+                ]
     if mech:
-        figures += [plot_mechanism_within(mech, out / "fidelity-mechanism-within.png"),
-                    plot_mechanism_lost(mech, out / "fidelity-mechanism-lost.png")]
-        md += ["## How the robots lose the sweeping nest", "", "| set-up | case | robots within d_c, mean over "
-               "the run | lost robots per run (further than d_c + 4 m at the end) | median last time near (s) |",
-               "|---|---|---|---|---|"]
+        figures += [
+            plot_mechanism_within(mech, out / "fidelity-mechanism-within.png"),
+            plot_mechanism_lost(mech, out / "fidelity-mechanism-lost.png"),
+        ]
+        md += [
+            "## How the robots lose the sweeping nest",
+            "",
+            "| set-up | case | robots within d_c, mean over "
+            "the run | lost robots per run (further than d_c + 4 m at the end) | median last time near (s) |",
+            "|---|---|---|---|---|",
+        ]
         for label, per_case in mech["setups"].items():
             for case, c in per_case.items():
                 lost = np.array(c["lost_at_s"])
@@ -630,12 +779,22 @@ def write_joint(study, exps, out: Path, reps: int, done: dict, chosen, mech) -> 
         md.append("")
     md += [f"![{p.stem}]({p.name})" for p in figures]
     (out / "joint.md").write_text("\n".join(md) + "\n")
-    (out / "joint.json").write_text(json.dumps({"reps": reps, "seed": study.seed, "limits": study.limits,
-                                                "candidates": {k: {kk: v[kk] for kk in ("group", "set", "verdict")}
-                                                               | {"scores": {n: r["score"] for n, r in
-                                                                             v["results"].items()}}
-                                                               for k, v in done.items()},
-                                                "best": chosen}, indent=1))
+    (out / "joint.json").write_text(
+        json.dumps(
+            {
+                "reps": reps,
+                "seed": study.seed,
+                "limits": study.limits,
+                "candidates": {
+                    k: {kk: v[kk] for kk in ("group", "set", "verdict")}
+                    | {"scores": {n: r["score"] for n, r in v["results"].items()}}
+                    for k, v in done.items()
+                },
+                "best": chosen,
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {out / 'joint.md'}, {out / 'joint.json'} and {len(figures)} figures")
 
 

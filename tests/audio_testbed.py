@@ -57,24 +57,31 @@ class SoundServer:
     def start(self, timeout_s: float = 10.0) -> SoundServer:
         exe = shutil.which("pulseaudio")
         if exe is None:
-            raise TestbedUnavailable("pulseaudio is not installed (Debian: apt-get install pulseaudio "
-                                     "pulseaudio-utils libportaudio2)")
+            raise TestbedUnavailable(
+                "pulseaudio is not installed (Debian: apt-get install pulseaudio pulseaudio-utils libportaudio2)"
+            )
         self.runtime_dir = Path(tempfile.mkdtemp(prefix="audio-testbed-"))
         (self.runtime_dir / "pulse").mkdir()
         # HOME too, so the server keeps its cookie and state out of the real home directory.
         env = {**os.environ, **self.env, "HOME": str(self.runtime_dir)}
-        cmd = [exe, "--daemonize=yes", "-n", "--exit-idle-time=-1", "--disable-shm=yes",
-               "--log-target=file:" + str(self.runtime_dir / "pulseaudio.log"),
-               "-L", f"module-native-protocol-unix auth-anonymous=1 socket={self.socket}",
-               "-L", f"module-null-sink sink_name={self.sink} rate={self.rate_hz} channels=1 "
-                     f"sink_properties=device.description={self.sink}"]
-        proc = subprocess.run(cmd, env=env, cwd=self.runtime_dir, capture_output=True, text=True,
-                              timeout=timeout_s)
+        cmd = [
+            exe,
+            "--daemonize=yes",
+            "-n",
+            "--exit-idle-time=-1",
+            "--disable-shm=yes",
+            "--log-target=file:" + str(self.runtime_dir / "pulseaudio.log"),
+            "-L",
+            f"module-native-protocol-unix auth-anonymous=1 socket={self.socket}",
+            "-L",
+            f"module-null-sink sink_name={self.sink} rate={self.rate_hz} channels=1 "
+            f"sink_properties=device.description={self.sink}",
+        ]
+        proc = subprocess.run(cmd, env=env, cwd=self.runtime_dir, capture_output=True, text=True, timeout=timeout_s)
         if proc.returncode != 0:
             log = self._log_tail()
             self._cleanup()
-            raise TestbedUnavailable(f"pulseaudio did not start (exit {proc.returncode}): "
-                                     f"{proc.stderr.strip() or log}")
+            raise TestbedUnavailable(f"pulseaudio did not start (exit {proc.returncode}): {proc.stderr.strip() or log}")
         deadline = time.monotonic() + timeout_s
         while not self.socket.exists():
             if time.monotonic() > deadline:
@@ -155,8 +162,11 @@ def main() -> int:
         return 1
     for key, value in server.env.items():
         print(f"export {key}={value}")
-    print(f"# null sink {server.sink!r} ({server.rate_hz} Hz mono); record from {server.sink}.monitor. "
-          f"Ctrl-C stops the server.", file=sys.stderr)
+    print(
+        f"# null sink {server.sink!r} ({server.rate_hz} Hz mono); record from {server.sink}.monitor. "
+        f"Ctrl-C stops the server.",
+        file=sys.stderr,
+    )
     try:
         while server.running:
             time.sleep(0.5)

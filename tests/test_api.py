@@ -9,9 +9,13 @@ from robot_runtime import api
 from robot_runtime.core.errors import ConfigError
 from robot_runtime.swarm import distributed, engine
 
-STUDY = {"name": "api-study", "report": "generic", "reps": 3,
-         "base": {"swarm": {"duration_s": 20, "robots": 4, "distances_m": [2, 4]}},
-         "axes": [{"name": "M", "key": "control.multiplier_M", "values": [2, 8]}]}
+STUDY = {
+    "name": "api-study",
+    "report": "generic",
+    "reps": 3,
+    "base": {"swarm": {"duration_s": 20, "robots": 4, "distances_m": [2, 4]}},
+    "axes": [{"name": "M", "key": "control.multiplier_M", "values": [2, 8]}],
+}
 
 
 def test_run_study_from_a_mapping_gives_labelled_results_equal_to_the_simulator(tmp_path):
@@ -36,8 +40,14 @@ def test_the_api_and_the_command_line_agree(tmp_path):
     (expected,) = [distributed.run_sweep(cfgs, 3, 2)]
     assert all(np.array_equal(a.within, b.within) for a, b in zip(study.run_results, expected, strict=True))
     with pytest.raises(ConfigError, match="lays out 3 axes"):
-        api.load_experiment({"name": "x", "report": "heatmap", "base": {"swarm": {"duration_s": 5}},
-                             "axes": [{"name": "M", "key": "control.multiplier_M", "values": [1]}]})
+        api.load_experiment(
+            {
+                "name": "x",
+                "report": "heatmap",
+                "base": {"swarm": {"duration_s": 5}},
+                "axes": [{"name": "M", "key": "control.multiplier_M", "values": [1]}],
+            }
+        )
 
 
 def test_run_swarm_is_a_study_without_axes():

@@ -56,8 +56,15 @@ def recording(audio_testbed):
                 change_at = clock.now()
         t_end = clock.now()
         after = mic.stats()
-    return {"samples": samples, "t_start": t_start, "t_end": t_end, "change_at": change_at,
-            "before": before, "after": after, "ages": ages}
+    return {
+        "samples": samples,
+        "t_start": t_start,
+        "t_end": t_end,
+        "change_at": change_at,
+        "before": before,
+        "after": after,
+        "ages": ages,
+    }
 
 
 def _levels(rec, lo_s, hi_s):
@@ -96,7 +103,7 @@ def test_timestamps_are_on_the_loop_clock(recording):
     # ~0.6 s old while its buffers fill; the recording starts only 0.5 s after the first block.)
     ages = np.array(recording["ages"])
     assert np.all(ages >= 0) and ages.max() < 1.0
-    assert ages[len(ages) // 2:].max() < 0.15
+    assert ages[len(ages) // 2 :].max() < 0.15
 
 
 def test_devices_by_name_and_index_and_clean_lifecycle(audio_testbed):
@@ -107,8 +114,9 @@ def test_devices_by_name_and_index_and_clean_lifecycle(audio_testbed):
     mic.close()  # idempotent
     with pytest.raises(DeviceClosedError):
         mic.read()
-    speaker = registry.create("speaker", "sounddevice",
-                              SpeakerConfig(device=mic.device.index, volume=0.3, fade_s=0.1), context)
+    speaker = registry.create(
+        "speaker", "sounddevice", SpeakerConfig(device=mic.device.index, volume=0.3, fade_s=0.1), context
+    )
     with speaker:
         speaker.start()
         # The null sink pulls a new stream slowly for its first ~2 s: wait until blocks flow.

@@ -43,20 +43,29 @@ def test_a_stopped_sound_server_is_named_as_the_cause(audio_testbed):
     for args, status in ((("audio", "level", "--duration", "1"), 2), (("audio", "devices"), 1)):
         out = cli(*args, env=env)
         assert out.returncode == status, out
-        assert "PortAudio sees no sound card and no sound server at " \
-               f"PULSE_SERVER={env['PULSE_SERVER']}: is the sound server (pulseaudio or pipewire) running" \
-               in out.stderr
-    assert "no default input device; there are no audio devices at all" in \
-        cli("audio", "level", "--duration", "1", env=env).stderr
+        assert (
+            "PortAudio sees no sound card and no sound server at "
+            f"PULSE_SERVER={env['PULSE_SERVER']}: is the sound server (pulseaudio or pipewire) running" in out.stderr
+        )
+    assert (
+        "no default input device; there are no audio devices at all"
+        in cli("audio", "level", "--duration", "1", env=env).stderr
+    )
 
 
 def test_unsupported_sample_rate_and_channel(audio_testbed):
-    with pytest.raises(DeviceStartError, match=r"does not support a sample rate of 1000000 Hz \(its default "
-                                               r"rate is \d+ Hz\): set sample_rate_hz"):
+    with pytest.raises(
+        DeviceStartError,
+        match=r"does not support a sample rate of 1000000 Hz \(its default "
+        r"rate is \d+ Hz\): set sample_rate_hz",
+    ):
         SoundDeviceMicrophone(MicrophoneConfig(sample_rate_hz=1_000_000))
     channels = find_device(import_sounddevice(), None, "input").max_input_channels
-    with pytest.raises(DeviceStartError, match=rf"microphone channel {channels} does not exist: input device "
-                                               rf".* has {channels} channel\(s\)"):
+    with pytest.raises(
+        DeviceStartError,
+        match=rf"microphone channel {channels} does not exist: input device "
+        rf".* has {channels} channel\(s\)",
+    ):
         SoundDeviceMicrophone(MicrophoneConfig(channel=channels))
 
 
@@ -67,20 +76,26 @@ def test_busy_device_errors_are_explained():
     host_busy = sd.PortAudioError("Unanticipated host error", -9999, (0, -16, ""))
     for err in (unavailable, host_busy):
         msg = str(translate(err, sd, device, "input", 48000, 1))
-        assert msg.startswith("the input device [3] hw:1,0 USB Audio (ALSA) is busy (another program is "
-                              "using it): close that program or choose the sound server's device")
+        assert msg.startswith(
+            "the input device [3] hw:1,0 USB Audio (ALSA) is busy (another program is "
+            "using it): close that program or choose the sound server's device"
+        )
 
 
 def test_missing_portaudio_library_names_the_debian_package():
     # sounddevice looks the library up with ctypes.util.find_library; make that lookup fail.
-    code = ("import ctypes.util, sys\n"
-            "ctypes.util.find_library = lambda name: None\n"
-            "from robot_runtime.cli import main\n"
-            "sys.exit(main(['audio', 'devices']))\n")
+    code = (
+        "import ctypes.util, sys\n"
+        "ctypes.util.find_library = lambda name: None\n"
+        "from robot_runtime.cli import main\n"
+        "sys.exit(main(['audio', 'devices']))\n"
+    )
     out = run_python(code)
     assert out.returncode == 2
-    assert ("robot-runtime: cannot use the audio backends: the PortAudio library is missing: install the "
-            "system package libportaudio2 (Debian/Ubuntu: apt-get install libportaudio2)") in out.stderr
+    assert (
+        "robot-runtime: cannot use the audio backends: the PortAudio library is missing: install the "
+        "system package libportaudio2 (Debian/Ubuntu: apt-get install libportaudio2)"
+    ) in out.stderr
 
 
 @pytest.mark.realtime

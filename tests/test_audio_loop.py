@@ -45,8 +45,18 @@ def test_run_with_the_real_microphone_logs_measured_levels(audio_testbed, tmp_pa
     try:
         time.sleep(1.0)
         started = time.monotonic()
-        out = run_cli("run", "--clock", "wall", "--duration", "10", "--log", log,
-                      "--set", "backends.microphone={backend: sounddevice, device: pulse}", timeout=60)
+        out = run_cli(
+            "run",
+            "--clock",
+            "wall",
+            "--duration",
+            "10",
+            "--log",
+            log,
+            "--set",
+            "backends.microphone={backend: sounddevice, device: pulse}",
+            timeout=60,
+        )
         wall = time.monotonic() - started
     finally:
         noise.kill()
@@ -88,11 +98,19 @@ class FollowDistance(RunObserver):
 
 
 def _config(seed: int, audio: bool, gain: float = 1000.0):
-    overrides = ["robot.speed_m_s=0.3", f"control.work_area_radius_m={D_C}", f"world.start_pose={START}",
-                 f"run.seed={seed}", "run.duration_s=30"]
+    overrides = [
+        "robot.speed_m_s=0.3",
+        f"control.work_area_radius_m={D_C}",
+        f"world.start_pose={START}",
+        f"run.seed={seed}",
+        "run.duration_s=30",
+    ]
     if audio:
-        overrides += ["run.clock=wall", f"backends.microphone={{backend: sounddevice, gain: {gain}}}",
-                      "backends.speaker={backend: sounddevice, fade_s: 0.02}"]
+        overrides += [
+            "run.clock=wall",
+            f"backends.microphone={{backend: sounddevice, gain: {gain}}}",
+            "backends.speaker={backend: sounddevice, fade_s: 0.02}",
+        ]
     else:  # the simulated microphone with the real stream's noise: one 25 ms block's RMS, ~2 %
         overrides += ["sound_model.sigma=0.02"]
     return config_mod.load(None, overrides)

@@ -32,12 +32,12 @@ def test_highpass_cuts_rumble_keeps_noise_band_and_carries_state_across_blocks()
     n_blocks, frames = 40, 1200
     meter = LevelMeter(gain=1.0, highpass_hz=200.0, sample_rate_hz=RATE, max_frames=frames)
     rumble = sine(20, 0.5, n_blocks * frames)
-    levels = [meter.level(rumble[i * frames:(i + 1) * frames, None]) for i in range(n_blocks)]
+    levels = [meter.level(rumble[i * frames : (i + 1) * frames, None]) for i in range(n_blocks)]
     # Second-order Butterworth, one decade below the corner: about -40 dB once settled.
     assert max(levels[10:]) < 0.5 / np.sqrt(2) * 0.02
     meter = LevelMeter(gain=1.0, highpass_hz=200.0, sample_rate_hz=RATE, max_frames=frames)
     tone = sine(2000, 0.5, n_blocks * frames)
-    levels = [meter.level(tone[i * frames:(i + 1) * frames, None]) for i in range(n_blocks)]
+    levels = [meter.level(tone[i * frames : (i + 1) * frames, None]) for i in range(n_blocks)]
     assert np.mean(levels[10:]) == pytest.approx(0.5 / np.sqrt(2), rel=0.02)
     # Blockwise filtering equals filtering the whole signal at once (the state carries over).
     x = np.random.default_rng(3).standard_normal(4 * frames)
@@ -45,8 +45,9 @@ def test_highpass_cuts_rumble_keeps_noise_band_and_carries_state_across_blocks()
     whole = signal.sosfilt(sos, x)
     meter = LevelMeter(gain=1.0, highpass_hz=200.0, sample_rate_hz=RATE, max_frames=frames)
     for i in range(4):
-        assert meter.level(x[i * frames:(i + 1) * frames, None]) == pytest.approx(
-            rms(whole[i * frames:(i + 1) * frames]), rel=1e-9)
+        assert meter.level(x[i * frames : (i + 1) * frames, None]) == pytest.approx(
+            rms(whole[i * frames : (i + 1) * frames]), rel=1e-9
+        )
 
 
 @pytest.mark.parametrize("distribution", ["gaussian", "uniform"])
@@ -96,8 +97,9 @@ def test_noise_source_loops_the_buffer_and_applies_the_gain_to_every_channel():
 
 
 def test_configs_validate_with_clear_errors():
-    mic = build(MicrophoneConfig, {"device": "pulse", "highpass_hz": 100}, source="robot.yaml",
-                prefix="backends.microphone")
+    mic = build(
+        MicrophoneConfig, {"device": "pulse", "highpass_hz": 100}, source="robot.yaml", prefix="backends.microphone"
+    )
     assert mic.block_frames == 1200 and mic.device == "pulse"
     assert build(MicrophoneConfig, {"device": 3}).device == 3
     assert build(MicrophoneConfig, {"sample_rate_hz": 44100}).block_frames == 1102  # rounded

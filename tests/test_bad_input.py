@@ -82,31 +82,97 @@ BASE = {
 }
 
 #: Options that read a file, by command (a positional argument by its name).
-INPUTS = {("run", "--config"), ("nest", "--config"), ("swarm", "--config"), ("calibrate record", "--config"),
-          ("calibrate threshold", "--model"), ("calibrate fit", "files"), ("reproduce", "name"),
-          ("kobuki decode", "--file"), ("trials run", "--plan"), ("trials run", "--config"),
-          ("trials import-track", "file"),
-          ("trials import-track", "--layout"), ("trials analyze", "--sim"), ("design", "--config")}
+INPUTS = {
+    ("run", "--config"),
+    ("nest", "--config"),
+    ("swarm", "--config"),
+    ("calibrate record", "--config"),
+    ("calibrate threshold", "--model"),
+    ("calibrate fit", "files"),
+    ("reproduce", "name"),
+    ("kobuki decode", "--file"),
+    ("trials run", "--plan"),
+    ("trials run", "--config"),
+    ("trials import-track", "file"),
+    ("trials import-track", "--layout"),
+    ("trials analyze", "--sim"),
+    ("design", "--config"),
+}
 #: Options that write a file (a folder: OUTPUT_DIRS); "force" when an existing file needs --force,
 #: "kept" when it is never replaced.
-OUTPUT_FILES = {("run", "--log"): "force", ("run", "--record"): "force", ("nest", "--record"): "force",
-                ("nest", "--log"): "force",
-                ("calibrate fit", "--out"): "force", ("calibrate fit", "--plot"): "force",
-                ("swarm", "--record"): "force", ("kobuki emulate", "--link"): "kept"}
-OUTPUT_DIRS = {("calibrate record", "--out"), ("reproduce", "--out"), ("swarm", "--out"), ("design", "--out"),
-               ("config init", "dir"), ("trials run", "--out"), ("trials analyze", "--out")}
+OUTPUT_FILES = {
+    ("run", "--log"): "force",
+    ("run", "--record"): "force",
+    ("nest", "--record"): "force",
+    ("nest", "--log"): "force",
+    ("calibrate fit", "--out"): "force",
+    ("calibrate fit", "--plot"): "force",
+    ("swarm", "--record"): "force",
+    ("kobuki emulate", "--link"): "kept",
+}
+OUTPUT_DIRS = {
+    ("calibrate record", "--out"),
+    ("reproduce", "--out"),
+    ("swarm", "--out"),
+    ("design", "--out"),
+    ("config init", "dir"),
+    ("trials run", "--out"),
+    ("trials analyze", "--out"),
+}
 #: Arguments taken as text but read as numbers by the command.
-NUMERIC_TEXT = {("kobuki encode sequence", "number"), ("kobuki encode request-extra", "flags"),
-                ("kobuki encode gp-output", "bits"), *(("kobuki encode set-gain", n) for n in ("type", "p", "i", "d"))}
+NUMERIC_TEXT = {
+    ("kobuki encode sequence", "number"),
+    ("kobuki encode request-extra", "flags"),
+    ("kobuki encode gp-output", "bits"),
+    *(("kobuki encode set-gain", n) for n in ("type", "p", "i", "d")),
+}
 #: Everything else: flags, choices (argparse checks them), --set (walked below) and text options
 #: with their own cases in REPRESENTATIVE.
-OTHER = {"--json", "--force", "--resume", "--yes", "--commands", "--note", "--clock", "--telemetry", "--loss",
-         "--weighting",
-         "--set", "--telemetry-url", "--recording-id", "--robot-name", "--scheduler", "--initial", "--device",
-         "--distribution", "--firmware", "hex", "port", "--format", "name",
-         "-v", "-q", "--log-level", "--start-pose", "--condition", "--order", "folder", "--robot", "--robot-id",
-         "--nest-id", "--nest", "--preset", "--time-col", "--id-col", "--x-col", "--y-col", "--heading-col",
-         "--length-unit", "--time-unit", "--heading-unit"}
+OTHER = {
+    "--json",
+    "--force",
+    "--resume",
+    "--yes",
+    "--commands",
+    "--note",
+    "--clock",
+    "--telemetry",
+    "--loss",
+    "--weighting",
+    "--set",
+    "--telemetry-url",
+    "--recording-id",
+    "--robot-name",
+    "--scheduler",
+    "--initial",
+    "--device",
+    "--distribution",
+    "--firmware",
+    "hex",
+    "port",
+    "--format",
+    "name",
+    "-v",
+    "-q",
+    "--log-level",
+    "--start-pose",
+    "--condition",
+    "--order",
+    "folder",
+    "--robot",
+    "--robot-id",
+    "--nest-id",
+    "--nest",
+    "--preset",
+    "--time-col",
+    "--id-col",
+    "--x-col",
+    "--y-col",
+    "--heading-col",
+    "--length-unit",
+    "--time-unit",
+    "--heading-unit",
+}
 
 
 def _name(action: argparse.Action) -> str:
@@ -121,13 +187,19 @@ def _actions(command: str):
 
 
 def _is_number(command: str, action: argparse.Action) -> bool:
-    return (action.type in (int, float) or getattr(action.type, "__name__", "") in ("integer", "number")
-            or (command, _name(action)) in NUMERIC_TEXT)
+    return (
+        action.type in (int, float)
+        or getattr(action.type, "__name__", "") in ("integer", "number")
+        or (command, _name(action)) in NUMERIC_TEXT
+    )
 
 
 def _is_integer(command: str, action: argparse.Action) -> bool:
-    return action.type is int or getattr(action.type, "__name__", "") == "integer" or \
-        (command, _name(action)) in NUMERIC_TEXT
+    return (
+        action.type is int
+        or getattr(action.type, "__name__", "") == "integer"
+        or (command, _name(action)) in NUMERIC_TEXT
+    )
 
 
 #: Options that replace the base's input rather than join it.
@@ -155,6 +227,7 @@ def _with(command: str, option: str, value: str) -> list[str]:
 # Running a command in-process
 # ---------------------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     """The base's valid files and the bad inputs, in one folder per module."""
@@ -178,7 +251,8 @@ def files(tmp_path_factory):
     (tmp / "big.yaml").write_text("# padding\n" * 200_000)  # 2 MB of comments: valid YAML, far too large
     (tmp / "include-zero.yaml").write_text("sound_model: {include: /dev/zero}\n")
     (tmp / "experiment-include-zero.yaml").write_text(
-        "name: x\nreport: containment\nbase: {sound_model: {include: /dev/zero}, swarm: {duration_s: 10}}\n")
+        "name: x\nreport: containment\nbase: {sound_model: {include: /dev/zero}, swarm: {duration_s: 10}}\n"
+    )
     (tmp / "afolder").mkdir()
     (tmp / "existing.out").write_text("keep me\n")
     return tmp
@@ -211,6 +285,7 @@ def assert_refused(result, *names: str) -> str:
 # The walk
 # ---------------------------------------------------------------------------------------------
 
+
 def test_every_command_and_option_is_walked():
     """A new command needs a BASE line, a new option a class here: then the walk covers it."""
     assert set(COMMANDS) == set(BASE), set(COMMANDS) ^ set(BASE)
@@ -218,8 +293,13 @@ def test_every_command_and_option_is_walked():
     for command in COMMANDS:
         for action in _actions(command):
             name = _name(action)
-            known = (_is_number(command, action) or (command, name) in INPUTS or (command, name) in OUTPUT_FILES
-                     or (command, name) in OUTPUT_DIRS or name in OTHER)
+            known = (
+                _is_number(command, action)
+                or (command, name) in INPUTS
+                or (command, name) in OUTPUT_FILES
+                or (command, name) in OUTPUT_DIRS
+                or name in OTHER
+            )
             if not known:
                 unclassified.append((command, name))
     assert not unclassified, f"classify these options in tests/test_bad_input.py: {unclassified}"
@@ -239,8 +319,9 @@ for _command in sorted(COMMANDS):
             NUMBER_CASES += [(_command, _name(_action), v) for v in values]
 
 
-@pytest.mark.parametrize("command, option, value", NUMBER_CASES,
-                         ids=[f"{c}-{o}-{v}".replace(" ", "_") for c, o, v in NUMBER_CASES])
+@pytest.mark.parametrize(
+    "command, option, value", NUMBER_CASES, ids=[f"{c}-{o}-{v}".replace(" ", "_") for c, o, v in NUMBER_CASES]
+)
 def test_numbers_nan_infinite_words_fractions(command, option, value, capsys, files):
     argv = [*command.split(), *_with(command, option, value)]
     assert_refused(run_main(capsys, argv, files), option, option.lstrip("-").replace("-", "_"), value)
@@ -258,19 +339,23 @@ INPUT_KINDS = {
 }
 #: What each reader cannot be given: a capture is binary (any bytes, any size, streamed), a walk-in is
 #: CSV (its YAML-specific cases are just malformed CSV), an experiment file has no sound model to include.
-INPUT_SKIP = {"kobuki decode": {"not-utf8", "too-large", "too-deep", "alias-bomb", "includes-dev-zero"},
-              "calibrate fit": {"too-deep", "alias-bomb", "includes-dev-zero"},
-              "calibrate threshold": {"includes-dev-zero"},
-              # plan, layout and tracker files have no includes; a tracker file and --sim are CSV
-              "trials run": {"includes-dev-zero"}, "trials import-track": {"includes-dev-zero"},
-              "trials analyze": {"includes-dev-zero"}}
+INPUT_SKIP = {
+    "kobuki decode": {"not-utf8", "too-large", "too-deep", "alias-bomb", "includes-dev-zero"},
+    "calibrate fit": {"too-deep", "alias-bomb", "includes-dev-zero"},
+    "calibrate threshold": {"includes-dev-zero"},
+    # plan, layout and tracker files have no includes; a tracker file and --sim are CSV
+    "trials run": {"includes-dev-zero"},
+    "trials import-track": {"includes-dev-zero"},
+    "trials analyze": {"includes-dev-zero"},
+}
 #: An experiment file includes a sound model inside its base.
 INPUT_AS = {("reproduce", "includes-dev-zero"): "{tmp}/experiment-include-zero.yaml"}
 INPUT_CASES = [(c, o, k) for c, o in sorted(INPUTS) for k in INPUT_KINDS if k not in INPUT_SKIP.get(c, ())]
 
 
-@pytest.mark.parametrize("command, option, kind", INPUT_CASES,
-                         ids=[f"{c}-{o}-{k}".replace(" ", "_") for c, o, k in INPUT_CASES])
+@pytest.mark.parametrize(
+    "command, option, kind", INPUT_CASES, ids=[f"{c}-{o}-{k}".replace(" ", "_") for c, o, k in INPUT_CASES]
+)
 def test_input_files(command, option, kind, capsys, files):
     path = INPUT_AS.get((command, kind), INPUT_KINDS[kind])
     argv = [*command.split(), *_with(command, option, path)]
@@ -284,8 +369,9 @@ OUTPUT_KINDS = {"no-folder": "/proc/no-such-dir/out", "below-a-file": "/dev/null
 
 def _output_cases():
     for (command, option), force in sorted(OUTPUT_FILES.items()):
-        suffix = ".rrd" if "record" in option else ".csv" if option == "--log" else ".png" if option == "--plot" \
-            else ".yaml"
+        suffix = (
+            ".rrd" if "record" in option else ".csv" if option == "--log" else ".png" if option == "--plot" else ".yaml"
+        )
         for kind, path in OUTPUT_KINDS.items():
             yield command, option, kind, path + suffix
         if force:
@@ -299,8 +385,9 @@ def _output_cases():
 OUTPUT_CASES = list(_output_cases())
 
 
-@pytest.mark.parametrize("command, option, kind, path", OUTPUT_CASES,
-                         ids=[f"{c}-{o}-{k}".replace(" ", "_") for c, o, k, _ in OUTPUT_CASES])
+@pytest.mark.parametrize(
+    "command, option, kind, path", OUTPUT_CASES, ids=[f"{c}-{o}-{k}".replace(" ", "_") for c, o, k, _ in OUTPUT_CASES]
+)
 def test_output_paths_are_checked_before_the_work(command, option, kind, path, capsys, files):
     target = path.replace("{tmp}", str(files))
     if kind == "exists":
@@ -336,8 +423,14 @@ def test_set_numeric_keys(command, key, value, capsys, files):
     base = [] if key == "run.duration_s" else BASE[command]  # --duration would override it
     argv = [command, *base, "--set", f"{key}={value}"]
     if key.startswith("control.") and key.endswith(("work_area_radius_m", "threshold_level")):
-        argv += ["--set", "control.work_area_radius_m=null", "--set", "control.threshold_level=null",
-                 "--set", f"{key}={value}"]
+        argv += [
+            "--set",
+            "control.work_area_radius_m=null",
+            "--set",
+            "control.threshold_level=null",
+            "--set",
+            f"{key}={value}",
+        ]
     assert_refused(run_main(capsys, argv, files), key.split(".")[-1])
 
 
@@ -350,14 +443,48 @@ REPRESENTATIVE = [
     ("usage", ["run", "--start-pose", "1,nan,0"], "X,Y,HEADING_DEG"),
     # physically impossible settings, refused when the configuration is loaded
     ("physics", ["run", "--set", "control.work_area_radius_m=null", "--set", "control.threshold_level=500"], "A(0)"),
-    ("physics", ["run", "--set", "world.walls.kind=rectangle", "--set", "world.walls.min_xy_m=[5, 5]",
-                 "--set", "world.walls.max_xy_m=[-5, -5]"], "lower-left"),
-    ("physics", ["run", "--set", "world.walls.kind=circle", "--set", "world.walls.radius_m=5",
-                 "--set", "world.start_distance_m=[50, 60]"], "outside the wall"),
-    ("physics", ["run", "--set", "world.walls.kind=circle", "--set", "world.walls.center_xy_m=[50, 0]"],
-     "nest starts"),
-    ("physics", ["run", "--set", "nest.motion=sweep", "--set", "nest.speed_fraction=0.1",
-                 "--set", "nest.sweep_min_xy_m=[10, 10]", "--set", "nest.sweep_max_xy_m=[0, 0]"], "sweep_min_xy_m"),
+    (
+        "physics",
+        [
+            "run",
+            "--set",
+            "world.walls.kind=rectangle",
+            "--set",
+            "world.walls.min_xy_m=[5, 5]",
+            "--set",
+            "world.walls.max_xy_m=[-5, -5]",
+        ],
+        "lower-left",
+    ),
+    (
+        "physics",
+        [
+            "run",
+            "--set",
+            "world.walls.kind=circle",
+            "--set",
+            "world.walls.radius_m=5",
+            "--set",
+            "world.start_distance_m=[50, 60]",
+        ],
+        "outside the wall",
+    ),
+    ("physics", ["run", "--set", "world.walls.kind=circle", "--set", "world.walls.center_xy_m=[50, 0]"], "nest starts"),
+    (
+        "physics",
+        [
+            "run",
+            "--set",
+            "nest.motion=sweep",
+            "--set",
+            "nest.speed_fraction=0.1",
+            "--set",
+            "nest.sweep_min_xy_m=[10, 10]",
+            "--set",
+            "nest.sweep_max_xy_m=[0, 0]",
+        ],
+        "sweep_min_xy_m",
+    ),
     ("physics", ["run", "--set", "control.rate_hz=1e-9"], "control step"),
     ("physics", ["run", "--set", "control.stale_sample_s=1e-6"], "stale"),
     ("physics", ["run", "--set", "control.work_area_radius_m=1e4"], "ambient"),
@@ -391,8 +518,19 @@ REPRESENTATIVE = [
     ("resources", ["kobuki", "monitor", "{tmp}/no-such-port"], "no-such-port"),
     ("resources", ["run", "--telemetry", "connect", "--telemetry-url", "ftp://x:1"], "--telemetry-url"),
     ("resources", ["run", "--robot-name", "a/b"], "--robot-name"),
-    ("resources", ["run", "--set", "backends.base={backend: kobuki, port: {tmp}/no-such-port}",
-                   "--set", "control.turn_mode=rotate", "--clock", "wall"], "no-such-port"),
+    (
+        "resources",
+        [
+            "run",
+            "--set",
+            "backends.base={backend: kobuki, port: {tmp}/no-such-port}",
+            "--set",
+            "control.turn_mode=rotate",
+            "--clock",
+            "wall",
+        ],
+        "no-such-port",
+    ),
     ("resources", ["reproduce", "no-such-experiment"], "known experiments"),
     # --set text that is not KEY=VALUE or not YAML
     ("set", ["run", "--set", "noequals"], "KEY=VALUE"),
@@ -401,8 +539,9 @@ REPRESENTATIVE = [
 ]
 
 
-@pytest.mark.parametrize("category, argv, words", REPRESENTATIVE,
-                         ids=[f"{c}-{'_'.join(a)[:60]}" for c, a, _ in REPRESENTATIVE])
+@pytest.mark.parametrize(
+    "category, argv, words", REPRESENTATIVE, ids=[f"{c}-{'_'.join(a)[:60]}" for c, a, _ in REPRESENTATIVE]
+)
 def test_representative_cases(category, argv, words, capsys, files):
     line = assert_refused(run_main(capsys, argv, files))
     assert words.replace("{tmp}", str(files)) in line, line
@@ -410,17 +549,24 @@ def test_representative_cases(category, argv, words, capsys, files):
 
 def test_numbers_in_exponent_form_are_numbers(capsys, files):
     """YAML 1.1 reads 1e5 as text; a configuration reads it as the number it is."""
-    status, out, err = run_main(capsys, ["run", "--duration", "1e1", "--json", "--set", "control.multiplier_M=1e1",
-                                         "--set", "control.divisor_D=1.0e3"], files)
+    status, out, err = run_main(
+        capsys,
+        ["run", "--duration", "1e1", "--json", "--set", "control.multiplier_M=1e1", "--set", "control.divisor_D=1.0e3"],
+        files,
+    )
     assert status == 0, err
-    cfg = config_mod.from_mapping(config_mod.apply_overrides({}, ["control.multiplier_M=1e1", "run.seed=2E0",
-                                                                 "control.divisor_D=1.0e3", "robot.speed_m_s=.5e0"]))
+    cfg = config_mod.from_mapping(
+        config_mod.apply_overrides(
+            {}, ["control.multiplier_M=1e1", "run.seed=2E0", "control.divisor_D=1.0e3", "robot.speed_m_s=.5e0"]
+        )
+    )
     assert (cfg.control.multiplier_M, cfg.control.divisor_D, cfg.run.seed, cfg.robot.speed_m_s) == (10, 1000, 2, 0.5)
 
 
 # ---------------------------------------------------------------------------------------------
 # Issue 24: bad input that got a traceback, a hang or a silent misreading
 # ---------------------------------------------------------------------------------------------
+
 
 def test_rerun_switched_off_in_the_environment_is_refused_before_the_run(capsys, files, monkeypatch, tmp_path):
     pytest.importorskip("rerun")
@@ -449,33 +595,56 @@ EXPERIMENT_CASES = {
     "name-parent": (GENERIC.format(name="'../../x'"), "plain name"),
     "name-absolute": (GENERIC.format(name="/tmp/x"), "plain name"),
     "name-empty": (GENERIC.format(name="''"), "plain name"),
-    "set-not-a-mapping": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
-                          "axes:\n  - {name: case, values: [{value: a, set: 5}, {value: b, set: {}}]}\n", "'set'"),
-    "axis-1-and-1.0": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
-                       "axes:\n  - {name: M, key: control.multiplier_M, values: [1, 1.0]}\n", "more than once"),
-    "same-key-two-axes": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
-                          "axes:\n  - {name: A, key: control.multiplier_M, values: [2, 3]}\n"
-                          "  - {name: B, key: control.multiplier_M, values: [4, 5]}\n", "both set"),
-    "negative-time": ("name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [-5, 10]\n"
-                      "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
-                      "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n", "times_s"),
-    "time-beyond-run": ("name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [10, 50]\n"
-                        "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
-                        "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n", "beyond"),
-    "paper-wrong-shape": ("name: x\nreport: containment\nreps: 2\n"
-                          "base: {swarm: {duration_s: 20, distances_m: [6, 8]}}\n"
-                          "axes:\n  - {name: dc, key: control.work_area_radius_m, values: [6, 8]}\n"
-                          "paper: {mean: [[1, 2, 3]]}\n", "paper.mean"),
+    "set-not-a-mapping": (
+        "name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+        "axes:\n  - {name: case, values: [{value: a, set: 5}, {value: b, set: {}}]}\n",
+        "'set'",
+    ),
+    "axis-1-and-1.0": (
+        "name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+        "axes:\n  - {name: M, key: control.multiplier_M, values: [1, 1.0]}\n",
+        "more than once",
+    ),
+    "same-key-two-axes": (
+        "name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\n"
+        "axes:\n  - {name: A, key: control.multiplier_M, values: [2, 3]}\n"
+        "  - {name: B, key: control.multiplier_M, values: [4, 5]}\n",
+        "both set",
+    ),
+    "negative-time": (
+        "name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [-5, 10]\n"
+        "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
+        "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n",
+        "times_s",
+    ),
+    "time-beyond-run": (
+        "name: x\nreport: generic\nmeasure: found\nreps: 2\ntimes_s: [10, 50]\n"
+        "base: {swarm: {duration_s: 20, targets: {count: 5, radius_m: 3}}}\n"
+        "axes:\n  - {name: M, key: control.multiplier_M, values: [2, 6]}\n",
+        "beyond",
+    ),
+    "paper-wrong-shape": (
+        "name: x\nreport: containment\nreps: 2\n"
+        "base: {swarm: {duration_s: 20, distances_m: [6, 8]}}\n"
+        "axes:\n  - {name: dc, key: control.work_area_radius_m, values: [6, 8]}\n"
+        "paper: {mean: [[1, 2, 3]]}\n",
+        "paper.mean",
+    ),
     "snapshot-cell-out-of-range": (GENERIC.format(name="x") + "snapshot_cell: 7\n", "snapshot_cell"),
     "window-longer-than-run": (GENERIC.format(name="x") + "measure: mean_distance\nwindow_s: 500\n", "window_s"),
-    "a-million-cells": ("name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\naxes:\n"
-                        f"  - {{name: M, key: control.multiplier_M, values: {list(range(1, 1001))}}}\n"
-                        f"  - {{name: D, key: control.divisor_D, values: {list(range(1, 1001))}}}\n",
-                        "1,000,000 cells"),
+    "a-million-cells": (
+        "name: x\nreport: generic\nreps: 2\nbase: {swarm: {duration_s: 20}}\naxes:\n"
+        f"  - {{name: M, key: control.multiplier_M, values: {list(range(1, 1001))}}}\n"
+        f"  - {{name: D, key: control.divisor_D, values: {list(range(1, 1001))}}}\n",
+        "1,000,000 cells",
+    ),
     "duplicate-key-top": (GENERIC.format(name="x") + "reps: 3\n", "'reps' is given twice"),
-    "duplicate-key-section": ("name: x\nreport: generic\nreps: 2\nbase:\n  swarm: {duration_s: 20}\n"
-                              "  swarm: {duration_s: 30}\naxes:\n  - {name: M, key: control.multiplier_M, "
-                              "values: [2, 6]}\n", "'swarm' is given twice"),
+    "duplicate-key-section": (
+        "name: x\nreport: generic\nreps: 2\nbase:\n  swarm: {duration_s: 20}\n"
+        "  swarm: {duration_s: 30}\naxes:\n  - {name: M, key: control.multiplier_M, "
+        "values: [2, 6]}\n",
+        "'swarm' is given twice",
+    ),
 }
 
 
@@ -488,14 +657,18 @@ def test_experiment_files_that_are_meaningless_are_refused(case, capsys, files, 
     assert not out.exists() or not any(out.rglob("*.json"))  # nothing written, inside --out or outside it
 
 
-@pytest.mark.parametrize("text, words", [
-    ("control: {multiplier_M: 010}\n", "octal"),
-    ("run: {duration_s: '1:00'}\ncontrol: {turn_angle_std_deg: 1:00}\n", "base-60"),
-    ("control: {block_size: 1_000}\n", "underscores"),
-    ("backends: {base: {backend: kobuki, guardian: yes}}\n", "boolean"),
-    ("control: {multiplier_M: 5}\ncontrol: {divisor_D: 100}\n", "'control' is given twice"),
-    ("control:\n  multiplier_M: 5\n  multiplier_M: 6\n", "'multiplier_M' is given twice"),
-], ids=["octal", "sexagesimal", "underscores", "yes", "duplicate-top", "duplicate-in-section"])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("control: {multiplier_M: 010}\n", "octal"),
+        ("run: {duration_s: '1:00'}\ncontrol: {turn_angle_std_deg: 1:00}\n", "base-60"),
+        ("control: {block_size: 1_000}\n", "underscores"),
+        ("backends: {base: {backend: kobuki, guardian: yes}}\n", "boolean"),
+        ("control: {multiplier_M: 5}\ncontrol: {divisor_D: 100}\n", "'control' is given twice"),
+        ("control:\n  multiplier_M: 5\n  multiplier_M: 6\n", "'multiplier_M' is given twice"),
+    ],
+    ids=["octal", "sexagesimal", "underscores", "yes", "duplicate-top", "duplicate-in-section"],
+)
 def test_yaml_1_1_forms_and_duplicate_keys_are_refused(text, words, capsys, files, tmp_path):
     config = tmp_path / "c.yaml"
     config.write_text(text)
@@ -510,11 +683,13 @@ def test_a_set_value_in_a_yaml_1_1_form_is_refused(capsys, files):
 
 def test_calibrate_fit_out_equal_to_plot_and_plot_not_an_image(capsys, files):
     walkin = str(files / "walkin.csv")
-    line = assert_refused(run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/same.png",
-                                            "--plot", "{tmp}/same.png"], files))
+    line = assert_refused(
+        run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/same.png", "--plot", "{tmp}/same.png"], files)
+    )
     assert "--out and --plot name the same file" in line
-    line = assert_refused(run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/m.yaml",
-                                            "--plot", "{tmp}/fit.txt"], files))
+    line = assert_refused(
+        run_main(capsys, ["calibrate", "fit", walkin, "--out", "{tmp}/m.yaml", "--plot", "{tmp}/fit.txt"], files)
+    )
     assert "--plot" in line and "image format" in line
 
 
@@ -536,25 +711,44 @@ def test_numba_num_threads_that_numba_cannot_use_is_refused(value, capsys, files
 def test_an_ascii_terminal_without_utf8_mode_gets_the_report_not_a_traceback(cli):
     import os
 
-    env = {**os.environ, "LANG": "C", "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0",
-           "PYTHONIOENCODING": ""}
+    env = {
+        **os.environ,
+        "LANG": "C",
+        "LC_ALL": "C",
+        "PYTHONUTF8": "0",
+        "PYTHONCOERCECLOCALE": "0",
+        "PYTHONIOENCODING": "",
+    }
     res = cli("swarm", "--reps", "2", "--set", "swarm.duration_s=5", env=env)
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
     assert "\\xb1" in res.stdout  # the ± escaped, since the terminal cannot show it
 
 
-@pytest.mark.parametrize("call, words", [
-    ("run_study('containment', reps=2.5)", "reps must be a whole number"),
-    ("run_study('containment', reps='10')", "reps must be a whole number"),
-    ("run_study('containment', reps=0)", "reps must be at least 2"),
-    ("run_study('containment', reps=2, seed=1.5)", "seed must be a whole number"),
-    ("run_study('containment', reps=2, workers=-1)", "workers must be at least 0"),
-    ("run_study('containment', reps=2, fmt='bmp')", "fmt must be one of"),
-    ("run_study('containment', reps=2, dpi=0)", "dpi must be"),
-    ("run_swarm(reps=1)", "reps must be at least 2"),
-    ("run_robot(observers=[object()])", "observers must be RunObserver"),
-], ids=["reps-float", "reps-str", "reps-0", "seed-float", "workers-negative", "fmt", "dpi-0", "one-rep-swarm",
-        "observers-wrong"])
+@pytest.mark.parametrize(
+    "call, words",
+    [
+        ("run_study('containment', reps=2.5)", "reps must be a whole number"),
+        ("run_study('containment', reps='10')", "reps must be a whole number"),
+        ("run_study('containment', reps=0)", "reps must be at least 2"),
+        ("run_study('containment', reps=2, seed=1.5)", "seed must be a whole number"),
+        ("run_study('containment', reps=2, workers=-1)", "workers must be at least 0"),
+        ("run_study('containment', reps=2, fmt='bmp')", "fmt must be one of"),
+        ("run_study('containment', reps=2, dpi=0)", "dpi must be"),
+        ("run_swarm(reps=1)", "reps must be at least 2"),
+        ("run_robot(observers=[object()])", "observers must be RunObserver"),
+    ],
+    ids=[
+        "reps-float",
+        "reps-str",
+        "reps-0",
+        "seed-float",
+        "workers-negative",
+        "fmt",
+        "dpi-0",
+        "one-rep-swarm",
+        "observers-wrong",
+    ],
+)
 def test_api_arguments_are_checked_with_one_line(call, words):
     from robot_runtime import api  # noqa: F401 - the calls below name it
     from robot_runtime.core.errors import ConfigError
@@ -576,6 +770,7 @@ def test_walkins_recorded_with_different_microphones_are_not_fitted_together(cap
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     a.write_text("# microphone: sim\n" + text)
     b.write_text("# microphone: audio (gain=1000.0)\n" + text)
-    line = assert_refused(run_main(capsys, ["calibrate", "fit", str(a), str(b), "--out", str(tmp_path / "m.yaml")],
-                                   files))
+    line = assert_refused(
+        run_main(capsys, ["calibrate", "fit", str(a), str(b), "--out", str(tmp_path / "m.yaml")], files)
+    )
     assert "different microphones" in line and str(b) in line

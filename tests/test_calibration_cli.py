@@ -84,16 +84,19 @@ def flat(d, rng):
     return 50.0 * (1 - 0.06 * rng.standard_normal(d.size))
 
 
-@pytest.mark.parametrize("case, message", [
-    ("no-files", "no walk-in files given"),
-    ("empty", "no samples to fit"),
-    ("short", "runs too short to fit"),
-    ("span", r"cover only 1\.\d+ m .* at least 5 m"),
-    ("flat", "do not fall with distance.*speaker"),
-    ("straight", r"did not converge.*--initial A0="),
-    ("no-convergence", r"did not converge: .*--max-evaluations"),
-    ("malformed", r"walkin_01.csv, line 12: expected 3 values"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("no-files", "no walk-in files given"),
+        ("empty", "no samples to fit"),
+        ("short", "runs too short to fit"),
+        ("span", r"cover only 1\.\d+ m .* at least 5 m"),
+        ("flat", "do not fall with distance.*speaker"),
+        ("straight", r"did not converge.*--initial A0="),
+        ("no-convergence", r"did not converge: .*--max-evaluations"),
+        ("malformed", r"walkin_01.csv, line 12: expected 3 values"),
+    ],
+)
 def test_fit_errors_exit_2_with_a_message(tmp_path, case, message):
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -123,10 +126,13 @@ def test_fit_errors_exit_2_with_a_message(tmp_path, case, message):
     assert not (tmp_path / "m.yaml").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--dw", "3"], "too small for the rule d_c = d_w - 4"),
-    (["--dc", "-1"], "--dc must be a positive distance"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--dw", "3"], "too small for the rule d_c = d_w - 4"),
+        (["--dc", "-1"], "--dc must be a positive distance"),
+    ],
+)
 def test_threshold_errors_exit_2(fitted, args, message):
     _, out, _ = fitted
     res = cli("calibrate", "threshold", "--model", out, *args)

@@ -19,8 +19,10 @@ from robot_runtime.core.errors import ConfigError
 from robot_runtime.model.sound_model import SoundModel
 
 PAPER_FIT = SoundModel()
-OTHER_MODELS = [SoundModel(A0=80.0, alpha_per_m=0.3, Ae=20.0, sigma=0.04),
-                SoundModel(A0=300.0, alpha_per_m=0.06, Ae=100.0, sigma=0.1)]
+OTHER_MODELS = [
+    SoundModel(A0=80.0, alpha_per_m=0.3, Ae=20.0, sigma=0.04),
+    SoundModel(A0=300.0, alpha_per_m=0.06, Ae=100.0, sigma=0.1),
+]
 
 
 def walkins(model, seed, runs=5, start=15.0, stop=0.3, speed=0.1, dt=0.025):
@@ -62,8 +64,7 @@ def test_true_values_lie_in_the_95_percent_intervals(model):
 
 def test_unweighted_fit_and_given_starting_values_also_work():
     d, y = pooled(walkins(PAPER_FIT, seed=2, runs=2))
-    fit = fit_sound_model(d, y, FitOptions(weighting="none", initial={"A0": 100, "alpha_per_m": 0.5,
-                                                                          "Ae": 10}))
+    fit = fit_sound_model(d, y, FitOptions(weighting="none", initial={"A0": 100, "alpha_per_m": 0.5, "Ae": 10}))
     assert fit.weighting == "none"
     assert abs(fit.alpha_per_m.value - PAPER_FIT.alpha_per_m) / PAPER_FIT.alpha_per_m < 0.03
     assert fit.initial == {"A0": 100.0, "alpha_per_m": 0.5, "Ae": 10.0}
@@ -82,8 +83,12 @@ def test_robust_loss_resists_outliers():
     y = np.where(bad, 3.0 * y, y)
     plain = fit_sound_model(d, y)
     robust = fit_sound_model(d, y, FitOptions(loss="soft_l1"))
-    err = {name: [abs(getattr(f, name).value - getattr(PAPER_FIT, name)) / getattr(PAPER_FIT, name)
-                  for f in (plain, robust)] for name in ("A0", "Ae")}
+    err = {
+        name: [
+            abs(getattr(f, name).value - getattr(PAPER_FIT, name)) / getattr(PAPER_FIT, name) for f in (plain, robust)
+        ]
+        for name in ("A0", "Ae")
+    }
     assert err["Ae"][1] < 0.05 < err["Ae"][0]
     assert err["A0"][1] < err["A0"][0]
 
@@ -125,8 +130,7 @@ def test_error_non_convergence_names_the_reason_and_suggests_starting_values():
 
 def test_parse_initial():
     assert parse_initial("A0=1,alpha=0.2,Ae=3") == {"A0": 1.0, "alpha_per_m": 0.2, "Ae": 3.0}
-    for bad, msg in (("A0=1,alpha=0.2", "missing Ae"), ("A0=x,alpha=1,Ae=1", "not a number"),
-                     ("B=1", "NAME=VALUE")):
+    for bad, msg in (("A0=1,alpha=0.2", "missing Ae"), ("A0=x,alpha=1,Ae=1", "not a number"), ("B=1", "NAME=VALUE")):
         with pytest.raises(CalibrationError, match=msg):
             parse_initial(bad)
 
@@ -162,14 +166,17 @@ def test_walkin_csv_round_trip(tmp_path):
     assert len(run) == 2
 
 
-@pytest.mark.parametrize("body, message", [
-    ("time_s,distance_m,level\n0,1,2\n0,1\n", r"run.csv, line 3: expected 3 values"),
-    ("time_s,distance_m,level\n0,1,2\n0.1,abc,2\n", r"run.csv, line 3: distance_m 'abc' is not a number"),
-    ("# x: y\n0,1,2\n", r"run.csv, line 2: expected the column header"),
-    ("time_s,distance_m,level\n0,1,nan\n", r"line 2: level 'nan' is not a finite number"),
-    ("time_s,distance_m,level\n0,-1,5\n", r"line 2: distance_m -1 is negative"),
-    ("", r"run.csv: no column header"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("time_s,distance_m,level\n0,1,2\n0,1\n", r"run.csv, line 3: expected 3 values"),
+        ("time_s,distance_m,level\n0,1,2\n0.1,abc,2\n", r"run.csv, line 3: distance_m 'abc' is not a number"),
+        ("# x: y\n0,1,2\n", r"run.csv, line 2: expected the column header"),
+        ("time_s,distance_m,level\n0,1,nan\n", r"line 2: level 'nan' is not a finite number"),
+        ("time_s,distance_m,level\n0,-1,5\n", r"line 2: distance_m -1 is negative"),
+        ("", r"run.csv: no column header"),
+    ],
+)
 def test_walkin_csv_malformed_names_file_and_line(tmp_path, body, message):
     path = tmp_path / "run.csv"
     path.write_text(body)
@@ -188,10 +195,12 @@ def test_model_file_round_trip_and_fit_section(tmp_path):
     runs = walkins(PAPER_FIT, seed=1, runs=2)
     fit = fit_sound_model(*pooled(runs))
     noise = analyse_noise(runs)
-    model = SoundModel(A0=fit.A0.value, alpha_per_m=fit.alpha_per_m.value, Ae=fit.Ae.value,
-                       sigma=noise.sigma)
-    path = write_sound_model(tmp_path / "sound_model.yaml", model,
-                             fit_section(fit, noise, ["a.csv", "b.csv"], date="2026-01-01T00:00:00+00:00"))
+    model = SoundModel(A0=fit.A0.value, alpha_per_m=fit.alpha_per_m.value, Ae=fit.Ae.value, sigma=noise.sigma)
+    path = write_sound_model(
+        tmp_path / "sound_model.yaml",
+        model,
+        fit_section(fit, noise, ["a.csv", "b.csv"], date="2026-01-01T00:00:00+00:00"),
+    )
     loaded, section = read_model_file(path)
     assert loaded == pytest.approx(model) or abs(loaded.A0 - model.A0) < 1e-3 * model.A0
     assert abs(loaded.alpha_per_m - model.alpha_per_m) < 1e-6 and abs(loaded.sigma - model.sigma) < 1e-5
@@ -203,12 +212,15 @@ def test_model_file_round_trip_and_fit_section(tmp_path):
     assert load_sound_model(path) == loaded
 
 
-@pytest.mark.parametrize("text, message", [
-    ("A0: 100\nalpha_per_m: 0.1\nAe: 40\n", "required key.*sigma"),
-    ("A0: -1\nalpha_per_m: 0.1\nAe: 40\nsigma: 0.05\n", r"A0: -1(\.0)? is out of range"),
-    ("A0: 100\nalpha: 0.1\nAe: 40\nsigma: 0.05\n", "alpha.*did you mean 'alpha_per_m'"),
-    ("A0: [1\n", "invalid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("A0: 100\nalpha_per_m: 0.1\nAe: 40\n", "required key.*sigma"),
+        ("A0: -1\nalpha_per_m: 0.1\nAe: 40\nsigma: 0.05\n", r"A0: -1(\.0)? is out of range"),
+        ("A0: 100\nalpha: 0.1\nAe: 40\nsigma: 0.05\n", "alpha.*did you mean 'alpha_per_m'"),
+        ("A0: [1\n", "invalid YAML"),
+    ],
+)
 def test_model_file_errors_name_the_file_and_key(tmp_path, text, message):
     path = tmp_path / "m.yaml"
     path.write_text(text)

@@ -38,10 +38,30 @@ PAPER_FIT = SoundModel()
 def session(tmp_path_factory):
     """Five walk-ins recorded from the paper's simulated field, and their fit."""
     base = tmp_path_factory.mktemp("walkin")
-    rec = cli("calibrate", "record", "--start-distance", 15, "--speed", 0.1, "--reps", 5, "--yes",
-              "--seed", 1, "--out", base / "runs")
-    fit = cli("calibrate", "fit", *sorted((base / "runs").glob("*.csv")), "--out", base / "sound_model.yaml",
-              "--plot", base / "fit.png")
+    rec = cli(
+        "calibrate",
+        "record",
+        "--start-distance",
+        15,
+        "--speed",
+        0.1,
+        "--reps",
+        5,
+        "--yes",
+        "--seed",
+        1,
+        "--out",
+        base / "runs",
+    )
+    fit = cli(
+        "calibrate",
+        "fit",
+        *sorted((base / "runs").glob("*.csv")),
+        "--out",
+        base / "sound_model.yaml",
+        "--plot",
+        base / "fit.png",
+    )
     return base, rec, fit
 
 
@@ -102,11 +122,11 @@ def test_runtime_with_the_fitted_model_honours_the_threshold(session, tmp_path):
     (tmp_path / "robot.yaml").write_text(
         "sound_model: {include: sound_model.yaml}\n"
         f"control: {{threshold_level: {a_th}, multiplier_M: 10, divisor_D: 1000}}\n"
-        "world: {start_distance_m: [0.5, 3.0]}\n")
+        "world: {start_distance_m: [0.5, 3.0]}\n"
+    )
     cfg = config_mod.load(tmp_path / "robot.yaml")
     assert cfg.sound_model == model and cfg.work_area_radius_m == pytest.approx(6.0, rel=1e-4)
-    run = cli("run", "--config", tmp_path / "robot.yaml", "--duration", 600, "--seed", 2,
-              "--log", tmp_path / "run.csv")
+    run = cli("run", "--config", tmp_path / "robot.yaml", "--duration", 600, "--seed", 2, "--log", tmp_path / "run.csv")
     assert run.returncode == 0, run.stderr
     assert f"d_c = 6.00 m (A_th = {a_th:.2f})" in run.stdout
     rows = list(csv.DictReader(open(tmp_path / "run.csv")))
@@ -269,26 +289,41 @@ def test_operator_is_asked_between_runs(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "put the robot back 6 m from the speaker" in res.stdout
     assert len(list((tmp_path / "a").glob("*.csv"))) == 1
-    res = cli("calibrate", "record", "--reps", 2, "--start-distance", 6, "--out", tmp_path / "b",
-              stdin=subprocess.DEVNULL)
+    res = cli(
+        "calibrate", "record", "--reps", 2, "--start-distance", 6, "--out", tmp_path / "b", stdin=subprocess.DEVNULL
+    )
     assert "stdin closed" in res.stderr and len(list((tmp_path / "b").glob("*.csv"))) == 1
     assert res.returncode == 1  # one of two runs: the job is not done
 
 
 def test_a_run_that_ends_on_a_fault_stops_the_session_with_status_1(tmp_path):
-    res = cli("calibrate", "record", "--reps", 3, "--yes", "--start-distance", 6, "--out", tmp_path / "a",
-              "--set", "backends.microphone={backend: sim, dropouts: [[2.0, 5.0]]}")
+    res = cli(
+        "calibrate",
+        "record",
+        "--reps",
+        3,
+        "--yes",
+        "--start-distance",
+        6,
+        "--out",
+        tmp_path / "a",
+        "--set",
+        "backends.microphone={backend: sim, dropouts: [[2.0, 5.0]]}",
+    )
     assert res.returncode == 1, res.stderr
     assert "run 1 ended early: the microphone stopped delivering samples" in res.stderr
     assert [p.name for p in (tmp_path / "a").glob("*.csv")] == ["walkin_01.csv"]
     assert read_walkin(tmp_path / "a" / "walkin_01.csv").metadata["stopped"] == "microphone_stale"
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--start-distance", "0.2"], "must be larger than --min-distance"),
-    (["--speed", "5"], "above the base's limit"),
-    (["--reps", "0"], "argument --reps: 0 is out of range: give a whole number between 1 and 1000"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--start-distance", "0.2"], "must be larger than --min-distance"),
+        (["--speed", "5"], "above the base's limit"),
+        (["--reps", "0"], "argument --reps: 0 is out of range: give a whole number between 1 and 1000"),
+    ],
+)
 def test_record_option_errors_exit_2(tmp_path, args, message):
     res = cli("calibrate", "record", "--out", tmp_path / "o", "--yes", *args)
     assert res.returncode == 2 and message in res.stderr, res.stderr

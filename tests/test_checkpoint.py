@@ -39,9 +39,13 @@ NAME = "tiny-plain"
 
 
 def _configs(n: int = 2) -> list:
-    return [swarm_config.load_config({"swarm": {"duration_s": 20, "robots": 3, "engine": "plain"},
-                                      "control": {"work_area_radius_m": 2.0 + i}}, source="test")
-            for i in range(n)]
+    return [
+        swarm_config.load_config(
+            {"swarm": {"duration_s": 20, "robots": 3, "engine": "plain"}, "control": {"work_area_radius_m": 2.0 + i}},
+            source="test",
+        )
+        for i in range(n)
+    ]
 
 
 def _store(tmp_path, **ident) -> checkpoint.ChunkStore:
@@ -98,9 +102,14 @@ def test_another_study_a_damaged_chunk_and_an_edited_manifest_are_refused(tmp_pa
 
 
 def test_claim_resumes_an_interrupted_study_and_refuses_a_finished_one(tmp_path):
-    exp, cells = study.prepare({"name": "t", "report": "generic",
-                                "base": {"swarm": {"engine": "plain", "duration_s": 10}},
-                                "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 6]}]})
+    exp, cells = study.prepare(
+        {
+            "name": "t",
+            "report": "generic",
+            "base": {"swarm": {"engine": "plain", "duration_s": 10}},
+            "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 6]}],
+        }
+    )
     ident = study.identity(exp, cells, 1, 2, 1)
     with pytest.raises(ConfigError, match="nothing to resume"):
         study.claim(tmp_path, "t", ident, 4, resume=True)
@@ -184,19 +193,59 @@ def test_resume_refusals_from_the_command_line_are_one_line_and_change_nothing(t
     out = tmp_path / "o"
     res = run_cli("reproduce", str(tmp_path / "s.yaml"), "--resume", "--out", str(out))
     assert res.returncode == 2 and "nothing to resume" in res.stderr and len(res.stderr.splitlines()) == 1
-    res = run_cli("swarm", "--config", str(ROOT / "configs" / "sim.yaml"), "--set", "swarm.engine=plain",
-                  "--set", "swarm.duration_s=10", "--reps", "2", "--chunk-reps", "1", "--out", str(out))
+    res = run_cli(
+        "swarm",
+        "--config",
+        str(ROOT / "configs" / "sim.yaml"),
+        "--set",
+        "swarm.engine=plain",
+        "--set",
+        "swarm.duration_s=10",
+        "--reps",
+        "2",
+        "--chunk-reps",
+        "1",
+        "--out",
+        str(out),
+    )
     assert res.returncode == 0, res.stderr
     chunks = checkpoint.chunk_dir(out, "swarm")
     before = {p.name: p.read_bytes() for p in chunks.iterdir()}
     for change in (["--seed", "9"], ["--reps", "3"], ["--set", "swarm.robots=4"]):
-        res = run_cli("swarm", "--config", str(ROOT / "configs" / "sim.yaml"), "--set", "swarm.engine=plain",
-                      "--set", "swarm.duration_s=10", "--reps", "2", "--chunk-reps", "1", "--out", str(out), *change)
+        res = run_cli(
+            "swarm",
+            "--config",
+            str(ROOT / "configs" / "sim.yaml"),
+            "--set",
+            "swarm.engine=plain",
+            "--set",
+            "swarm.duration_s=10",
+            "--reps",
+            "2",
+            "--chunk-reps",
+            "1",
+            "--out",
+            str(out),
+            *change,
+        )
         assert res.returncode == 2 and len(res.stderr.splitlines()) == 1, res.stderr
     manifest = chunks / checkpoint.MANIFEST
     manifest.write_text(manifest.read_text().replace('"finished": true', '"finished": false'))
-    res = run_cli("swarm", "--config", str(ROOT / "configs" / "sim.yaml"), "--set", "swarm.engine=plain",
-                  "--set", "swarm.duration_s=10", "--reps", "2", "--chunk-reps", "1", "--out", str(out))
+    res = run_cli(
+        "swarm",
+        "--config",
+        str(ROOT / "configs" / "sim.yaml"),
+        "--set",
+        "swarm.engine=plain",
+        "--set",
+        "swarm.duration_s=10",
+        "--reps",
+        "2",
+        "--chunk-reps",
+        "1",
+        "--out",
+        str(out),
+    )
     assert res.returncode == 2 and "edited" in res.stderr and len(res.stderr.splitlines()) == 1
     manifest.write_text(before[checkpoint.MANIFEST].decode())
     assert {p.name: p.read_bytes() for p in chunks.iterdir()} == before

@@ -77,8 +77,9 @@ def test_scheduler_addresses(monkeypatch):
 def test_memory_refuses_what_does_not_fit(monkeypatch):
     monkeypatch.setattr(checks, "available_memory_bytes", lambda: 8e9)
     checks.memory(7e9, "a job", "make it smaller")
-    with pytest.raises(ConfigError, match="a job needs about 9 GB of memory, but only 8 GB is available here; "
-                                          "make it smaller"):
+    with pytest.raises(
+        ConfigError, match="a job needs about 9 GB of memory, but only 8 GB is available here; make it smaller"
+    ):
         checks.memory(9e9, "a job", "make it smaller")
 
 
@@ -89,8 +90,9 @@ def test_available_memory_is_known_and_positive_here():
 
 def _swarm(**sets) -> swarm_config.SwarmConfig:
     overrides = [f"{k}={v}" for k, v in sets.items()]
-    return swarm_config.load_config(swarm_config.runtime_config.apply_overrides({"swarm": {"duration_s": 100}},
-                                                                                  overrides))
+    return swarm_config.load_config(
+        swarm_config.runtime_config.apply_overrides({"swarm": {"duration_s": 100}}, overrides)
+    )
 
 
 def test_memory_estimate_grows_with_robots_and_repetitions():
@@ -106,6 +108,7 @@ def test_memory_estimate_grows_with_robots_and_repetitions():
 def test_every_shipped_experiment_fits_well_within_a_laptop():
     for name in experiments.EXPERIMENT_NAMES:
         exp = experiments.load_experiment(name)
-        worst = max(budget.memory_estimate_bytes(c.config, exp.reps, 30, record_every=40)
-                    for c in experiments.cells(exp))
+        worst = max(
+            budget.memory_estimate_bytes(c.config, exp.reps, 30, record_every=40) for c in experiments.cells(exp)
+        )
         assert worst < 2e9, (name, worst)

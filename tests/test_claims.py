@@ -15,8 +15,15 @@ def _summary(slow: list[float], fast: list[float], half: float = 0.1, d_gain: fl
     for a, col in enumerate((slow, fast)):
         mean[a, :, :, 1] = np.array(col)[None, :]
         mean[a, :, :, 0] = np.array(col)[None, :] - d_gain
-    return {"order": ["vn", "dr", "M", "D"], "vn": [0, 0.25], "dr": [10.0, 16.0], "M": MS, "D": [1, 1000],
-            "mean": mean.tolist(), "ci95": np.full(mean.shape, half).tolist()}
+    return {
+        "order": ["vn", "dr", "M", "D"],
+        "vn": [0, 0.25],
+        "dr": [10.0, 16.0],
+        "M": MS,
+        "D": [1, 1000],
+        "mean": mean.tolist(),
+        "ci95": np.full(mean.shape, half).tolist(),
+    }
 
 
 def _by(found, claim, speed):
@@ -24,8 +31,8 @@ def _by(found, claim, speed):
 
 
 def test_claims_hold_fail_or_stay_unresolved_by_the_intervals():
-    slow = [2.0, 3.0, 4.0, 5.0, 5.5, 6.0, 6.1, 3.0]   # rises to M = 10, M = 50 worse, best M = 20
-    fast = [2.0, 3.0, 3.5, 3.0, 2.5, 2.6, 2.0, 1.0]   # best M = 4, falls after it
+    slow = [2.0, 3.0, 4.0, 5.0, 5.5, 6.0, 6.1, 3.0]  # rises to M = 10, M = 50 worse, best M = 20
+    fast = [2.0, 3.0, 3.5, 3.0, 2.5, 2.6, 2.0, 1.0]  # best M = 4, falls after it
     found = claims.check(_summary(slow, fast))
     assert _by(found, "larger M holds more robots up to about 10", 0)["verdict"] == "holds"
     rise = _by(found, "larger M holds more robots up to about 10", 0.25)
@@ -35,8 +42,11 @@ def test_claims_hold_fail_or_stay_unresolved_by_the_intervals():
     assert _by(found, "larger D helps a little", 0)["verdict"] == "holds"
     prefer = _by(found, "faster nests prefer smaller M", None)
     assert prefer["verdict"] == "holds"
-    assert prefer["values"] == {"best M at vn = 0": 20, "best M at vn = 0.25": 4,
-                                "at vn = 0.25: M = 4 minus M = 20": 1.5}
+    assert prefer["values"] == {
+        "best M at vn = 0": 20,
+        "best M at vn = 0.25": 4,
+        "at vn = 0.25: M = 4 minus M = 20": 1.5,
+    }
     # The same means with wide intervals resolve nothing, and a fast nest that wants a larger M contradicts.
     wide = claims.check(_summary(slow, fast, half=2.0, d_gain=0.5))
     assert _by(wide, "larger D helps a little", 0)["verdict"] == "not resolved"

@@ -28,8 +28,16 @@ from tests.support import ROOT, run_cli, start_cli
 
 STAMP = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{3} robot-runtime: ")
 #: --set that makes the real explorer's file run in simulation: one backend with settings is switched.
-SIMULATE_TURTLEBOT = ["--config", "turtlebot2", "--set", "backends.base.backend=sim",
-                      "--set", "backends.microphone.backend=sim", "--set", "control.turn_mode=instant"]
+SIMULATE_TURTLEBOT = [
+    "--config",
+    "turtlebot2",
+    "--set",
+    "backends.base.backend=sim",
+    "--set",
+    "backends.microphone.backend=sim",
+    "--set",
+    "control.turn_mode=instant",
+]
 
 
 def test_version_prints_the_package_version():
@@ -119,8 +127,9 @@ def test_progress_bars_only_on_a_terminal():
 
     reader = threading.Thread(target=read_terminal, daemon=True)
     reader.start()
-    proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=tty_fd, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robot_runtime", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=tty_fd, text=True
+    )
     out, _ = proc.communicate(timeout=120)
     os.close(tty_fd)
     reader.join(10)
@@ -131,8 +140,19 @@ def test_progress_bars_only_on_a_terminal():
 
 def _records(n_steps: int, every: int = 40):
     for step in range(0, n_steps, every):
-        yield StepRecord(step=step, time_s=step * 0.025, x_m=0, y_m=0, heading_rad=0, sample=1, filtered=1,
-                         gradient=0, probability=0, action="forward", overruns=step // 400)
+        yield StepRecord(
+            step=step,
+            time_s=step * 0.025,
+            x_m=0,
+            y_m=0,
+            heading_rad=0,
+            sample=1,
+            filtered=1,
+            gradient=0,
+            probability=0,
+            action="forward",
+            overruns=step // 400,
+        )
 
 
 def test_a_long_run_without_a_terminal_writes_progress_lines(caplog):
@@ -189,8 +209,19 @@ def _leaf_parsers(parser, prefix=""):
 
 def test_every_command_with_a_summary_takes_json_and_old_spellings_are_hidden():
     leaves = dict(_leaf_parsers(build_parser()))
-    assert {"run", "nest", "swarm", "reproduce", "design", "calibrate record", "calibrate fit",
-            "calibrate threshold", "audio level", "config init", "config-keys"} <= set(leaves)
+    assert {
+        "run",
+        "nest",
+        "swarm",
+        "reproduce",
+        "design",
+        "calibrate record",
+        "calibrate fit",
+        "calibrate threshold",
+        "audio level",
+        "config init",
+        "config-keys",
+    } <= set(leaves)
     for name, parser in leaves.items():
         options = {o for a in parser._actions for o in a.option_strings}
         assert ("--json" in options) != (name in NO_SUMMARY), name
@@ -221,8 +252,18 @@ def test_json_results_of_the_summary_commands(tmp_path):
         "run": ["run", "--duration", "3", "--json"],
         "nest": ["nest", "--duration", "3", "--json"],
         "swarm": ["swarm", "--reps", "2", "--set", "swarm.duration_s=20", "--json"],
-        "record": ["calibrate", "record", "--reps", "2", "--yes", "--start-distance", "8", "--out",
-                   tmp_path / "walkin", "--json"],
+        "record": [
+            "calibrate",
+            "record",
+            "--reps",
+            "2",
+            "--yes",
+            "--start-distance",
+            "8",
+            "--out",
+            tmp_path / "walkin",
+            "--json",
+        ],
         "keys": ["config-keys", "--json"],
         "init": ["config", "init", "nest", tmp_path, "--json"],
     }
@@ -237,7 +278,8 @@ def test_json_results_of_the_summary_commands(tmp_path):
     assert len(out["record"]["runs"]) == 2 and out["record"]["status"] == 0
     assert all(r["rows"] > 100 and r["fault"] is None for r in out["record"]["runs"])
     assert {"key": "control.work_area_radius_m", "default": 10.0}.items() <= next(
-        r for r in out["keys"] if r["key"] == "control.work_area_radius_m").items()
+        r for r in out["keys"] if r["key"] == "control.work_area_radius_m"
+    ).items()
     assert out["init"]["written"] == [str(tmp_path / "nest.yaml")]
     fit = run_cli("calibrate", "fit", tmp_path / "walkin", "--out", tmp_path / "m.yaml", "--json")
     assert fit.returncode == 0, fit.stderr
@@ -284,8 +326,10 @@ def test_config_keys_lists_every_key_with_the_default_a_run_really_uses():
 def test_a_bad_set_names_the_command_line_and_a_bad_file_names_the_file(tmp_path):
     res = run_cli("run", "--set", "control.multiplier_M=0.5", "--duration", "1")
     assert res.returncode == 2
-    assert res.stderr.strip() == ("robot-runtime: configuration error: command line (--set control.multiplier_M=0.5): "
-                                  "control.multiplier_M: 0.5 is out of range: must be >= 1")
+    assert res.stderr.strip() == (
+        "robot-runtime: configuration error: command line (--set control.multiplier_M=0.5): "
+        "control.multiplier_M: 0.5 is out of range: must be >= 1"
+    )
     bad = tmp_path / "bad.yaml"
     bad.write_text("control:\n  multiplier_M: 0.5\n")
     res = run_cli("run", "--config", bad, "--set", "robot.speed_m_s=0.3", "--duration", "1")
@@ -296,11 +340,16 @@ def test_a_bad_set_names_the_command_line_and_a_bad_file_names_the_file(tmp_path
 
 
 def test_switching_a_backend_drops_the_old_backends_keys_with_one_note(caplog):
-    data = {"backends": {"base": {"backend": "kobuki", "port": "/dev/kobuki", "use_gyro": False},
-                         "microphone": "sounddevice"}}
+    data = {
+        "backends": {
+            "base": {"backend": "kobuki", "port": "/dev/kobuki", "use_gyro": False},
+            "microphone": "sounddevice",
+        }
+    }
     with caplog.at_level(logging.WARNING, logger="robot_runtime.app.config"):
-        out = config_mod.apply_overrides(data, ["backends.base.max_speed_m_s=1.5", "backends.base.backend=sim",
-                                                "backends.microphone.backend=sim"])
+        out = config_mod.apply_overrides(
+            data, ["backends.base.max_speed_m_s=1.5", "backends.base.backend=sim", "backends.microphone.backend=sim"]
+        )
     assert out["backends"] == {"base": {"backend": "sim", "max_speed_m_s": 1.5}, "microphone": {"backend": "sim"}}
     assert len(caplog.records) == 1 and "port, use_gyro" in caplog.text and "kobuki" in caplog.text
     assert data["backends"]["base"]["port"] == "/dev/kobuki"  # the file's data is not changed

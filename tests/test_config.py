@@ -43,8 +43,7 @@ BAD = {
     "invalid_yaml": ("control:\n  multiplier_M: [1, 2\n", "invalid YAML", "line"),
     "unknown_backend": ("backends:\n  base: {backend: kobuky}\n", "backends.base.backend", "did you mean 'kobuki'"),
     "bad_choice": ("control:\n  turn_mode: spin\n", "control.turn_mode", "instant, rotate"),
-    "both_thresholds": ("control:\n  work_area_radius_m: 5\n  threshold_level: 180\n", "control",
-                        "exactly one"),
+    "both_thresholds": ("control:\n  work_area_radius_m: 5\n  threshold_level: 180\n", "control", "exactly one"),
     "instant_on_hardware": ("backends:\n  base: {backend: kobuki}\n", "control.turn_mode", "only possible"),
     "threshold_below_ambient": ("control:\n  threshold_level: 10\n", "control.threshold_level", "ambient"),
     "not_a_mapping": ("- 1\n- 2\n", "mapping", "list"),
@@ -64,8 +63,9 @@ def test_bad_config_messages(tmp_path, case):
     assert "\n" not in message
 
 
-@pytest.mark.parametrize("case", ["wrong_type", "out_of_range", "unknown_key", "invalid_yaml",
-                                  "unknown_backend", "bad_choice"])
+@pytest.mark.parametrize(
+    "case", ["wrong_type", "out_of_range", "unknown_key", "invalid_yaml", "unknown_backend", "bad_choice"]
+)
 def test_bad_config_exits_2_with_one_line(tmp_path, cli, case):
     text, key, _ = BAD[case]
     path = tmp_path / f"{case}.yaml"
@@ -89,10 +89,10 @@ def test_bad_override_is_validated_like_the_file(cli):
 
 
 def test_sound_model_include(tmp_path):
-    (tmp_path / "model.yaml").write_text("A0: 100.0\nalpha_per_m: 0.2\nAe: 30.0\nsigma: 0.05\n"
-                                         "fit: {r2: 0.99}\n")
-    (tmp_path / "robot.yaml").write_text("sound_model: {include: model.yaml, sigma: 0.07}\n"
-                                         "control: {work_area_radius_m: 3}\n")
+    (tmp_path / "model.yaml").write_text("A0: 100.0\nalpha_per_m: 0.2\nAe: 30.0\nsigma: 0.05\nfit: {r2: 0.99}\n")
+    (tmp_path / "robot.yaml").write_text(
+        "sound_model: {include: model.yaml, sigma: 0.07}\ncontrol: {work_area_radius_m: 3}\n"
+    )
     cfg = config.load(tmp_path / "robot.yaml")
     assert (cfg.sound_model.A0, cfg.sound_model.alpha_per_m, cfg.sound_model.Ae) == (100.0, 0.2, 30.0)
     assert cfg.sound_model.sigma == 0.07  # a key beside include overrides the fitted value
@@ -140,8 +140,10 @@ def test_a_bad_sound_model_file_gets_one_message_from_every_command(tmp_path, ca
     robot = tmp_path / "robot.yaml"
     robot.write_text("sound_model: {include: model.yaml}\ncontrol: {work_area_radius_m: 3}\n")
     experiment = tmp_path / "exp.yaml"
-    experiment.write_text("name: exp\nreport: containment\naxes: []\n"
-                          "base: {sound_model: {include: model.yaml}, swarm: {duration_s: 10}}\n")
+    experiment.write_text(
+        "name: exp\nreport: containment\naxes: []\n"
+        "base: {sound_model: {include: model.yaml}, swarm: {duration_s: 10}}\n"
+    )
     messages = {
         "run": stderr_of(capsys, "run", "--config", str(robot)),
         "swarm": stderr_of(capsys, "swarm", "--config", str(robot)),
@@ -178,9 +180,15 @@ def test_unknown_section_lists_every_section_once():
     assert str(swarm.value) == str(runtime.value) + ", swarm"
 
 
-@pytest.mark.parametrize("nest", [{}, {"motion": "stationary", "speed_fraction": 0.5},
-                                  {"motion": "line", "speed_fraction": 0.0},
-                                  {"motion": "line", "speed_fraction": 0.25}])
+@pytest.mark.parametrize(
+    "nest",
+    [
+        {},
+        {"motion": "stationary", "speed_fraction": 0.5},
+        {"motion": "line", "speed_fraction": 0.0},
+        {"motion": "line", "speed_fraction": 0.25},
+    ],
+)
 @pytest.mark.parametrize("control", [{"work_area_radius_m": 6}, {"threshold_level": 100}])
 def test_derived_values_have_one_meaning_for_one_robot_and_for_the_swarm(nest, control):
     data = {"nest": nest, "control": control, "robot": {"speed_m_s": 0.4}}
@@ -199,8 +207,10 @@ def test_one_close_match_rule_for_every_unknown_name():
 
     assert did_you_mean("contrl", ("robot", "control")) == "; did you mean 'control'?"
     assert did_you_mean("kobki", {"kobuki": 1, "sim": 2}, brackets=True) == " (did you mean 'kobuki'?)"
-    assert did_you_mean("xyz", ("robot", "control"), otherwise="sections are robot, control") == \
-        "; sections are robot, control"
+    assert (
+        did_you_mean("xyz", ("robot", "control"), otherwise="sections are robot, control")
+        == "; sections are robot, control"
+    )
     assert did_you_mean(3, (1.5, "abc")) == "" and did_you_mean("xyz", (), brackets=True) == ""
 
 
@@ -209,8 +219,12 @@ def test_one_dotted_key_setter_for_overrides_axes_and_variants():
     config.set_dotted(data, "control.multiplier_M", 6)  # an empty section is a section
     config.set_dotted(data, "backends.base.port", "/dev/x")  # the shorthand becomes a mapping
     config.set_dotted(data, "nest.motion", "line")
-    assert data == {"control": {"multiplier_M": 6}, "backends": {"base": {"backend": "kobuki", "port": "/dev/x"}},
-                    "run": 3, "nest": {"motion": "line"}}
+    assert data == {
+        "control": {"multiplier_M": 6},
+        "backends": {"base": {"backend": "kobuki", "port": "/dev/x"}},
+        "run": 3,
+        "nest": {"motion": "line"},
+    }
     with pytest.raises(ConfigError, match=r"cannot set 'run.seed': 'run' is not a section"):
         config.set_dotted(data, "run.seed", 1)
     with pytest.raises(ConfigError, match=r"--set 'run.seed=1': 'run' is not a section"):

@@ -36,13 +36,16 @@ def test_probability_before_two_blocks_is_base():
     assert ctrl.gradient[0] == 0
 
 
-@pytest.mark.parametrize(("levels", "expected"), [
-    ([120.0, 110.0], P_B * M),     # below threshold, falling
-    ([110.0, 120.0], P_B / D),     # below threshold, rising
-    ([110.0, 110.0], P_B),         # below threshold, flat
-    ([170.0, 160.0], P_B),         # above threshold, falling
-    ([160.0, 170.0], P_B),         # above threshold, rising
-])
+@pytest.mark.parametrize(
+    ("levels", "expected"),
+    [
+        ([120.0, 110.0], P_B * M),  # below threshold, falling
+        ([110.0, 120.0], P_B / D),  # below threshold, rising
+        ([110.0, 110.0], P_B),  # below threshold, flat
+        ([170.0, 160.0], P_B),  # above threshold, falling
+        ([160.0, 170.0], P_B),  # above threshold, rising
+    ],
+)
 def test_probability_exact_values(levels, expected):
     ctrl = ChemotaxisController(params(), 1, np.random.default_rng(0))
     feed_blocks(ctrl, levels)
@@ -161,7 +164,7 @@ def test_batch_equals_single_runs_step_for_step():
         for k in range(steps):
             b = batch.update(levels[k], contact[k])
             for i, single in enumerate(singles):
-                s = single.update(levels[k, i:i + 1], contact[k, i:i + 1])
+                s = single.update(levels[k, i : i + 1], contact[k, i : i + 1])
                 assert b.forward_speed[i] == s.forward_speed[0]
                 assert b.turn_rate[i] == s.turn_rate[0]
                 assert b.probability[i] == s.probability[0]

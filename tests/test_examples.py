@@ -22,8 +22,11 @@ NOTEBOOKS = sorted((ROOT / "examples").glob("*.ipynb"))
 
 def _env() -> dict:
     # The checkout's package, whatever is installed: the examples must run against this code.
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-            "MPLBACKEND": "Agg"}
+    return {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+        "MPLBACKEND": "Agg",
+    }
 
 
 def test_there_are_examples_and_the_package_ships_each():
@@ -44,8 +47,14 @@ def _copied_out(tmp_path) -> Path:
 def test_example_script_runs_from_an_empty_directory(script, tmp_path):
     here = _copied_out(tmp_path)
     assert (here / "examples" / script.name).read_bytes() == script.read_bytes()
-    res = subprocess.run([sys.executable, str(Path("examples", script.name)), "out"], cwd=here, env=_env(),
-                         capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [sys.executable, str(Path("examples", script.name)), "out"],
+        cwd=here,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     assert res.stdout.strip(), "an example should show what it did"
     assert "Traceback" not in res.stderr
@@ -61,8 +70,9 @@ def test_example_notebook_executes_in_an_empty_directory(notebook, monkeypatch, 
     nb = nbformat.read(notebook, as_version=4)
     here = tmp_path / "empty"
     here.mkdir()
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(here)}}
-                            ).execute()
+    nbclient.NotebookClient(
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(here)}}
+    ).execute()
     outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")

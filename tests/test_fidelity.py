@@ -22,13 +22,23 @@ def test_every_variant_of_the_shipped_study_is_a_valid_configuration_of_its_expe
     # A combination runs on the scored experiments, and without the disc-only keys on the moving one.
     variants = [*study.variants, *fidelity.grid_variants(study)]
     variants += [fidelity.for_moving(study, v) for v in fidelity.grid_variants(study)]
-    assert {v.group for v in study.variants} >= {"placement", "heading noise", "speed noise", "acceleration",
-                                                 "start", "turn mode", "sensor noise", "samples per block",
-                                                 "sweep geometry", "pause region"}
+    assert {v.group for v in study.variants} >= {
+        "placement",
+        "heading noise",
+        "speed noise",
+        "acceleration",
+        "start",
+        "turn mode",
+        "sensor noise",
+        "samples per block",
+        "sweep geometry",
+        "pause region",
+    }
     for v in variants:
         for n in names:
-            if n not in v.skip and (v.group != "combination" or n in study.scored
-                                    or not v.set.keys() & set(study.moving_drops)):
+            if n not in v.skip and (
+                v.group != "combination" or n in study.scored or not v.set.keys() & set(study.moving_drops)
+            ):
                 cells = experiments.cells(fidelity.variant_experiment(exps[n], study.plain, v))
                 assert cells, (v.label, n)
 
@@ -76,7 +86,7 @@ def test_containment_scores_skip_the_cells_the_paper_leaves_empty():
 
 def test_best_is_the_closest_fit_among_the_combinations_that_keep_containment():
     scores = {
-        "a": {"fit": {"mean_abs": 1.0}, "cont": {"max_abs": 0.9}},   # best fit, but containment too far
+        "a": {"fit": {"mean_abs": 1.0}, "cont": {"max_abs": 0.9}},  # best fit, but containment too far
         "b": {"fit": {"mean_abs": 1.5}, "cont": {"max_abs": 0.5}},
         "c": {"fit": {"mean_abs": 2.0}, "cont": {"max_abs": 0.1}},
     }
@@ -139,9 +149,11 @@ def test_a_report_prints_the_notes_under_its_title_and_keeps_them_in_the_json(tm
     from robot_runtime.swarm import distributed, reporting
 
     path = tmp_path / "tiny.yaml"
-    path.write_text("name: tiny\nreport: containment\nreps: 2\nnotes: [\"An inference, with its evidence.\"]\n"
-                    "base: {swarm: {duration_s: 5, distances_m: [2, 3]}}\n"
-                    "axes: [{name: dc, key: control.work_area_radius_m, values: [2]}]\n")
+    path.write_text(
+        'name: tiny\nreport: containment\nreps: 2\nnotes: ["An inference, with its evidence."]\n'
+        "base: {swarm: {duration_s: 5, distances_m: [2, 3]}}\n"
+        "axes: [{name: dc, key: control.work_area_radius_m, values: [2]}]\n"
+    )
     exp = experiments.load_experiment(path)
     cells = experiments.cells(exp)
     summary = experiments.summarise(exp, distributed.run_sweep([c.config for c in cells], 1, 2), cells)
@@ -170,8 +182,13 @@ grid:
 
 
 def _script(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "scripts" / "fidelity_study.py"), *map(str, args)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "fidelity_study.py"), *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_the_study_script_runs_a_small_study_and_redraws_it_from_its_json(tmp_path):
@@ -209,10 +226,12 @@ def test_a_verdict_is_the_worst_ratio_of_a_score_to_its_limit():
 
 def test_limits_must_name_a_joint_table_and_give_positive_numbers(tmp_path):
     path = tmp_path / "study.yaml"
-    for bad, message in (("limits: {heatmap: {max: 1}}", "not one of joint_scored"),
-                         ("limits: {containment: {largest: 1}}", "positive numbers"),
-                         ("limits: {containment: {max: 0}}", "positive numbers"),
-                         ("joint: [{group: a, label: x}, {group: b, label: x}]", "distinct labels")):
+    for bad, message in (
+        ("limits: {heatmap: {max: 1}}", "not one of joint_scored"),
+        ("limits: {containment: {largest: 1}}", "positive numbers"),
+        ("limits: {containment: {max: 0}}", "positive numbers"),
+        ("joint: [{group: a, label: x}, {group: b, label: x}]", "distinct labels"),
+    ):
         path.write_text(bad + "\n")
         with pytest.raises(ConfigError, match=message):
             fidelity.load_study(path)
@@ -301,8 +320,10 @@ def test_the_reproduction_files_are_one_candidate_of_the_joint_study():
     def same(cand) -> bool:
         for n, exp in exps.items():
             v = fidelity.for_moving(study, cand) if n == study.moving else cand
-            ours = [fidelity.run_identity(c.config)
-                    for c in experiments.cells(fidelity.variant_experiment(exp, study.plain, v))]
+            ours = [
+                fidelity.run_identity(c.config)
+                for c in experiments.cells(fidelity.variant_experiment(exp, study.plain, v))
+            ]
             if ours != [fidelity.run_identity(c.config) for c in experiments.cells(exp)]:
                 return False
         return True

@@ -30,8 +30,22 @@ def _stats(frame, nest_xy):
     stats = RunStats()
     stats.on_start(RunInfo("e", "explorer", 0.025, 180.0, 0.5, frame=frame.describe()))
     for k in range(4):
-        stats.on_step(StepRecord(k, k * 0.025, 3.0 + k, 4.0, 0.0, math.nan, math.nan, 0, 0.0, "forward",
-                                 nest_x_m=nest_xy[0], nest_y_m=nest_xy[1]))
+        stats.on_step(
+            StepRecord(
+                k,
+                k * 0.025,
+                3.0 + k,
+                4.0,
+                0.0,
+                math.nan,
+                math.nan,
+                0,
+                0.0,
+                "forward",
+                nest_x_m=nest_xy[0],
+                nest_y_m=nest_xy[1],
+            )
+        )
     return stats.summary()
 
 

@@ -41,6 +41,7 @@ LOG_PREFIX = "robot-runtime kobuki guardian:"
 
 # -- the pure decision part ------------------------------------------------------------------
 
+
 def test_watch_trips_only_after_a_dead_man_period_of_silence_and_rearms_on_heartbeat():
     w = Watch(dead_man_s=0.6, beat_s=0.05, now=10.0)
     assert not w.trip_due(10.6) and w.trip_due(10.61)
@@ -64,18 +65,32 @@ def test_watch_hands_back_port_and_quit_commands_in_order():
 
 
 def test_settings_travel_as_json():
-    s = GuardianSettings(socket_fd=5, dead_man_s=0.6, beat_s=0.05, stop_frame_hex="aa55", repeats=3,
-                         repeat_gap_s=0.02, port="/tmp/x", runtime_pid=42)
+    s = GuardianSettings(
+        socket_fd=5,
+        dead_man_s=0.6,
+        beat_s=0.05,
+        stop_frame_hex="aa55",
+        repeats=3,
+        repeat_gap_s=0.02,
+        port="/tmp/x",
+        runtime_pid=42,
+    )
     assert GuardianSettings.from_json(s.to_json()) == s
 
 
 def test_the_guardian_refuses_to_start_by_hand():
-    res = subprocess.run([sys.executable, "-m", "robot_runtime.drivers.kobuki.guardian"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "robot_runtime.drivers.kobuki.guardian"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 2 and "started by the Kobuki driver only" in res.stderr
 
 
 # -- helpers for the process tests -----------------------------------------------------------
+
 
 def guardian_pids(port: str) -> list[int]:
     """Guardian processes watching ``port`` (their command line carries the settings)."""
@@ -110,17 +125,28 @@ def write_calls(pid: int) -> int:
 
 
 def start_run(port: str, *extra: str, duration_s: float = 60.0, **popen) -> subprocess.Popen:
-    args = [sys.executable, "-m", "robot_runtime", "run", "--config", str(EMULATOR_CONFIG),
-            "--set", f"backends.base.port={port}", "--duration", str(duration_s), "--json", *extra]
+    args = [
+        sys.executable,
+        "-m",
+        "robot_runtime",
+        "run",
+        "--config",
+        str(EMULATOR_CONFIG),
+        "--set",
+        f"backends.base.port={port}",
+        "--duration",
+        str(duration_s),
+        "--json",
+        *extra,
+    ]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
-
-
 
 
 def first_zero_after(emu, t: float) -> float | None:
     """When the emulator first received speed zero after ``t`` (monotonic), or None."""
-    return next((stamp for stamp, speed, radius in list(emu.base_control_log)
-                 if stamp > t and (speed, radius) == (0, 0)), None)
+    return next(
+        (stamp for stamp, speed, radius in list(emu.base_control_log) if stamp > t and (speed, radius) == (0, 0)), None
+    )
 
 
 def nothing_but_zero_after(emu, t: float) -> bool:
@@ -132,6 +158,7 @@ def guardian_lines(stderr: str) -> list[str]:
 
 
 # -- the runtime dies or freezes -------------------------------------------------------------
+
 
 def test_sigkill_of_the_runtime_stops_the_wheels_within_the_dead_man_period(kobuki_emulator):
     """Half the kills hit the process, half its whole process group (the guardian has its own session)."""
@@ -162,8 +189,10 @@ def test_sigkill_of_the_runtime_stops_the_wheels_within_the_dead_man_period(kobu
         (line,) = guardian_lines(err)
         assert f"the runtime (pid {proc.pid}) is gone" in line and "wrote 3 stop frames" in line
     delays.sort()
-    print(f"SIGKILL -> speed zero over {KILLS} kills: median {1000 * statistics.median(delays):.1f} ms, "
-          f"worst {1000 * delays[-1]:.1f} ms, best {1000 * delays[0]:.1f} ms")
+    print(
+        f"SIGKILL -> speed zero over {KILLS} kills: median {1000 * statistics.median(delays):.1f} ms, "
+        f"worst {1000 * delays[-1]:.1f} ms, best {1000 * delays[0]:.1f} ms"
+    )
     assert delays[-1] <= BOUND_S
 
 
@@ -194,8 +223,10 @@ def test_sigstop_stops_the_wheels_and_sigcont_carries_on_from_a_stopped_base(kob
             proc.send_signal(signal.SIGCONT)
             proc.kill()
             proc.wait()
-    print(f"SIGSTOP -> speed zero after {1000 * (zero - frozen):.0f} ms; driving again "
-          f"{1000 * driving_again:.0f} ms after SIGCONT")
+    print(
+        f"SIGSTOP -> speed zero after {1000 * (zero - frozen):.0f} ms; driving again "
+        f"{1000 * driving_again:.0f} ms after SIGCONT"
+    )
     assert zero - frozen <= BOUND_S
     assert proc.returncode == 0, err
     summary = json.loads(out)
@@ -242,16 +273,18 @@ base.close()
 def test_a_runtime_stuck_in_a_call_that_holds_the_gil_has_its_wheels_stopped(kobuki_emulator):
     """The driver's own dead-man timer is a thread: it cannot run while a C call holds the GIL."""
     emu = kobuki_emulator(seed=14)
-    res = subprocess.run([sys.executable, "-c", HOLD_THE_GIL, emu.port], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-c", HOLD_THE_GIL, emu.port], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert res.returncode == 0, res.stderr
     times = dict(line.split() for line in res.stdout.splitlines())
     held, released = float(times["hold"]), float(times["released"])
     assert released - held > DEAD_MAN_S + 0.3, "the call was too short to tell"
     zero = first_zero_after(emu, held)
     assert zero is not None and zero - held <= BOUND_S
-    assert all((speed, radius) == (0, 0) for stamp, speed, radius in list(emu.base_control_log)
-               if zero <= stamp < released)
+    assert all(
+        (speed, radius) == (0, 0) for stamp, speed, radius in list(emu.base_control_log) if zero <= stamp < released
+    )
     (line,) = guardian_lines(res.stderr)
     assert "no heartbeat from the runtime" in line
     print(f"GIL held for {released - held:.2f} s -> speed zero after {1000 * (zero - held):.0f} ms")
@@ -278,11 +311,15 @@ def test_a_signal_to_the_guardian_stops_the_wheels_and_ends_the_run_with_status_
     assert zero is not None and zero - killed <= DEAD_MAN_S
     assert emu.command == (0, 0)
     name = signal.Signals(signum).name
-    print(f"guardian {name} -> speed zero after {1000 * (zero - killed):.0f} ms, "
-          f"the runtime gone after {1000 * (ended - killed):.0f} ms")
+    print(
+        f"guardian {name} -> speed zero after {1000 * (zero - killed):.0f} ms, "
+        f"the runtime gone after {1000 * (ended - killed):.0f} ms"
+    )
     last = err.strip().splitlines()[-1]
-    assert last == (f"robot-runtime: the Kobuki guardian (pid {watcher}) is gone (killed by {name}): the wheels "
-                    "were stopped; ending rather than driving unguarded")
+    assert last == (
+        f"robot-runtime: the Kobuki guardian (pid {watcher}) is gone (killed by {name}): the wheels "
+        "were stopped; ending rather than driving unguarded"
+    )
     expected = [f"{LOG_PREFIX} {name} received: wrote 3 stop frames to {emu.port}"] if signum == signal.SIGTERM else []
     assert guardian_lines(err) == expected
     summary = json.loads(out)
@@ -341,8 +378,9 @@ def kill_after_a_reconnection(emu, down_s: float, connect_s: float, drive_s: flo
         assert emu.wait_until(lambda: emu.connected, connect_s)
         back = time.monotonic()
         # The run reconnects by itself and drives again: commands arrive on the new pty.
-        assert emu.wait_until(lambda: any(t > back and speed != 0 for t, speed, _ in list(emu.base_control_log)),
-                              drive_s), "the run did not drive again on the new port"
+        assert emu.wait_until(
+            lambda: any(t > back and speed != 0 for t, speed, _ in list(emu.base_control_log)), drive_s
+        ), "the run did not drive again on the new port"
         killed = time.monotonic()
         proc.kill()
         _, err = proc.communicate(timeout=30)
@@ -360,6 +398,7 @@ def test_the_guardian_follows_the_port_across_an_unplug_and_return(kobuki_emulat
 
 
 # -- the base vanishes for good --------------------------------------------------------------
+
 
 def test_a_base_that_does_not_come_back_ends_the_run_with_status_1_and_says_so(kobuki_emulator):
     emu = kobuki_emulator(seed=11)
@@ -385,8 +424,7 @@ def test_a_base_that_does_not_come_back_ends_the_run_with_status_1_and_says_so(k
 
 def test_the_driver_fails_after_the_reconnect_timeout_but_still_accepts_a_stop(kobuki_emulator):
     emu = kobuki_emulator(seed=12)
-    base = KobukiBase(KobukiConfig(port=emu.port, reconnect_min_s=0.1, reconnect_max_s=0.2,
-                                   reconnect_timeout_s=0.5))
+    base = KobukiBase(KobukiConfig(port=emu.port, reconnect_min_s=0.1, reconnect_max_s=0.2, reconnect_timeout_s=0.5))
     try:
         base.command(0.2, 0.0)
         emu.disconnect()
@@ -411,6 +449,7 @@ def _raises(call) -> bool:
 
 # -- lifecycle in one process ----------------------------------------------------------------
 
+
 def test_closing_the_driver_ends_its_guardian_and_guardian_false_starts_none(kobuki_emulator, caplog):
     emu = kobuki_emulator(seed=13)
     base = KobukiBase(KobukiConfig(port=emu.port))
@@ -430,11 +469,17 @@ def test_closing_the_driver_ends_its_guardian_and_guardian_false_starts_none(kob
 
 # -- a real device refuses the simulated clock -----------------------------------------------
 
-@pytest.mark.parametrize("overrides, named", [
-    (["backends.base={backend: kobuki, port: /nonexistent/kobuki}"], "backends.base is 'kobuki'"),
-    (["backends.base={backend: sim}", "backends.microphone={backend: sounddevice}"],
-     "backends.microphone is 'sounddevice'"),
-])
+
+@pytest.mark.parametrize(
+    "overrides, named",
+    [
+        (["backends.base={backend: kobuki, port: /nonexistent/kobuki}"], "backends.base is 'kobuki'"),
+        (
+            ["backends.base={backend: sim}", "backends.microphone={backend: sounddevice}"],
+            "backends.microphone is 'sounddevice'",
+        ),
+    ],
+)
 def test_a_real_device_with_the_simulated_clock_is_refused(overrides, named):
     sets = [arg for o in overrides for arg in ("--set", o)]
     res = run_cli("run", "--config", EMULATOR_CONFIG, *sets, "--clock", "sim", "--duration", "1")
@@ -446,9 +491,15 @@ def test_a_real_device_with_the_simulated_clock_is_refused(overrides, named):
 
 # -- robot-runtime kobuki emulate --link -----------------------------------------------------
 
+
 def _start_emulate(link: Path) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", "kobuki", "emulate", "--link", str(link)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robot_runtime", "kobuki", "emulate", "--link", str(link)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert proc.stdout.readline().strip() == str(link)
     return proc
 

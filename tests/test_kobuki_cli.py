@@ -94,8 +94,9 @@ def test_emulate_and_monitor(tmp_path):
     assert not os.path.lexists(link)  # the link itself, not just its target, is gone
 
 
-@pytest.mark.parametrize("args,needle", [(["monitor", "/nonexistent/kobuki"], "udev"),
-                                         (["emulate", "--firmware", "one"], "--firmware")])
+@pytest.mark.parametrize(
+    "args,needle", [(["monitor", "/nonexistent/kobuki"], "udev"), (["emulate", "--firmware", "one"], "--firmware")]
+)
 def test_errors_are_one_clear_line(args, needle):
     res = cli(*args)
     assert res.returncode in (1, 2) and needle in res.stderr

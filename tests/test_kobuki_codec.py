@@ -98,11 +98,20 @@ def test_inverse_conversion_round_trip(v, w):
 def test_every_feedback_subpayload_round_trips():
     basic = codec.BasicSensors(65535, 0x04, 0x02, 0x01, 12345, 54321, -100, 100, 0x04, 0x16, 152, 0x02)
     raw = [(100, 200, 300), (-1, -2, -3), (7, 8, 9)]
-    payload = [codec.fb_basic(basic), codec.fb_docking_ir(0x01, 0x08, 0x20), codec.fb_inertial(-9000, 150),
-               codec.fb_cliff_adc(1, 2, 4095), codec.fb_current(3, 250), codec.fb_raw_gyro(42, raw),
-               codec.fb_gp_input(0x0F, (1, 2, 3, 4095)), codec.fb_version(codec.FB_HW_VERSION, (1, 0, 4)),
-               codec.fb_version(codec.FB_FW_VERSION, (1, 1, 4)), codec.fb_udid((1, 2, 0xFFFFFFFF)),
-               codec.fb_controller_info(1, 100000, 100, 2000), codec.subpayload(200, b"\x01\x02\x03")]
+    payload = [
+        codec.fb_basic(basic),
+        codec.fb_docking_ir(0x01, 0x08, 0x20),
+        codec.fb_inertial(-9000, 150),
+        codec.fb_cliff_adc(1, 2, 4095),
+        codec.fb_current(3, 250),
+        codec.fb_raw_gyro(42, raw),
+        codec.fb_gp_input(0x0F, (1, 2, 3, 4095)),
+        codec.fb_version(codec.FB_HW_VERSION, (1, 0, 4)),
+        codec.fb_version(codec.FB_FW_VERSION, (1, 1, 4)),
+        codec.fb_udid((1, 2, 0xFFFFFFFF)),
+        codec.fb_controller_info(1, 100000, 100, 2000),
+        codec.subpayload(200, b"\x01\x02\x03"),
+    ]
     fb = _decode_one(codec.hex_string(codec.frame(*payload)))
     assert fb.basic == basic
     assert fb.basic.battery_v == pytest.approx(15.2) and fb.basic.adapter and fb.basic.charging
@@ -121,17 +130,25 @@ def test_every_feedback_subpayload_round_trips():
 
 
 def test_streamed_frame_sizes_match_the_protocol():
-    emu_like = [codec.fb_basic(codec.BasicSensors(*[0] * 12)), codec.fb_docking_ir(), codec.fb_inertial(0, 0),
-                codec.fb_cliff_adc(0, 0, 0), codec.fb_current(0, 0), codec.fb_raw_gyro(0, [(0, 0, 0)] * 2),
-                codec.fb_gp_input()]
+    emu_like = [
+        codec.fb_basic(codec.BasicSensors(*[0] * 12)),
+        codec.fb_docking_ir(),
+        codec.fb_inertial(0, 0),
+        codec.fb_cliff_adc(0, 0, 0),
+        codec.fb_current(0, 0),
+        codec.fb_raw_gyro(0, [(0, 0, 0)] * 2),
+        codec.fb_gp_input(),
+    ]
     assert len(codec.frame(*emu_like)) == 81
     emu_like[5] = codec.fb_raw_gyro(0, [(0, 0, 0)] * 3)
     assert len(codec.frame(*emu_like)) == 87
 
 
 def test_old_two_byte_version_forms():
-    old = codec.frame(codec.subpayload(codec.FB_HW_VERSION, (104).to_bytes(2, "little")),
-                      codec.subpayload(codec.FB_FW_VERSION, (10101).to_bytes(2, "little")))
+    old = codec.frame(
+        codec.subpayload(codec.FB_HW_VERSION, (104).to_bytes(2, "little")),
+        codec.subpayload(codec.FB_FW_VERSION, (10101).to_bytes(2, "little")),
+    )
     fb = _decode_one(codec.hex_string(old))
     assert fb.hw_version.as_tuple == (1, 0, 4) and fb.fw_version.as_tuple == (1, 1, 1)
 
@@ -207,16 +224,20 @@ def test_odometry_without_gyro_turns_from_the_wheels():
     odo = Odometry(use_gyro=False)
     quarter = round(math.pi / 2 * codec.WHEEL_BASE_M / 2 * codec.TICKS_PER_METRE)
     odo.update(codec.BasicSensors(0, 0, 0, 0, 100, 100, 0, 0, 0, 0, 0, 0))
-    odo.update(codec.BasicSensors(20, 0, 0, 0, 100 - quarter, 100 + quarter, 0, 0, 0, 0, 0, 0),
-               codec.Inertial(9000, 0))
+    odo.update(codec.BasicSensors(20, 0, 0, 0, 100 - quarter, 100 + quarter, 0, 0, 0, 0, 0, 0), codec.Inertial(9000, 0))
     assert odo.heading_rad == pytest.approx(math.pi / 2, abs=1e-3)
 
 
 def test_commands_reject_out_of_range_values():
-    for call in (lambda: codec.base_control(40000, 0), lambda: codec.sound(826, 300),
-                 lambda: codec.sound_sequence(7), lambda: codec.request_extra(-1),
-                 lambda: codec.gp_output(0x10000), lambda: codec.set_controller_gain(2, 1, 1, 1),
-                 lambda: codec.note_for_frequency(0.0)):
+    for call in (
+        lambda: codec.base_control(40000, 0),
+        lambda: codec.sound(826, 300),
+        lambda: codec.sound_sequence(7),
+        lambda: codec.request_extra(-1),
+        lambda: codec.gp_output(0x10000),
+        lambda: codec.set_controller_gain(2, 1, 1, 1),
+        lambda: codec.note_for_frequency(0.0),
+    ):
         with pytest.raises(ValueError):
             call()
     assert codec.parse_commands([(1, b"\x73\x00\x01\x00")])[0].values == {"speed_mm_s": 115, "radius_mm": 1}
@@ -233,9 +254,11 @@ def test_config_validation_and_no_serial_import():
         build(KobukiConfig, {"prot": "/dev/kobuki"})
     with pytest.raises(ConfigError, match="reconnect_max_s"):
         build(KobukiConfig, {"reconnect_min_s": 3.0, "reconnect_max_s": 1.0})
-    code = ("import sys, robot_runtime.drivers.kobuki.config, robot_runtime.drivers.kobuki.codec; "
-            "import robot_runtime.cli.kobuki; "
-            "print('serial' in sys.modules)")
+    code = (
+        "import sys, robot_runtime.drivers.kobuki.config, robot_runtime.drivers.kobuki.codec; "
+        "import robot_runtime.cli.kobuki; "
+        "print('serial' in sys.modules)"
+    )
     out = run_python(code, check=True)
     assert out.stdout.strip() == "False"
 
@@ -252,11 +275,11 @@ def test_a_truncated_frame_that_passes_by_chance_does_not_swallow_the_next_frame
     filler = bytearray(fill)
     payload = bytes([0x30, length - 2]) + bytes(filler) + real[:m]
     x = length
-    for b in payload + real[m:m + 1]:
+    for b in payload + real[m : m + 1]:
         x ^= b
     filler[0] = x  # now XOR(length, payload, checksum byte) == 0
     stream = bytes([0xAA, 0x55, length, 0x30, length - 2]) + bytes(filler) + real + b"\x00"
-    outer = stream[:3 + length + 1]
+    outer = stream[: 3 + length + 1]
     assert c.checksum(outer[2:-1]) == outer[-1]  # the outer candidate really passes the XOR on its own
     dec = FrameDecoder(known_lengths={})
     frames = dec.feed(stream) + dec.flush()
@@ -266,8 +289,18 @@ def test_a_truncated_frame_that_passes_by_chance_does_not_swallow_the_next_frame
 
 def test_lengths_derived_from_the_tables_are_the_protocol_s():
     assert codec.COMMAND_LENGTHS == {1: (4,), 3: (3,), 4: (1,), 9: (2,), 12: (2,), 13: (13,), 14: (1,)}
-    assert codec.FEEDBACK_LENGTHS == {1: (15,), 3: (3,), 4: (7,), 5: (6,), 6: (2,), 10: (2, 4), 11: (2, 4),
-                                      16: (16,), 19: (12,), 21: (13,)}
+    assert codec.FEEDBACK_LENGTHS == {
+        1: (15,),
+        3: (3,),
+        4: (7,),
+        5: (6,),
+        6: (2,),
+        10: (2, 4),
+        11: (2, 4),
+        16: (16,),
+        19: (12,),
+        21: (13,),
+    }
     assert [n for n in range(40) if codec.raw_gyro_length_ok(n)] == [8, 14, 20, 26, 32, 38]
 
 

@@ -9,8 +9,7 @@ from hypothesis import strategies as st
 from robot_runtime.drivers.kobuki import codec
 from robot_runtime.drivers.kobuki.decoder import FrameDecoder
 
-SETTINGS = settings(max_examples=300, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
 # Noise rich in header bytes, so fake headers and half headers are common.
 noise_byte = st.one_of(st.integers(0, 255), st.sampled_from([0xAA, 0x55]))
@@ -64,9 +63,9 @@ def corrupted_stream(items) -> tuple[bytes, list[bytes]]:
             intact.append(frame)
         elif corrupt <= 2:
             i = (corrupt * 7919) % len(frame)
-            frame = frame[:i] + bytes([frame[i] ^ (1 << corrupt)]) + frame[i + 1:]
+            frame = frame[:i] + bytes([frame[i] ^ (1 << corrupt)]) + frame[i + 1 :]
         elif corrupt <= 4:
-            frame = frame[:len(frame) // 2]
+            frame = frame[: len(frame) // 2]
         else:
             frame = frame[:4] + bytes([(frame[4] + 1) & 0xFF]) + frame[5:]
         stream += frame
@@ -85,8 +84,11 @@ def test_never_raises_on_random_bytes(data, cuts):
 
 
 @SETTINGS
-@given(st.lists(st.tuples(noise, valid_frame(), st.integers(-1, 6)), min_size=1, max_size=8), noise,
-       st.lists(st.integers(0, 10_000), max_size=10))
+@given(
+    st.lists(st.tuples(noise, valid_frame(), st.integers(-1, 6)), min_size=1, max_size=8),
+    noise,
+    st.lists(st.integers(0, 10_000), max_size=10),
+)
 def test_spliced_frames_are_recovered_in_order(items, tail, cuts):
     """Frames between noise are all found, in order, intact; only corrupted ones may be lost.
 
@@ -107,14 +109,24 @@ def test_spliced_frames_are_recovered_in_order(items, tail, cuts):
 # What a capture may end with: nothing, half a header, a fake header whose length runs past the
 # end, the start of a real frame, or a header with a plausible first sub-payload.
 _REAL = codec.frame(codec.fb_inertial(1234, -56), codec.fb_cliff_adc(1, 2, 3))
-ENDINGS = [b"", b"\xaa", b"\xaa\x55", b"\xaa\x55\xff", b"\xaa\x55\x10\x04\x07", _REAL[:5], _REAL[:-1],
-           b"\xaa\x55\x03\x04"]
+ENDINGS = [
+    b"",
+    b"\xaa",
+    b"\xaa\x55",
+    b"\xaa\x55\xff",
+    b"\xaa\x55\x10\x04\x07",
+    _REAL[:5],
+    _REAL[:-1],
+    b"\xaa\x55\x03\x04",
+]
 
 
 @SETTINGS
-@given(st.lists(st.tuples(noise, valid_frame(), st.integers(-1, 6)), min_size=1, max_size=8),
-       st.one_of(st.sampled_from(ENDINGS), noise.map(lambda b: b + b"\xaa\x55\xff")),
-       st.lists(st.integers(0, 10_000), max_size=10))
+@given(
+    st.lists(st.tuples(noise, valid_frame(), st.integers(-1, 6)), min_size=1, max_size=8),
+    st.one_of(st.sampled_from(ENDINGS), noise.map(lambda b: b + b"\xaa\x55\xff")),
+    st.lists(st.integers(0, 10_000), max_size=10),
+)
 def test_every_intact_frame_is_reported_when_the_capture_ends(items, ending, cuts):
     """A capture ends wherever it ends: ``flush`` settles every open candidate, nothing stays pending.
 
@@ -132,8 +144,11 @@ def test_every_intact_frame_is_reported_when_the_capture_ends(items, ending, cut
 
 
 @pytest.mark.parametrize("ending", ENDINGS, ids=[e.hex() or "nothing" for e in ENDINGS])
-@pytest.mark.parametrize("before", [b"", b"\xaa\x55\xff", b"\xaa\x55", b"\xaa", b"\xaa\x55\x05\x01"],
-                         ids=["clean", "fake-header", "half-header", "lone-aa", "short-candidate"])
+@pytest.mark.parametrize(
+    "before",
+    [b"", b"\xaa\x55\xff", b"\xaa\x55", b"\xaa", b"\xaa\x55\x05\x01"],
+    ids=["clean", "fake-header", "half-header", "lone-aa", "short-candidate"],
+)
 def test_a_valid_frame_after_an_unfinished_fake_header_is_reported(before, ending):
     """The case of issue 14: ``AA 55 FF`` and then a valid frame, at the end of a capture, gave 0 frames."""
     frame = codec.frame(codec.fb_inertial(100, 5))

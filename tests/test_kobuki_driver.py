@@ -42,8 +42,7 @@ def base(emulator):
     b.close()
 
 
-def drive_until(base: KobukiBase, v: float, w: float, done, timeout_s: float,
-                period_s: float = 0.05) -> BaseState:
+def drive_until(base: KobukiBase, v: float, w: float, done, timeout_s: float, period_s: float = 0.05) -> BaseState:
     """Command (v, w) at 20 Hz like the control loop does, until ``done(state)`` or the timeout."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -273,6 +272,7 @@ def test_spy_url_records_the_traffic(emulator, tmp_path):
 
 
 # -- link faults are safety stops (issue 24) --------------------------------------------------
+
 
 class _Commander:
     """Commands (v, w) at 20 Hz from a thread, as the control loop would, until stopped."""

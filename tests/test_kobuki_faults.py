@@ -19,9 +19,15 @@ from robot_runtime.drivers.kobuki.faults import FAULT_KINDS, FaultInjector, appl
 def feedback_frame(stamp: int = 1000, gyro_samples: int = 2) -> bytes:
     """A frame as the firmware streams it every 20 ms (the emulator's layout)."""
     basic = codec.BasicSensors(stamp, 0, 0, 0, (7 * stamp) & 0xFFFF, (5 * stamp) & 0xFFFF, 10, -10, 0, 0, 162, 0)
-    return codec.frame(codec.fb_basic(basic), codec.fb_docking_ir(), codec.fb_inertial(stamp % 3000, 5),
-                       codec.fb_cliff_adc(2000, 2000, 2000), codec.fb_current(0, 0),
-                       codec.fb_raw_gyro(stamp & 0xFF, [(1, -2, 300)] * gyro_samples), codec.fb_gp_input())
+    return codec.frame(
+        codec.fb_basic(basic),
+        codec.fb_docking_ir(),
+        codec.fb_inertial(stamp % 3000, 5),
+        codec.fb_cliff_adc(2000, 2000, 2000),
+        codec.fb_current(0, 0),
+        codec.fb_raw_gyro(stamp & 0xFF, [(1, -2, 300)] * gyro_samples),
+        codec.fb_gp_input(),
+    )
 
 
 def decode(data: bytes) -> list[bytes]:
@@ -33,7 +39,7 @@ def decode(data: bytes) -> list[bytes]:
     tail = [feedback_frame(60000 + 20 * k) for k in range(4)]
     dec = FrameDecoder()
     got = [f.raw for f in dec.feed(data + b"".join(tail))]
-    return got[:-len(tail)] if got[-len(tail):] == tail else got
+    return got[: -len(tail)] if got[-len(tail) :] == tail else got
 
 
 FRAME = feedback_frame()
@@ -46,7 +52,7 @@ def test_garbage_and_fake_headers_are_prefixes_and_the_frame_survives(seed):
     garbage = apply("garbage", FRAME, rng)
     assert garbage.intact and garbage.data.endswith(FRAME) and 1 <= len(garbage.data) - len(FRAME) <= 40
     fake = apply("fake_header", FRAME, rng)
-    prefix = fake.data[:-len(FRAME)]
+    prefix = fake.data[: -len(FRAME)]
     assert fake.intact and fake.data.endswith(FRAME) and prefix[:2] == codec.HEADER and 3 <= len(prefix) <= 9
     assert prefix[2] >= 1  # a claimed length, so the bogus candidate reaches into the real frame
     for out in (garbage, fake):

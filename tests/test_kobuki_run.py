@@ -29,8 +29,21 @@ def test_chemotaxis_run_on_the_emulator(kobuki_emulator, tmp_path):
     emu = kobuki_emulator(seed=1)
     link = emu.port
     log = tmp_path / "run.csv"
-    res = run_cli("run", "--config", EMULATOR_CONFIG, "--set", f"backends.base.port={link}", "--duration", DURATION_S,
-                  "--seed", "4", "--log", log, "--json", timeout=90)
+    res = run_cli(
+        "run",
+        "--config",
+        EMULATOR_CONFIG,
+        "--set",
+        f"backends.base.port={link}",
+        "--duration",
+        DURATION_S,
+        "--seed",
+        "4",
+        "--log",
+        log,
+        "--json",
+        timeout=90,
+    )
     assert res.returncode == 0, res.stderr
     # The loop closed the base: the emulator's wheels were left at zero.
     assert emu.wait_until(lambda: emu.command == (0, 0), 1.0)
@@ -66,8 +79,9 @@ def test_chemotaxis_run_on_the_emulator(kobuki_emulator, tmp_path):
     model = cfg.sound_model
 
     # The summary's distances are the log's own.
-    distances = [math.hypot(float(r["x_m"]) - float(r["nest_x_m"]), float(r["y_m"]) - float(r["nest_y_m"]))
-                 for r in rows]
+    distances = [
+        math.hypot(float(r["x_m"]) - float(r["nest_x_m"]), float(r["y_m"]) - float(r["nest_y_m"])) for r in rows
+    ]
     assert summary["frame"] == "world"
     assert math.isclose(summary["mean_distance_m"], sum(distances) / len(distances), rel_tol=1e-9)
     assert math.isclose(summary["max_distance_m"], max(distances), rel_tol=1e-9)

@@ -23,9 +23,30 @@ def _rows(out):
 def test_trials_on_the_emulator_interrupted_and_resumed(kobuki_emulator, tmp_path):
     emu = kobuki_emulator(seed=2)
     out = tmp_path / "arena"
-    args = ["trials", "--config", EMULATOR_CONFIG, "--set", f"backends.base.port={emu.port}", "--reps", "1",
-            "--condition", "chemotaxis", "--condition", "random-walk", "--order", "fixed", "--duration", "3",
-            "--start-pose", "1.5,0,180", "--yes", "--pause", "0", "--out", out]
+    args = [
+        "trials",
+        "--config",
+        EMULATOR_CONFIG,
+        "--set",
+        f"backends.base.port={emu.port}",
+        "--reps",
+        "1",
+        "--condition",
+        "chemotaxis",
+        "--condition",
+        "random-walk",
+        "--order",
+        "fixed",
+        "--duration",
+        "3",
+        "--start-pose",
+        "1.5,0,180",
+        "--yes",
+        "--pause",
+        "0",
+        "--out",
+        out,
+    ]
     proc = start_cli(*args)
     try:
         # Ctrl-C once the second trial drives the base.
@@ -52,7 +73,10 @@ def test_trials_on_the_emulator_interrupted_and_resumed(kobuki_emulator, tmp_pat
     res = run_cli(*args, timeout=120)
     assert res.returncode == 0, res.stderr
     rows = _rows(out)
-    assert [(r["trial"], r["attempt"], r["status"]) for r in rows] == [("1", "1", "done"), ("2", "1", "stopped"),
-                                                                      ("2", "2", "done")]
+    assert [(r["trial"], r["attempt"], r["status"]) for r in rows] == [
+        ("1", "1", "done"),
+        ("2", "1", "stopped"),
+        ("2", "2", "done"),
+    ]
     assert rows[2]["log"].endswith("-a2.csv") and (out / "explorer" / rows[1]["log"]).exists()
     assert emu.command == (0, 0)

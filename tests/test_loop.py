@@ -102,8 +102,9 @@ def make_loop(base, clock=None, observers=()):
     clock = clock or SimClock()
     params = sim_config().controller_params()
     policy = ExplorerPolicy(ChemotaxisController(params, 1, np.random.default_rng(0)))
-    return ControlLoop(policy, base, clock, dt_s=0.025, microphone=SteadyMic(clock), stale_sample_s=0.5,
-                       observers=observers)
+    return ControlLoop(
+        policy, base, clock, dt_s=0.025, microphone=SteadyMic(clock), stale_sample_s=0.5, observers=observers
+    )
 
 
 INFO = RunInfo("t", "explorer", 0.025, 100.0, 10.0)
@@ -238,8 +239,9 @@ def test_a_stale_sample_never_reaches_the_policy():
     policy = Listener()
     base = ScriptedBase()
     rec = Recorder()
-    loop = ControlLoop(policy, base, clock, dt_s=0.025, microphone=FrozenMic(clock, 1.0), stale_sample_s=0.5,
-                       observers=[rec])
+    loop = ControlLoop(
+        policy, base, clock, dt_s=0.025, microphone=FrozenMic(clock, 1.0), stale_sample_s=0.5, observers=[rec]
+    )
     summary = loop.run(3.0, INFO)
     assert all(clock_age <= 0.5 for clock_age in (o.time_s - o.sample.timestamp_s for o in policy.fed))
     assert policy.stale_calls == summary["stale_steps"] > 0
@@ -331,6 +333,7 @@ def test_base_clamps_and_rejects_non_finite():
 
 
 # -- impossible microphone levels and stale base feedback (issue 24, safety) ------------------
+
 
 class Forward(Policy):
     """Drives straight on whatever it hears; counts the samples it was fed."""

@@ -37,7 +37,7 @@ def table_rows(heading: str) -> list[list[str]]:
     lines = MODEL_DOC.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith(f"| {heading}"))
     rows = []
-    for line in lines[start + 2:]:
+    for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
         rows.append([cell.strip() for cell in line.strip("|").split("|")])
@@ -77,8 +77,10 @@ def test_controller_defaults_quoted_on_the_page():
     assert c.dt_s == 0.025 and "dt = 0.025 s" in PROSE
     assert f"(n = {c.block_size})" in PROSE
     assert f"`control.base_turn_probability`, {c.base_turn_probability} per step" in PROSE
-    assert (f"Normal(`control.turn_angle_mean_deg` = {c.turn_angle_mean_deg:g} deg, "
-            f"`control.turn_angle_std_deg` = {c.turn_angle_std_deg:g} deg)") in PROSE
+    assert (
+        f"Normal(`control.turn_angle_mean_deg` = {c.turn_angle_mean_deg:g} deg, "
+        f"`control.turn_angle_std_deg` = {c.turn_angle_std_deg:g} deg)"
+    ) in PROSE
     assert f"| `control.multiplier_M` | {c.multiplier_M:g} |" in PROSE
     assert f"| `control.stale_sample_s` | {c.stale_sample_s:g} s |" in PROSE
     nest = runtime_config.NestConfig()

@@ -158,15 +158,21 @@ def test_compiled_motion_equals_python():
     c, s = np.cos(h), np.sin(h)
     for i in range(len(x)):
         assert kernel.turn(h[i], rate[i] * 0.025) == motion.turn(h[i], rate[i] * 0.025)
-        assert kernel.drive_straight(x[i], y[i], c[i], s[i], 0.015) == motion.drive_straight(x[i], y[i], c[i], s[i],
-                                                                                              0.015)
+        assert kernel.drive_straight(x[i], y[i], c[i], s[i], 0.015) == motion.drive_straight(
+            x[i], y[i], c[i], s[i], 0.015
+        )
         for wall in (CIRCLE, RECTANGLE, NO_WALL):
             assert kernel.confine(x[i], y[i], *wall, 0.176) == tuple(motion.confine(x[i], y[i], *wall, 0.176))
         assert compiled["push_out_of_nest"](x[i], y[i], 0.5, -0.5, 2.0) == tuple(
-            motion.push_out_of_nest(x[i], y[i], 0.5, -0.5, 2.0))
+            motion.push_out_of_nest(x[i], y[i], 0.5, -0.5, 2.0)
+        )
         # Numba's sine and cosine may differ from NumPy's in the last bit.
-        np.testing.assert_allclose(compiled["arc"](x[i], y[i], h[i], speed[i], rate[i], 0.025),
-                                   motion.arc(x[i], y[i], h[i], speed[i], rate[i], 0.025), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            compiled["arc"](x[i], y[i], h[i], speed[i], rate[i], 0.025),
+            motion.arc(x[i], y[i], h[i], speed[i], rate[i], 0.025),
+            rtol=0,
+            atol=1e-14,
+        )
     xs, ys = np.array([0.0, 0.1, 0.3, 3.0]), np.array([0.0, 0.05, -0.1, 3.0])
     py_x, py_y, py_c = xs.copy(), ys.copy(), np.zeros(4, bool)
     motion.separate_robots(py_x, py_y, py_c, 0.352)
@@ -185,17 +191,31 @@ class Trajectory(RunObserver):
         self.steps.append(record)
 
 
-@pytest.mark.parametrize("sets", [
-    ["world.walls={kind: circle, radius_m: 3.5}", "control.work_area_radius_m=2.5"],
-    ["world.walls={kind: rectangle, min_xy_m: [-3, -2], max_xy_m: [4, 2]}", "control.turn_mode=rotate",
-     "control.turn_rate_rad_s=1.5", "run.seed=11"],
-    # Motion realism: both simulators draw the noise from the world's motion stream in one order.
-    ["world.walls={kind: circle, radius_m: 3.5}", "control.work_area_radius_m=2.5",
-     "robot.motion={heading_noise_rad_per_sqrt_s: 0.3, speed_noise_rel: 0.1}"],
-    ["world.walls={kind: rectangle, min_xy_m: [-3, -2], max_xy_m: [4, 2]}", "control.turn_mode=rotate",
-     "robot.motion={heading_noise_rad_per_sqrt_s: 0.2, max_linear_accel_m_s2: 1.0, max_angular_accel_rad_s2: 2.0}",
-     "run.seed=5"],
-])
+@pytest.mark.parametrize(
+    "sets",
+    [
+        ["world.walls={kind: circle, radius_m: 3.5}", "control.work_area_radius_m=2.5"],
+        [
+            "world.walls={kind: rectangle, min_xy_m: [-3, -2], max_xy_m: [4, 2]}",
+            "control.turn_mode=rotate",
+            "control.turn_rate_rad_s=1.5",
+            "run.seed=11",
+        ],
+        # Motion realism: both simulators draw the noise from the world's motion stream in one order.
+        [
+            "world.walls={kind: circle, radius_m: 3.5}",
+            "control.work_area_radius_m=2.5",
+            "robot.motion={heading_noise_rad_per_sqrt_s: 0.3, speed_noise_rel: 0.1}",
+        ],
+        [
+            "world.walls={kind: rectangle, min_xy_m: [-3, -2], max_xy_m: [4, 2]}",
+            "control.turn_mode=rotate",
+            "robot.motion={heading_noise_rad_per_sqrt_s: 0.2, max_linear_accel_m_s2: 1.0, "
+            "max_angular_accel_rad_s2: 2.0}",
+            "run.seed=5",
+        ],
+    ],
+)
 def test_single_robot_simulator_and_one_robot_swarm_take_the_same_trajectory(sets):
     # The nest is no obstacle in the swarm: it must not be one in the single-robot world either.
     sets = ["run.duration_s=150", "world.nest_is_obstacle=false", *sets]
@@ -212,11 +232,13 @@ def test_single_robot_simulator_and_one_robot_swarm_take_the_same_trajectory(set
 
     trajectory = Trajectory()
     run_explorer(robot_cfg, [trajectory], SimClock())
-    init = world.InitialState(np.array([[start.x_m]]), np.array([[start.y_m]]), np.array([[start.heading_rad]]),
-                              np.zeros((1, 0, 2)))
+    init = world.InitialState(
+        np.array([[start.x_m]]), np.array([[start.y_m]]), np.array([[start.heading_rad]]), np.zeros((1, 0, 2))
+    )
     out: dict = {}
-    plain_engine.run_plain(swarm_cfg, init, [controller_rng], [sound_rng], [0], record_every=1, recording=out,
-                           motion_rngs=[motion_rng])
+    plain_engine.run_plain(
+        swarm_cfg, init, [controller_rng], [sound_rng], [0], record_every=1, recording=out, motion_rngs=[motion_rng]
+    )
     swarm = out["recording"]
 
     single_xy = np.array([(r.x_m, r.y_m) for r in trajectory.steps])

@@ -20,15 +20,24 @@ from robot_runtime.model import motion
 from robot_runtime.swarm import config as swarm_config
 from robot_runtime.swarm import engine, kernel, world
 
-ZERO_MOTION = {"heading_noise_rad_per_sqrt_s": 0.0, "speed_noise_rel": 0.0, "max_linear_accel_m_s2": None,
-               "max_angular_accel_rad_s2": None}
+ZERO_MOTION = {
+    "heading_noise_rad_per_sqrt_s": 0.0,
+    "speed_noise_rel": 0.0,
+    "max_linear_accel_m_s2": None,
+    "max_angular_accel_rad_s2": None,
+}
 NOISY = {"heading_noise_rad_per_sqrt_s": 0.3, "speed_noise_rel": 0.2, "max_linear_accel_m_s2": 0.8}
 
 
 def swarm(motion_keys: dict | None = None, **sections) -> swarm_config.SwarmConfig:
-    data = {"swarm": {"duration_s": 60, "distances_m": [2, 4, 8],
-                      "targets": {"count": 60, "area": "circle", "radius_m": 5}},
-            "control": {"work_area_radius_m": 3}}
+    data = {
+        "swarm": {
+            "duration_s": 60,
+            "distances_m": [2, 4, 8],
+            "targets": {"count": 60, "area": "circle", "radius_m": 5},
+        },
+        "control": {"work_area_radius_m": 3},
+    }
     for name, section in sections.items():
         data[name] = {**data.get(name, {}), **section}
     if motion_keys is not None:
@@ -98,8 +107,9 @@ def test_motion_keys_are_validated_with_the_key_named():
 
 
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
-@pytest.mark.parametrize("sections", [{}, {"control": {"turn_mode": "rotate"}},
-                                      {"world": {"walls": {"kind": "circle", "radius_m": 4}}}])
+@pytest.mark.parametrize(
+    "sections", [{}, {"control": {"turn_mode": "rotate"}}, {"world": {"walls": {"kind": "circle", "radius_m": 4}}}]
+)
 def test_zero_noise_and_no_limits_give_todays_numbers_bit_for_bit(engine_name, sections):
     sections = {**sections, "swarm": {"engine": engine_name}}
     before = engine.simulate(swarm(None, **sections), 5, 0, range(3))
@@ -130,12 +140,14 @@ def test_skipping_target_checks_stays_exact_with_noise(sections):
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
 def test_both_paths_diffuse_the_heading_at_the_configured_rate(engine_name):
     # Almost no turns (P_b = 1e-9, no chemotaxis): the heading changes only by diffusion.
-    cfg = swarm({"heading_noise_rad_per_sqrt_s": 0.25},
-                swarm={"duration_s": 200, "engine": engine_name, "robots": 10, "targets": {"count": 0}},
-                control={"base_turn_probability": 1e-9, "multiplier_M": 1, "divisor_D": 1})
+    cfg = swarm(
+        {"heading_noise_rad_per_sqrt_s": 0.25},
+        swarm={"duration_s": 200, "engine": engine_name, "robots": 10, "targets": {"count": 0}},
+        control={"base_turn_probability": 1e-9, "multiplier_M": 1, "divisor_D": 1},
+    )
     rec = engine.record_run(cfg, 2, 0, 0, every_n_steps=40)
     increments = np.diff(rec.robots_heading, axis=0).ravel()  # one second each
-    assert increments.var() == pytest.approx(0.25 ** 2, rel=0.12)
+    assert increments.var() == pytest.approx(0.25**2, rel=0.12)
     assert abs(increments.mean()) < 0.03
 
 
@@ -148,15 +160,30 @@ def assert_agree(a: np.ndarray, b: np.ndarray, what: str) -> None:
     assert np.all(diff <= 4 * se + 1e-9), f"{what}: plain {a.mean(axis=0)} vs compiled {b.mean(axis=0)} (SE {se})"
 
 
-@pytest.mark.parametrize("motion_keys, control", [
-    (NOISY, {}),
-    ({"heading_noise_rad_per_sqrt_s": 0.3, "max_linear_accel_m_s2": 1.0, "max_angular_accel_rad_s2": 2.0},
-     {"turn_mode": "rotate"}),
-])
+@pytest.mark.parametrize(
+    "motion_keys, control",
+    [
+        (NOISY, {}),
+        (
+            {"heading_noise_rad_per_sqrt_s": 0.3, "max_linear_accel_m_s2": 1.0, "max_angular_accel_rad_s2": 2.0},
+            {"turn_mode": "rotate"},
+        ),
+    ],
+)
 def test_the_kernel_and_the_plain_path_agree_with_realism_on(motion_keys, control):
-    results = [engine.simulate(swarm(motion_keys, swarm={"duration_s": 150, "engine": e, "distances_m": [2, 4, 8]},
-                                     control={"work_area_radius_m": 2.0, **control}), 42, 0, range(REPS))
-               for e in ("plain", "compiled")]
+    results = [
+        engine.simulate(
+            swarm(
+                motion_keys,
+                swarm={"duration_s": 150, "engine": e, "distances_m": [2, 4, 8]},
+                control={"work_area_radius_m": 2.0, **control},
+            ),
+            42,
+            0,
+            range(REPS),
+        )
+        for e in ("plain", "compiled")
+    ]
     plain, fast = results
     assert_agree(plain.within, fast.within, "robots within d_r")
     found = [np.isfinite(r.found_time_s).sum(axis=1).astype(float) for r in results]

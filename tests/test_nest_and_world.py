@@ -55,10 +55,14 @@ def test_sweep_passes_stop_the_nest_where_the_last_pass_ends():
 
 
 def test_sweep_passes_is_a_validated_nest_key():
-    base = {"swarm": {"duration_s": 10000}, "control": {"work_area_radius_m": 12},
-            "nest": {"motion": "sweep", "speed_fraction": 0.1}}
+    base = {
+        "swarm": {"duration_s": 10000},
+        "control": {"work_area_radius_m": 12},
+        "nest": {"motion": "sweep", "speed_fraction": 0.1},
+    }
     from robot_runtime.core.errors import ConfigError
     from robot_runtime.swarm.config import load_config
+
     assert load_config(base).nest_path().length_m == 720  # default: sweeps again until the run ends
     assert load_config({**base, "nest": {**base["nest"], "sweep_passes": 1}}).nest_path().length_m == 360
     for bad in (0, 1.5, True):
@@ -80,8 +84,7 @@ def test_front_blocked_only_ahead_and_close():
     assert front_blocked((0, 0), 0.0, [gap_ahead], r, r, 0.1)
     assert not front_blocked((0, 0), 0.0, [(2 * r + 0.15, 0.0)], r, r, 0.1)  # too far
     assert not front_blocked((0, 0), 0.0, [(-2 * r - 0.05, 0.0)], r, r, 0.1)  # behind
-    batch = front_blocked(np.zeros((3, 2)), np.zeros(3), np.array([[gap_ahead], [(5, 5)], [(0.1, 0.4)]]),
-                          r, r, 0.1)
+    batch = front_blocked(np.zeros((3, 2)), np.zeros(3), np.array([[gap_ahead], [(5, 5)], [(0.1, 0.4)]]), r, r, 0.1)
     assert batch.tolist() == [True, False, True]
 
 
@@ -119,8 +122,9 @@ class PressBumper(RunObserver):
 
 
 def test_nest_pauses_while_the_bumper_is_pressed():
-    cfg = config.from_mapping(config.apply_overrides({}, [
-        "nest.motion=line", "nest.speed_fraction=0.25", "run.duration_s=10"]))
+    cfg = config.from_mapping(
+        config.apply_overrides({}, ["nest.motion=line", "nest.speed_fraction=0.25", "run.duration_s=10"])
+    )
     cfg, path, start = place_nest(cfg)
     press = PressBumper(2.0, 4.0)
     with open_robot(cfg, ("base",), SimClock()) as robot:
@@ -139,7 +143,8 @@ def test_nest_pauses_while_the_bumper_is_pressed():
     # The path's progress paused too: 10 s less the pause (and the first step, which has no elapsed time).
     assert summary["nest_travelled_m"] == pytest.approx(cfg.nest_speed_m_s * (10.0 - 0.025 - 2.0))
     assert math.hypot(press.records[-1].x_m - start.x_m, press.records[-1].y_m - start.y_m) == pytest.approx(
-        summary["nest_travelled_m"], abs=0.03)  # and the robot followed it
+        summary["nest_travelled_m"], abs=0.03
+    )  # and the robot followed it
     assert summary["stop_reason"] == "duration" and not summary["interrupted"]
 
 
@@ -172,8 +177,9 @@ def world_for(*overrides, roles=("base", "microphone", "speaker")):
 
 
 def test_unicycle_kinematics_and_wall_bumper():
-    cfg, clock, ctx = world_for("world.start_pose=[0, 0, 0]", "world.walls={kind: circle, radius_m: 2.0}",
-                                "world.nest_is_obstacle=false")
+    cfg, clock, ctx = world_for(
+        "world.start_pose=[0, 0, 0]", "world.walls={kind: circle, radius_m: 2.0}", "world.nest_is_obstacle=false"
+    )
     base = SimBase.from_config(None, ctx)
     base.command(0.5, 0.0)
     clock.advance(1.0)
@@ -208,16 +214,20 @@ def test_sim_microphone_follows_distance_and_volume():
 
 
 def test_the_world_is_built_from_the_configuration_it_describes():
-    cfg, _, ctx = world_for("world.start_pose=[1, 2, 90]", "nest.motion=line", "nest.speed_fraction=0.5",
-                            "nest.volume=0.25", "world.walls={kind: circle, radius_m: 7}")
+    cfg, _, ctx = world_for(
+        "world.start_pose=[1, 2, 90]",
+        "nest.motion=line",
+        "nest.speed_fraction=0.5",
+        "nest.volume=0.25",
+        "world.walls={kind: circle, radius_m: 7}",
+    )
     world = ctx.world
     assert world.start_pose == Pose(1.0, 2.0, math.pi / 2) and world.true_pose() == world.start_pose
     assert world.nest.speed_m_s == pytest.approx(0.5 * cfg.robot.speed_m_s) == cfg.nest_speed_m_s
     assert world.settings.volume == 0.25 and (world.wall.kind, world.wall.radius_m) == ("circle", 7.0)
     assert ctx.control_period_s == cfg.control.dt_s == world.dt
     # Only the roles that use a simulated backend need the world.
-    real = ("backends.base={backend: kobuki}", "backends.microphone={backend: sounddevice}",
-            "control.turn_mode=rotate")
+    real = ("backends.base={backend: kobuki}", "backends.microphone={backend: sounddevice}", "control.turn_mode=rotate")
     assert world_for(*real, roles=("base", "microphone"))[2].world is None
     assert world_for(*real, roles=("base", "microphone", "speaker"))[2].world is not None
 
@@ -295,8 +305,13 @@ class Fixed:
 
 
 def test_a_real_base_is_heard_at_its_odometry_placed_at_the_world_start():
-    overrides = ("world.start_pose=[2, 1, 90]", "nest.motion=line", "nest.speed_fraction=0.5",
-                 "nest.heading_deg=0", "world.nest_is_obstacle=false")
+    overrides = (
+        "world.start_pose=[2, 1, 90]",
+        "nest.motion=line",
+        "nest.speed_fraction=0.5",
+        "nest.heading_deg=0",
+        "world.nest_is_obstacle=false",
+    )
     cfg, clock, ctx = world_for(*overrides, "backends.base={backend: kobuki}", "control.turn_mode=rotate")
     base = OdometryBase()
     explorer = explorer_pose(ctx, base)
@@ -309,8 +324,7 @@ def test_a_real_base_is_heard_at_its_odometry_placed_at_the_world_start():
         base.odometry = Pose(0.01 * k, -0.5, 0.3)
         base.state()
         levels.append(mic.read().level)
-        expected.append(ref.world.sample_level(ref_clock.now(), Fixed(compose(Pose(2, 1, math.pi / 2),
-                                                                              base.odometry))))
+        expected.append(ref.world.sample_level(ref_clock.now(), Fixed(compose(Pose(2, 1, math.pi / 2), base.odometry))))
         clock.advance(0.025)
         ref_clock.advance(0.025)
     assert levels == expected

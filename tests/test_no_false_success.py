@@ -41,21 +41,33 @@ class FillingFile(io.FileIO):
 @pytest.fixture
 def disk_with_room(monkeypatch):
     """``disk_with_room(n)``: every CSV log opened from now on fills up after ``n`` bytes."""
+
     def set_room(n: int) -> None:
         FillingFile.room = n
-        monkeypatch.setattr(observers, "open", lambda path, mode, buffering=-1: FillingFile(path, "w"),
-                            raising=False)
+        monkeypatch.setattr(observers, "open", lambda path, mode, buffering=-1: FillingFile(path, "w"), raising=False)
+
     return set_room
 
 
 def record(k: int) -> StepRecord:
-    return StepRecord(step=k, time_s=0.025 * k, x_m=1.0, y_m=2.0, heading_rad=0.5, sample=90.0, filtered=91.0,
-                      gradient=1, probability=0.0025, action="forward")
+    return StepRecord(
+        step=k,
+        time_s=0.025 * k,
+        x_m=1.0,
+        y_m=2.0,
+        heading_rad=0.5,
+        sample=90.0,
+        filtered=91.0,
+        gradient=1,
+        probability=0.0025,
+        action="forward",
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # The CSV log
 # ---------------------------------------------------------------------------------------------
+
 
 def test_a_full_disk_cuts_the_log_back_to_whole_rows_and_counts_only_those(tmp_path, disk_with_room):
     disk_with_room(20_000)
@@ -86,8 +98,7 @@ def test_a_log_that_cannot_take_its_header_is_refused_before_the_run(tmp_path, d
         CsvLog(tmp_path / "run.csv")
 
 
-def test_run_with_a_disk_that_fills_up_exits_1_and_says_how_many_rows_the_file_holds(
-        tmp_path, capsys, disk_with_room):
+def test_run_with_a_disk_that_fills_up_exits_1_and_says_how_many_rows_the_file_holds(tmp_path, capsys, disk_with_room):
     disk_with_room(100_000)
     path = tmp_path / "run.csv"
     status, out, err = run_main(capsys, "run", "--duration", "60", "--log", path)
@@ -119,6 +130,7 @@ def test_an_existing_log_is_kept_unless_force(tmp_path, capsys):
 # ---------------------------------------------------------------------------------------------
 # The --record file
 # ---------------------------------------------------------------------------------------------
+
 
 class FailingLogger:
     """Stands in for ``layout.StepLogger``: every batch of steps fails to log."""
@@ -173,6 +185,7 @@ def test_an_existing_recording_is_kept_unless_force(tmp_path, capsys):
 # Result files of the simulator and the calibration, and the walk-in CSV
 # ---------------------------------------------------------------------------------------------
 
+
 def full_disk(*args, **kwargs):
     raise OSError(errno.ENOSPC, "No space left on device")
 
@@ -181,8 +194,10 @@ def test_swarm_json_that_cannot_be_written_exits_1(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(Path, "write_text", full_disk)
     status, out, err = run_main(capsys, "swarm", "--reps", "2", "--set", "swarm.duration_s=10", "--out", tmp_path)
     assert status == 1 and "robots within d_r" in out  # the numbers are shown, the file is not claimed
-    assert err.strip().splitlines()[-1] == f"robot-runtime: could not write the results into {tmp_path}: " \
-                                           "No space left on device"
+    assert (
+        err.strip().splitlines()[-1] == f"robot-runtime: could not write the results into {tmp_path}: "
+        "No space left on device"
+    )
 
 
 @pytest.fixture
@@ -244,8 +259,9 @@ def test_a_walkin_that_cannot_be_written_stops_the_run_and_exits_1(tmp_path, cap
         self._file = RowsThenFull(self._file)
 
     monkeypatch.setattr(walkin_csv.WalkinWriter, "__init__", init)
-    status, out, err = run_main(capsys, "calibrate", "record", "--out", tmp_path / "w", "--reps", "2", "--yes",
-                                "--start-distance", "5")
+    status, out, err = run_main(
+        capsys, "calibrate", "record", "--out", tmp_path / "w", "--reps", "2", "--yes", "--start-distance", "5"
+    )
     assert status == 1
     assert "could not write row 101 of the walk-in file" in err and "at most the first 80 of 100 rows" in err
     assert "run 1:" not in out  # the run is not reported as recorded
@@ -255,6 +271,7 @@ def test_a_walkin_that_cannot_be_written_stops_the_run_and_exits_1(tmp_path, cap
 # kobuki decode: the streamed JSON is exactly json.dumps of the whole result
 # ---------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("extra", [[], ["--commands"]])
 def test_streamed_decode_output_is_the_json_it_always_was(tmp_path, capsys, extra):
     from robot_runtime.drivers.kobuki import codec
@@ -262,8 +279,12 @@ def test_streamed_decode_output_is_the_json_it_always_was(tmp_path, capsys, extr
     if extra:
         data = codec.frame(codec.base_control(200, 0)) + b"\xaa\x55\x02" + codec.frame(codec.sound(826, 100))
     else:
-        data = b"\x01\xaa" + codec.frame(codec.fb_inertial(100, 5)) + b"\xaa\x55\xff" + \
-            codec.frame(codec.fb_cliff_adc(1, 2, 3), codec.fb_current(4, 5))
+        data = (
+            b"\x01\xaa"
+            + codec.frame(codec.fb_inertial(100, 5))
+            + b"\xaa\x55\xff"
+            + codec.frame(codec.fb_cliff_adc(1, 2, 3), codec.fb_current(4, 5))
+        )
     capture = tmp_path / "capture.bin"
     capture.write_bytes(data)
     status, out, _ = run_main(capsys, "kobuki", "decode", "--file", capture, *extra)
@@ -303,6 +324,7 @@ def test_decode_file_memory_does_not_grow_with_the_capture(tmp_path, monkeypatch
 
 # -- issue 24 ---------------------------------------------------------------------------------
 
+
 def test_a_recording_that_holds_nothing_exits_1(tmp_path, repo_root):
     """rerun's own off switch, set behind the start-up check's back: the file stays empty or missing."""
     pytest.importorskip("rerun")
@@ -311,13 +333,21 @@ def test_a_recording_that_holds_nothing_exits_1(tmp_path, repo_root):
     import sys
 
     record = tmp_path / "run.rrd"
-    code = ("import sys, os\n"
-            "from robot_runtime.telemetry import options\n"
-            "options._check_rerun_enabled = lambda option: None\n"
-            "os.environ['RERUN'] = 'off'\n"
-            "from robot_runtime.cli import main\n"
-            "sys.exit(main(sys.argv[1:]))\n")
-    res = subprocess.run([sys.executable, "-c", code, "run", "--duration", "5", "--record", str(record)],
-                         cwd=repo_root, capture_output=True, text=True, timeout=120, env={**os.environ})
+    code = (
+        "import sys, os\n"
+        "from robot_runtime.telemetry import options\n"
+        "options._check_rerun_enabled = lambda option: None\n"
+        "os.environ['RERUN'] = 'off'\n"
+        "from robot_runtime.cli import main\n"
+        "sys.exit(main(sys.argv[1:]))\n"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code, "run", "--duration", "5", "--record", str(record)],
+        cwd=repo_root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ},
+    )
     assert res.returncode == 1, res.stderr
     assert f"robot-runtime: the recording {record} holds nothing" in res.stderr

@@ -48,8 +48,13 @@ def other_process():
     procs = []
 
     def hold(path, folder=False):
-        proc = subprocess.Popen([sys.executable, "-c", HOLD, str(path), "folder" if folder else "file"],
-                                cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-c", HOLD, str(path), "folder" if folder else "file"],
+            cwd=ROOT,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         assert proc.stdout.readline().strip() == "held"
         procs.append(proc)
         return proc
@@ -99,9 +104,11 @@ def test_claim_dir_holds_the_folder_until_released(tmp_path):
     results.claim_dir(folder, "study")
     try:
         assert (folder / FOLDER_LOCK_NAME).exists()
-        code = ("import sys; from robot_runtime.swarm import results\n"
-                "try:\n    results.claim_dir(sys.argv[1], 'study')\n"
-                "except Exception as err:\n    print(err)\n")
+        code = (
+            "import sys; from robot_runtime.swarm import results\n"
+            "try:\n    results.claim_dir(sys.argv[1], 'study')\n"
+            "except Exception as err:\n    print(err)\n"
+        )
         res = subprocess.run([sys.executable, "-c", code, str(folder)], cwd=ROOT, capture_output=True, text=True)
         assert f"pid {os.getpid()}" in res.stdout and "is writing" in res.stdout
     finally:
@@ -117,6 +124,7 @@ def test_a_command_run_in_process_gives_its_locks_back(tmp_path, capsys):
 
 
 # -- outputs that are inputs, other outputs, sidecars, FIFOs, links ----------------------------
+
 
 def test_run_log_naming_the_configuration_file_is_refused(tmp_path, capsys):
     config = tmp_path / "my.yaml"
@@ -167,13 +175,22 @@ def test_a_fifo_or_a_dangling_link_as_output_is_refused(tmp_path, capsys, option
 def test_a_spy_url_over_an_existing_file_is_refused(tmp_path, capsys):
     traffic = tmp_path / "traffic.txt"
     traffic.write_text("earlier traffic\n")
-    status, _, err = run_main(capsys, "run", "--clock", "wall", "--set", "control.turn_mode=rotate", "--set",
-                              f"backends.base={{backend: kobuki, port: 'spy://{tmp_path}/k?file={traffic}'}}")
+    status, _, err = run_main(
+        capsys,
+        "run",
+        "--clock",
+        "wall",
+        "--set",
+        "control.turn_mode=rotate",
+        "--set",
+        f"backends.base={{backend: kobuki, port: 'spy://{tmp_path}/k?file={traffic}'}}",
+    )
     refused(status, err, "spy://", "already exists")
     assert traffic.read_text() == "earlier traffic\n"
 
 
 # -- no zero-byte file after a failure ----------------------------------------------------------
+
 
 def test_calibrate_fit_on_a_full_disk_leaves_no_file(tmp_path, capsys, monkeypatch):
     from robot_runtime.calibration import model_file

@@ -33,13 +33,35 @@ axes:
   - {name: M, key: control.multiplier_M, values: [2, 6, 10]}
 """
 SMALL_SEARCH = {
-    "name": "small-search", "report": "search", "reps": 3, "times_s": [10, 20],
-    "base": {"swarm": {"duration_s": 20, "robots": 4, "distances_m": [3],
-                       "targets": {"count": 15, "area": "circle", "radius_m": 3}}},
-    "axes": [{"name": "case", "values": [
-        {"value": "Bounded", "set": {"world.walls.kind": "circle", "world.walls.radius_m": 3,
-                                     "control.multiplier_M": 1, "control.divisor_D": 1}},
-        {"value": "d_c = 2", "set": {"control.work_area_radius_m": 2}}]}],
+    "name": "small-search",
+    "report": "search",
+    "reps": 3,
+    "times_s": [10, 20],
+    "base": {
+        "swarm": {
+            "duration_s": 20,
+            "robots": 4,
+            "distances_m": [3],
+            "targets": {"count": 15, "area": "circle", "radius_m": 3},
+        }
+    },
+    "axes": [
+        {
+            "name": "case",
+            "values": [
+                {
+                    "value": "Bounded",
+                    "set": {
+                        "world.walls.kind": "circle",
+                        "world.walls.radius_m": 3,
+                        "control.multiplier_M": 1,
+                        "control.divisor_D": 1,
+                    },
+                },
+                {"value": "d_c = 2", "set": {"control.work_area_radius_m": 2}},
+            ],
+        }
+    ],
     "paper": {"Bounded": [5.0, 8.0]},
 }
 
@@ -58,11 +80,22 @@ def search_study():
 
 # --- the broken experiment files: caught before any simulation ------------------------------------------
 
-@pytest.mark.parametrize("body, words", [
-    (HEATMAP_ONE_AXIS, ["report 'heatmap' lays out 3 axes", "the file has 1 (M)", "report: generic"]),
-    (CONTAINMENT_OVER_M, ["puts d_c in the columns", "'M' (control.multiplier_M) does not change it",
-                          "d_c = 8, 8, 8 m", "report: generic"]),
-])
+
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        (HEATMAP_ONE_AXIS, ["report 'heatmap' lays out 3 axes", "the file has 1 (M)", "report: generic"]),
+        (
+            CONTAINMENT_OVER_M,
+            [
+                "puts d_c in the columns",
+                "'M' (control.multiplier_M) does not change it",
+                "d_c = 8, 8, 8 m",
+                "report: generic",
+            ],
+        ),
+    ],
+)
 def test_a_report_that_cannot_lay_out_its_axes_stops_before_simulating(tmp_path, body, words):
     path = _write(tmp_path, "exp.yaml", body)
     res = run_cli("reproduce", str(path), "--out", str(tmp_path / "out"))
@@ -76,18 +109,51 @@ def test_a_report_that_cannot_lay_out_its_axes_stops_before_simulating(tmp_path,
 
 def test_other_layout_checks():
     bad = [
-        ({"name": "x", "report": "search", "times_s": [5], "base": {"swarm": {"duration_s": 5}},
-          "axes": [{"name": "case", "values": [{"value": "a", "set": {}}]}]}, "targets.count = 0"),
+        (
+            {
+                "name": "x",
+                "report": "search",
+                "times_s": [5],
+                "base": {"swarm": {"duration_s": 5}},
+                "axes": [{"name": "case", "values": [{"value": "a", "set": {}}]}],
+            },
+            "targets.count = 0",
+        ),
         ({"name": "x", "report": "generic", "base": {"swarm": {"duration_s": 5}}}, "the file has 0"),
-        ({"name": "x", "report": "distance", "base": {"swarm": {"duration_s": 5}},
-          "axes": [{"name": "a", "key": "swarm.robots", "values": [1, 2]},
-                   {"name": "b", "key": "control.multiplier_M", "values": [1, 2]}]}, "lays out 1 axis"),
-        ({"name": "x", "report": "generic", "base": {"swarm": {"duration_s": 5}},
-          "axes": [{"name": "a", "key": "swarm.robots", "values": [1, 1]}]}, "more than once"),
-        ({"name": "x", "report": "heatmap", "base": {"swarm": {"duration_s": 5}},
-          "axes": [{"name": "a", "key": "swarm.distances_m", "values": [[1], [2]]},
-                   {"name": "b", "key": "control.multiplier_M", "values": [1]},
-                   {"name": "c", "key": "control.divisor_D", "values": [1]}]}, "same swarm.distances_m"),
+        (
+            {
+                "name": "x",
+                "report": "distance",
+                "base": {"swarm": {"duration_s": 5}},
+                "axes": [
+                    {"name": "a", "key": "swarm.robots", "values": [1, 2]},
+                    {"name": "b", "key": "control.multiplier_M", "values": [1, 2]},
+                ],
+            },
+            "lays out 1 axis",
+        ),
+        (
+            {
+                "name": "x",
+                "report": "generic",
+                "base": {"swarm": {"duration_s": 5}},
+                "axes": [{"name": "a", "key": "swarm.robots", "values": [1, 1]}],
+            },
+            "more than once",
+        ),
+        (
+            {
+                "name": "x",
+                "report": "heatmap",
+                "base": {"swarm": {"duration_s": 5}},
+                "axes": [
+                    {"name": "a", "key": "swarm.distances_m", "values": [[1], [2]]},
+                    {"name": "b", "key": "control.multiplier_M", "values": [1]},
+                    {"name": "c", "key": "control.divisor_D", "values": [1]},
+                ],
+            },
+            "same swarm.distances_m",
+        ),
     ]
     for data, words in bad:
         with pytest.raises(ConfigError, match=words.replace(".", r"\.")):
@@ -115,11 +181,23 @@ def test_any_sweep_with_the_generic_report_shows_the_swept_values(tmp_path):
 
 
 def test_generic_report_with_two_axes(tmp_path):
-    data = {"name": "two", "report": "generic", "measure": "mean_distance", "reps": 2,
-            "base": {"swarm": {"duration_s": 10, "robots": 3}},
-            "axes": [{"name": "M", "key": "control.multiplier_M", "values": [2, 6]},
-                     {"name": "case", "values": [{"value": "slow", "set": {"robot.speed_m_s": 0.3}},
-                                                 {"value": "fast", "set": {"robot.speed_m_s": 0.6}}]}]}
+    data = {
+        "name": "two",
+        "report": "generic",
+        "measure": "mean_distance",
+        "reps": 2,
+        "base": {"swarm": {"duration_s": 10, "robots": 3}},
+        "axes": [
+            {"name": "M", "key": "control.multiplier_M", "values": [2, 6]},
+            {
+                "name": "case",
+                "values": [
+                    {"value": "slow", "set": {"robot.speed_m_s": 0.3}},
+                    {"value": "fast", "set": {"robot.speed_m_s": 0.6}},
+                ],
+            },
+        ],
+    }
     exp, cells = study.prepare(data)
     s = study.simulate(exp, cells, seed=1, reps=2)
     summary = s.summary()
@@ -132,9 +210,14 @@ def test_generic_report_with_two_axes(tmp_path):
 
 # --- provenance, tidy tables, result folders -----------------------------------------------------------
 
+
 def test_provenance_says_how_an_output_was_made(repo_root):
-    p = provenance.collect(seed=7, reps=3, config={"control": {"M": 6.0, "x": float("nan")}, "t": (1, 2)},
-                           command=["/some/where/bin/robot-runtime", "reproduce", "all"])
+    p = provenance.collect(
+        seed=7,
+        reps=3,
+        config={"control": {"M": 6.0, "x": float("nan")}, "t": (1, 2)},
+        command=["/some/where/bin/robot-runtime", "reproduce", "all"],
+    )
     assert p["seed"] == 7 and p["reps"] == 3 and p["package"] == "robot-runtime" and p["version"]
     assert p["command"] == ["robot-runtime", "reproduce", "all"]  # no machine paths
     assert p["config"] == {"control": {"M": 6.0, "x": None}, "t": [1, 2]}
@@ -145,7 +228,11 @@ def test_provenance_says_how_an_output_was_made(repo_root):
         assert p["git"]["commit"] == head.stdout.strip() and isinstance(p["git"]["dirty"], bool)
     assert provenance.git_commit(repo_root / "docs") is None  # not a checkout's top: no commit claimed
     assert provenance.command_line([str(repo_root / "robot_runtime" / "__main__.py"), "run"]) == [
-        "python", "-m", "robot_runtime", "run"]
+        "python",
+        "-m",
+        "robot_runtime",
+        "run",
+    ]
     json.dumps(p)  # plain JSON
 
 
@@ -168,8 +255,15 @@ def test_json_safe_is_the_one_sanitiser_of_json_outputs():
 def test_study_files_tables_and_provenance(search_study, tmp_path):
     paths = search_study.write(tmp_path, fmt="png", dpi=60)
     names = {p.name for p in paths}
-    assert {"small-search-runs.csv", "small-search-runs.meta.json", "small-search-cells.csv",
-            "small-search.json", "small-search.md", "small-search-found.png", "small-search-snapshots.png"} <= names
+    assert {
+        "small-search-runs.csv",
+        "small-search-runs.meta.json",
+        "small-search-cells.csv",
+        "small-search.json",
+        "small-search.md",
+        "small-search-found.png",
+        "small-search-snapshots.png",
+    } <= names
     summary = json.loads((tmp_path / "small-search.json").read_text())
     prov = summary["provenance"]
     assert prov["seed"] == 4 and prov["reps"] == 3 and prov["experiment"] == "small-search"
@@ -266,15 +360,25 @@ def test_a_failing_figure_keeps_the_tables_and_the_json(search_study, tmp_path, 
     with pytest.raises(ReportError, match="search curves: IndexError") as err:
         search_study.write(tmp_path, dpi=50)
     assert "the results are written" in str(err.value)
-    for name in ("small-search-runs.csv", "small-search-cells.csv", "small-search.json", "small-search.md",
-                 "small-search-snapshots.png"):
+    for name in (
+        "small-search-runs.csv",
+        "small-search-cells.csv",
+        "small-search.json",
+        "small-search.md",
+        "small-search-snapshots.png",
+    ):
         assert (tmp_path / name).exists(), name
     assert not (tmp_path / "small-search-found.png").exists()
 
 
 def test_reproduce_never_overwrites_and_separates_seeds(tmp_path):
-    path = _write(tmp_path, "exp.yaml", CONTAINMENT_OVER_M.replace("report: containment", "report: generic")
-                  .replace("values: [2, 6, 10]", "values: [2]"))
+    path = _write(
+        tmp_path,
+        "exp.yaml",
+        CONTAINMENT_OVER_M.replace("report: containment", "report: generic").replace(
+            "values: [2, 6, 10]", "values: [2]"
+        ),
+    )
     out = tmp_path / "res"
     first = run_cli("reproduce", str(path), "--out", str(out), "--seed", "1", "--reps", "2")
     assert first.returncode == 0, first.stderr
@@ -306,8 +410,21 @@ def test_claim_dir_leaves_other_files_alone(tmp_path):
 
 
 def test_swarm_and_design_write_provenance_and_refuse_to_overwrite(tmp_path):
-    args = ["swarm", "--reps", "3", "--seed", "5", "--set", "swarm.duration_s=10", "--set", "swarm.robots=3",
-            "--set", "swarm.targets.count=5", "--out", str(tmp_path)]
+    args = [
+        "swarm",
+        "--reps",
+        "3",
+        "--seed",
+        "5",
+        "--set",
+        "swarm.duration_s=10",
+        "--set",
+        "swarm.robots=3",
+        "--set",
+        "swarm.targets.count=5",
+        "--out",
+        str(tmp_path),
+    ]
     res = run_cli(*args)
     assert res.returncode == 0, res.stderr
     data = json.loads((tmp_path / "swarm.json").read_text())
@@ -322,6 +439,7 @@ def test_swarm_and_design_write_provenance_and_refuse_to_overwrite(tmp_path):
 
 
 # --- figures a reviewer would accept ---------------------------------------------------------------------
+
 
 def test_figure_format_and_dpi(search_study, tmp_path):
     from matplotlib.image import imread
@@ -348,11 +466,22 @@ def test_search_curves_show_the_paper_and_name_the_interval(search_study):
 
 
 def test_heatmap_panels_share_one_labelled_colour_scale_per_dr():
-    summary = {"order": ["vn", "dr", "M", "D"], "vn": [0, 0.25], "dr": [10.0, 16.0], "M": [2, 6], "D": [1, 10],
-               "mean": [[[[1.0, 2.0], [3.0, 4.0]], [[5.0, 6.0], [7.0, 8.0]]],
-                        [[[0.5, 0.6], [0.7, 0.8]], [[2.0, 2.5], [3.0, 9.0]]]]}
-    fig = figures.heatmap_figure(summary, axis_labels={"M": "M (turn multiplier)", "D": "D (turn divisor)",
-                                                       "vn": "v_n (nest speed / v_r)"}, robots=10)
+    summary = {
+        "order": ["vn", "dr", "M", "D"],
+        "vn": [0, 0.25],
+        "dr": [10.0, 16.0],
+        "M": [2, 6],
+        "D": [1, 10],
+        "mean": [
+            [[[1.0, 2.0], [3.0, 4.0]], [[5.0, 6.0], [7.0, 8.0]]],
+            [[[0.5, 0.6], [0.7, 0.8]], [[2.0, 2.5], [3.0, 9.0]]],
+        ],
+    }
+    fig = figures.heatmap_figure(
+        summary,
+        axis_labels={"M": "M (turn multiplier)", "D": "D (turn divisor)", "vn": "v_n (nest speed / v_r)"},
+        robots=10,
+    )
     images = [ax.images[0] for ax in fig.axes if ax.images]
     assert len(images) == 4 and {im.get_clim() for im in images} == {(0.0, 10.0)}
     bars = [ax for ax in fig.axes if not ax.images and ax.get_ylabel().startswith("robots within")]
@@ -378,7 +507,7 @@ def test_snapshot_frame_follows_the_nest_not_lost_robots(search_study):
     last = fig.axes[1]
     assert "1 outside the frame" in last.get_title()
     marks = [c for c in last.collections if c.get_label().startswith("robot outside")]
-    (x, y), = marks[0].get_offsets()
+    ((x, y),) = marks[0].get_offsets()
     assert x == pytest.approx(lo[0]) and y == pytest.approx(lo[1])  # drawn at the frame's edge
 
 

@@ -110,40 +110,50 @@ def run_without(blocked, *argvs, **kwargs):
     """The CLI with the ``blocked`` modules missing, one ``main(argv)`` after another, in one interpreter."""
     if "cwd" in kwargs:  # elsewhere than the checkout, the checkout's code must still be the one imported
         kwargs["env"] = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return run_python(BLOCKED_RUN.format(blocked=list(blocked), argvs=[list(map(str, a)) for a in argvs]),
-                      timeout=120, **kwargs)
+    return run_python(
+        BLOCKED_RUN.format(blocked=list(blocked), argvs=[list(map(str, a)) for a in argvs]), timeout=120, **kwargs
+    )
 
 
 def test_the_base_install_runs_without_any_extra(tmp_path):
-    res = run_without(ALL_EXTRA_MODULES,
-                      ["config-keys"],
-                      ["run", "--duration", "5"], ["nest", "--duration", "5"],
-                      ["config", "init", "sim", tmp_path],
-                      ["run", "--config", tmp_path / "sim.yaml", "--duration", "5", "--log", tmp_path / "r.csv"],
-                      ["kobuki", "encode", "twist", "0.3", "0.5"],
-                      ["calibrate", "record", "--reps", "1", "--yes", "--start-distance", "3", "--out",
-                       tmp_path / "walkin"],
-                      cwd=tmp_path)
+    res = run_without(
+        ALL_EXTRA_MODULES,
+        ["config-keys"],
+        ["run", "--duration", "5"],
+        ["nest", "--duration", "5"],
+        ["config", "init", "sim", tmp_path],
+        ["run", "--config", tmp_path / "sim.yaml", "--duration", "5", "--log", tmp_path / "r.csv"],
+        ["kobuki", "encode", "twist", "0.3", "0.5"],
+        ["calibrate", "record", "--reps", "1", "--yes", "--start-distance", "3", "--out", tmp_path / "walkin"],
+        cwd=tmp_path,
+    )
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("EXIT") == 7 and "Traceback" not in res.stderr
     assert (tmp_path / "r.csv").is_file() and list((tmp_path / "walkin").glob("walkin_*.csv"))
 
 
-@pytest.mark.parametrize("blocked, argv, extra, product", [
-    (["rerun"], ["run", "--duration", "5", "--record", "{tmp}/run.rrd"], "telemetry", "run.rrd"),
-    (["rerun"], ["nest", "--duration", "5", "--telemetry", "spawn"], "telemetry", None),
-    (["numba"], ["reproduce", "containment", "--reps", "2", "--out", "{tmp}/results"], "swarm", "results"),
-    (["scipy"], ["swarm", "--reps", "2", "--out", "{tmp}/swarm"], "swarm", "swarm"),
-    (["distributed"], ["swarm", "--reps", "2", "--workers", "2", "--out", "{tmp}/swarm"], "cluster", "swarm"),
-    (["scipy"], ["calibrate", "fit", "{tmp}", "--out", "{tmp}/model.yaml"], "calibration", "model.yaml"),
-    (["matplotlib"], ["calibrate", "fit", "{tmp}", "--out", "{tmp}/m.yaml", "--plot", "{tmp}/f.png"],
-     "calibration", "m.yaml"),
-    (["serial"], ["run", "--config", "kobuki-emulator", "--duration", "5"], "robot", None),
-    (["serial"], ["kobuki", "monitor", "/dev/null", "--count", "1"], "robot", None),
-    (["sounddevice"], ["audio", "devices"], "robot", None),
-    # the base (kobuki) is checked and fine, the microphone's library is not: nothing is opened
-    (["sounddevice"], ["run", "--config", "turtlebot2"], "robot", None),
-])
+@pytest.mark.parametrize(
+    "blocked, argv, extra, product",
+    [
+        (["rerun"], ["run", "--duration", "5", "--record", "{tmp}/run.rrd"], "telemetry", "run.rrd"),
+        (["rerun"], ["nest", "--duration", "5", "--telemetry", "spawn"], "telemetry", None),
+        (["numba"], ["reproduce", "containment", "--reps", "2", "--out", "{tmp}/results"], "swarm", "results"),
+        (["scipy"], ["swarm", "--reps", "2", "--out", "{tmp}/swarm"], "swarm", "swarm"),
+        (["distributed"], ["swarm", "--reps", "2", "--workers", "2", "--out", "{tmp}/swarm"], "cluster", "swarm"),
+        (["scipy"], ["calibrate", "fit", "{tmp}", "--out", "{tmp}/model.yaml"], "calibration", "model.yaml"),
+        (
+            ["matplotlib"],
+            ["calibrate", "fit", "{tmp}", "--out", "{tmp}/m.yaml", "--plot", "{tmp}/f.png"],
+            "calibration",
+            "m.yaml",
+        ),
+        (["serial"], ["run", "--config", "kobuki-emulator", "--duration", "5"], "robot", None),
+        (["serial"], ["kobuki", "monitor", "/dev/null", "--count", "1"], "robot", None),
+        (["sounddevice"], ["audio", "devices"], "robot", None),
+        # the base (kobuki) is checked and fine, the microphone's library is not: nothing is opened
+        (["sounddevice"], ["run", "--config", "turtlebot2"], "robot", None),
+    ],
+)
 def test_a_missing_extra_stops_the_command_first_with_one_line(tmp_path, blocked, argv, extra, product):
     res = run_without(blocked, [a.format(tmp=tmp_path) for a in argv])
     assert res.returncode == 2, (res.stdout, res.stderr)

@@ -16,20 +16,40 @@ from robot_runtime.swarm import experiments, figures
 from robot_runtime.swarm.study import snapshot_index
 
 BASE = {"swarm": {"duration_s": 40, "robots": 4, "distances_m": [2, 3, 4], "engine": "plain"}}
-CONTAINMENT = {"name": "fig-containment", "report": "containment", "reps": 3, "base": BASE,
-               "axes": [{"name": "dc", "key": "control.work_area_radius_m", "values": [2, 3]}],
-               "paper": {"mean": [[1.0, None], [2.0, 3.0], [3.0, 3.5]]}}
-DISTANCE = {"name": "fig-distance", "report": "distance", "reps": 3, "window_s": 10,
-            "base": BASE, "axes": [{"name": "case", "values": [{"value": "near", "set": {}},
-                                                               {"value": "far", "set": {"world.start_distance_m":
-                                                                                        [3, 4]}}]}],
-            "paper": {"near": [1.0, 1.5]}}
-HEATMAP = {"name": "fig-heat", "report": "heatmap", "reps": 2,
-           "base": {"swarm": {"duration_s": 20, "robots": 3, "distances_m": [3], "engine": "plain"}},
-           "axes": [{"name": "vn", "values": [{"value": 0, "set": {}}]},
-                    {"name": "M", "key": "control.multiplier_M", "values": [2, 6]},
-                    {"name": "D", "key": "control.divisor_D", "values": [10, 1000]}],
-           "paper": {"claims": ["Larger M holds more robots."]}}
+CONTAINMENT = {
+    "name": "fig-containment",
+    "report": "containment",
+    "reps": 3,
+    "base": BASE,
+    "axes": [{"name": "dc", "key": "control.work_area_radius_m", "values": [2, 3]}],
+    "paper": {"mean": [[1.0, None], [2.0, 3.0], [3.0, 3.5]]},
+}
+DISTANCE = {
+    "name": "fig-distance",
+    "report": "distance",
+    "reps": 3,
+    "window_s": 10,
+    "base": BASE,
+    "axes": [
+        {
+            "name": "case",
+            "values": [{"value": "near", "set": {}}, {"value": "far", "set": {"world.start_distance_m": [3, 4]}}],
+        }
+    ],
+    "paper": {"near": [1.0, 1.5]},
+}
+HEATMAP = {
+    "name": "fig-heat",
+    "report": "heatmap",
+    "reps": 2,
+    "base": {"swarm": {"duration_s": 20, "robots": 3, "distances_m": [3], "engine": "plain"}},
+    "axes": [
+        {"name": "vn", "values": [{"value": 0, "set": {}}]},
+        {"name": "M", "key": "control.multiplier_M", "values": [2, 6]},
+        {"name": "D", "key": "control.divisor_D", "values": [10, 1000]},
+    ],
+    "paper": {"claims": ["Larger M holds more robots."]},
+}
 
 
 def _cells(path) -> list[dict]:
@@ -96,10 +116,17 @@ def test_heatmap_cells_show_mean_ci_and_n_and_the_claims(tmp_path):
 
 
 def test_generic_within_has_a_share_form_and_a_legend_beside_the_data(tmp_path):
-    spec = {"name": "fig-generic", "report": "generic", "reps": 2, "measure": "within_fraction",
-            "base": {"swarm": {"duration_s": 20, "distances_m": [2, 4], "engine": "plain"}},
-            "axes": [{"name": "N", "key": "swarm.robots", "values": [3, 6]},
-                     {"name": "M", "key": "control.multiplier_M", "values": [2, 20]}]}
+    spec = {
+        "name": "fig-generic",
+        "report": "generic",
+        "reps": 2,
+        "measure": "within_fraction",
+        "base": {"swarm": {"duration_s": 20, "distances_m": [2, 4], "engine": "plain"}},
+        "axes": [
+            {"name": "N", "key": "swarm.robots", "values": [3, 6]},
+            {"name": "M", "key": "control.multiplier_M", "values": [2, 20]},
+        ],
+    }
     study = api.run_study(spec, seed=1, out=tmp_path)
     folder = tmp_path / "fig-generic" / "seed-1"
     assert (folder / "fig-generic-within_fraction.png").exists()
@@ -114,8 +141,7 @@ def test_generic_within_has_a_share_form_and_a_legend_beside_the_data(tmp_path):
 
 
 def test_snapshots_show_a_typical_cell_unless_the_file_names_one(tmp_path):
-    spec = dict(CONTAINMENT, axes=[{"name": "dc", "key": "control.work_area_radius_m", "values": [1, 2, 3]}],
-                paper={})
+    spec = dict(CONTAINMENT, axes=[{"name": "dc", "key": "control.work_area_radius_m", "values": [1, 2, 3]}], paper={})
     study = api.run_study(spec, seed=1)
     score = [r.within.mean() for r in study.run_results]
     assert snapshot_index(study.experiment, study.cells, study.run_results) == int(np.argsort(score, kind="stable")[1])

@@ -27,10 +27,33 @@ def test_default_run_600s_holds_the_explorer(cli, tmp_path):
     with open(log, newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 24000
-    assert list(rows[0]) == ["time_s", "utc_s", "x_m", "y_m", "heading_rad", "odom_x_m", "odom_y_m",
-                             "odom_heading_rad", "nest_x_m", "nest_y_m", "sample", "filtered",
-                             "gradient", "probability", "action", "new_turn", "speed_m_s", "turn_rate_rad_s",
-                             "bumper", "cliff", "wheel_drop", "stale", "lateness_s", "overruns", "events"]
+    assert list(rows[0]) == [
+        "time_s",
+        "utc_s",
+        "x_m",
+        "y_m",
+        "heading_rad",
+        "odom_x_m",
+        "odom_y_m",
+        "odom_heading_rad",
+        "nest_x_m",
+        "nest_y_m",
+        "sample",
+        "filtered",
+        "gradient",
+        "probability",
+        "action",
+        "new_turn",
+        "speed_m_s",
+        "turn_rate_rad_s",
+        "bumper",
+        "cliff",
+        "wheel_drop",
+        "stale",
+        "lateness_s",
+        "overruns",
+        "events",
+    ]
     x = np.array([float(r["x_m"]) for r in rows])
     y = np.array([float(r["y_m"]) for r in rows])
     within = np.mean(np.hypot(x, y) < 14.0)  # the nest is stationary at the origin
@@ -59,8 +82,15 @@ def test_same_seed_same_run(cli, tmp_path):
 def test_human_summary_names_what_happened(cli):
     result = cli("run", "--duration", "60")
     assert result.returncode == 0, result.stderr
-    for label in ("simulated time", "wall time", "time inside d_c", "mean distance from nest",
-                  "max distance from nest", "turns", "loop overruns"):
+    for label in (
+        "simulated time",
+        "wall time",
+        "time inside d_c",
+        "mean distance from nest",
+        "max distance from nest",
+        "turns",
+        "loop overruns",
+    ):
         assert label in result.stdout
 
 
@@ -134,8 +164,20 @@ def test_no_command_prints_help_and_exits_2(cli):
 
 
 def test_nest_command_runs_its_path(cli):
-    result = cli("nest", "--duration", "100", "--set", "nest.motion=line", "--set", "nest.speed_fraction=0.25",
-                 "--json", "--set", "backends.base={backend: sim}", "--set", "backends.speaker={backend: sim}")
+    result = cli(
+        "nest",
+        "--duration",
+        "100",
+        "--set",
+        "nest.motion=line",
+        "--set",
+        "nest.speed_fraction=0.25",
+        "--json",
+        "--set",
+        "backends.base={backend: sim}",
+        "--set",
+        "backends.speaker={backend: sim}",
+    )
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert math.isclose(summary["nest_travelled_m"], 100 * 0.25 * 0.605, rel_tol=0.02)
@@ -147,6 +189,12 @@ def test_nest_command_runs_its_path(cli):
 def test_config_keys_lists_everything(cli):
     result = cli("config-keys")
     assert result.returncode == 0
-    for key in ("control.multiplier_M", "control.work_area_radius_m", "sound_model.A0", "world.walls.kind",
-                "nest.pause_distance_m", "run.clock"):
+    for key in (
+        "control.multiplier_M",
+        "control.work_area_radius_m",
+        "sound_model.A0",
+        "world.walls.kind",
+        "nest.pause_distance_m",
+        "run.clock",
+    ):
         assert key in result.stdout

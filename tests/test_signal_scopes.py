@@ -80,14 +80,16 @@ def test_python_m_has_no_line_a_stop_signal_can_escape_from(repo_root):
     tree = ast.parse((repo_root / "robot_runtime" / "__main__.py").read_text())
     kinds = [type(node) for node in tree.body]
     guard = tree.body[kinds.index(ast.Try)]
-    before = tree.body[:kinds.index(ast.Try)]
+    before = tree.body[: kinds.index(ast.Try)]
     # Before it only the docstring and modules every interpreter has loaded before its first line.
-    assert all(isinstance(n, ast.Expr) or (isinstance(n, ast.Import) and {a.name for a in n.names} <= {"os", "sys"})
-               for n in before), ast.unparse(before)
+    assert all(
+        isinstance(n, ast.Expr) or (isinstance(n, ast.Import) and {a.name for a in n.names} <= {"os", "sys"})
+        for n in before
+    ), ast.unparse(before)
     inside = ast.unparse(guard.body)
     assert "StopSignals().__enter__()" in inside.splitlines()[1], inside  # the handlers, first of all
     assert "status = main()" in inside, inside
     caught = {ast.unparse(h.type) for h in guard.handlers}
     assert any("KeyboardInterrupt" in c for c in caught), caught
-    after = ast.unparse(tree.body[kinds.index(ast.Try) + 1:])
+    after = ast.unparse(tree.body[kinds.index(ast.Try) + 1 :])
     assert "main(" not in after and "import robot_runtime" not in after, after

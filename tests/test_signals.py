@@ -42,19 +42,44 @@ def command_line(name: str, port: str, tmp_path: Path) -> list[str]:
     if name == "run":
         return ["run", *common, "--duration", "60", "--json"]
     if name == "nest":
-        return ["nest", *common, "--duration", "60", "--json", "--set", "nest.motion=line",
-                "--set", "nest.speed_fraction=0.5"]
+        return [
+            "nest",
+            *common,
+            "--duration",
+            "60",
+            "--json",
+            "--set",
+            "nest.motion=line",
+            "--set",
+            "nest.speed_fraction=0.5",
+        ]
     if name == "calibrate":
-        return ["calibrate", "record", *common, "--reps", "2", "--yes", "--start-distance", "15",
-                "--speed", "0.1", "--out", str(tmp_path / "walkin")]
+        return [
+            "calibrate",
+            "record",
+            *common,
+            "--reps",
+            "2",
+            "--yes",
+            "--start-distance",
+            "15",
+            "--speed",
+            "0.1",
+            "--out",
+            str(tmp_path / "walkin"),
+        ]
     raise ValueError(name)
 
 
 def start(args: list[str], **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "robot_runtime", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kwargs)
-
-
+    return subprocess.Popen(
+        [sys.executable, "-m", "robot_runtime", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
 
 
 def wait_for_exit(proc: subprocess.Popen, timeout_s: float = 30.0) -> float:
@@ -87,15 +112,25 @@ def check_stopped_at_exit(emu: KobukiEmulator, ended: float, sent: float) -> Non
     assert emu.command[0] == 0, f"the base is still commanded at {emu.command[0]} mm/s after the exit"
     since = zero_since(emu)
     assert since is not None
-    when = (f"{1000 * (since - sent):.1f} ms after the signal" if since >= sent
-            else "already before the signal (the driver's dead-man timer)")
+    when = (
+        f"{1000 * (since - sent):.1f} ms after the signal"
+        if since >= sent
+        else "already before the signal (the driver's dead-man timer)"
+    )
     print(f"speed zero {when}, {1000 * (since - ended):+.1f} ms from the process end")
     assert since <= ended + CONTROL_PERIOD_S + SCHEDULING_MARGIN_S
 
 
-@pytest.mark.parametrize("name, signum", [
-    ("run", signal.SIGTERM), ("nest", signal.SIGTERM), ("calibrate", signal.SIGTERM), ("run", signal.SIGHUP),
-], ids=["run-TERM", "nest-TERM", "calibrate-record-TERM", "run-HUP"])
+@pytest.mark.parametrize(
+    "name, signum",
+    [
+        ("run", signal.SIGTERM),
+        ("nest", signal.SIGTERM),
+        ("calibrate", signal.SIGTERM),
+        ("run", signal.SIGHUP),
+    ],
+    ids=["run-TERM", "nest-TERM", "calibrate-record-TERM", "run-HUP"],
+)
 def test_signal_stops_the_base_and_exits_130(tmp_path, name, signum):
     with KobukiEmulator(link=str(tmp_path / "kobuki"), seed=2) as emu:
         proc = start(command_line(name, emu.port, tmp_path))
@@ -146,8 +181,13 @@ def test_second_signal_aborts_a_stuck_run_at_once(tmp_path):
     a step is also tested in test_loop.py.)"""
     with KobukiEmulator(link=str(tmp_path / "kobuki"), seed=2) as emu:
         args = command_line("run", emu.port, tmp_path) + ["--log", str(tmp_path / "log.csv")]
-        proc = subprocess.Popen([sys.executable, "-c", STUCK_LOG_MAIN, *args], cwd=ROOT, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-c", STUCK_LOG_MAIN, *args],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             wait_until_driving(emu, proc)
             # The loop blocks in a write, commands stop, and the driver's dead-man timer brings

@@ -31,8 +31,13 @@ def _catches_sigterm(pid: int) -> bool:
 
 
 def _interrupt(args, delay_s: float, signum) -> tuple[int, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", *args], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robot_runtime", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         # From the moment python -m robot_runtime runs its first line (it catches SIGTERM then);
         # before that the interpreter is still starting and no code of the package can act.
@@ -78,8 +83,13 @@ def test_sigterm_in_the_shutdown_window_of_run_is_130_not_minus_15():
     """The summary is printed, the process is on its way out: a SIGTERM then is still a stop signal."""
     statuses = []
     for _ in range(4):
-        proc = subprocess.Popen([sys.executable, "-m", "robot_runtime", "run", "--duration", "2", "--json"],
-                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "robot_runtime", "run", "--duration", "2", "--json"],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             proc.stdout.readline()  # the summary's first line: the loop is over
             proc.send_signal(signal.SIGTERM)

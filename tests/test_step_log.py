@@ -20,15 +20,60 @@ def test_every_column_is_documented():
 def test_rows_carry_flags_commands_events_and_lateness(tmp_path):
     path = tmp_path / "log.csv"
     log = CsvLog(path)
-    log.on_start(RunInfo(robot_name="r", role="explorer", dt_s=0.025, threshold_level=90.0,
-                         work_area_radius_m=10.0, seed=3, clock="wall", config={"control": {"multiplier_M": 6}}))
-    log.on_step(StepRecord(step=0, time_s=0.0, x_m=1.0, y_m=2.0, heading_rad=0.5, sample=math.nan, filtered=math.nan,
-                           gradient=0, probability=0.0025, action="stopped", stale=True, nest_x_m=0.5,
-                           nest_y_m=-0.5, lateness_s=0.004, events=("waiting for the first sample",)))
-    log.on_step(StepRecord(step=1, time_s=0.025, x_m=1.1, y_m=2.0, heading_rad=0.5, sample=80.0, filtered=81.5,
-                           gradient=-1, probability=0.025, action="turning", new_turn=True, bumper=True,
-                           cliff=True, speed_m_s=0.0, turn_rate_rad_s=3.14, nest_x_m=0.6, nest_y_m=-0.5,
-                           overruns=1, events=("bumper: contact turn", "cliff: forward motion refused")))
+    log.on_start(
+        RunInfo(
+            robot_name="r",
+            role="explorer",
+            dt_s=0.025,
+            threshold_level=90.0,
+            work_area_radius_m=10.0,
+            seed=3,
+            clock="wall",
+            config={"control": {"multiplier_M": 6}},
+        )
+    )
+    log.on_step(
+        StepRecord(
+            step=0,
+            time_s=0.0,
+            x_m=1.0,
+            y_m=2.0,
+            heading_rad=0.5,
+            sample=math.nan,
+            filtered=math.nan,
+            gradient=0,
+            probability=0.0025,
+            action="stopped",
+            stale=True,
+            nest_x_m=0.5,
+            nest_y_m=-0.5,
+            lateness_s=0.004,
+            events=("waiting for the first sample",),
+        )
+    )
+    log.on_step(
+        StepRecord(
+            step=1,
+            time_s=0.025,
+            x_m=1.1,
+            y_m=2.0,
+            heading_rad=0.5,
+            sample=80.0,
+            filtered=81.5,
+            gradient=-1,
+            probability=0.025,
+            action="turning",
+            new_turn=True,
+            bumper=True,
+            cliff=True,
+            speed_m_s=0.0,
+            turn_rate_rad_s=3.14,
+            nest_x_m=0.6,
+            nest_y_m=-0.5,
+            overruns=1,
+            events=("bumper: contact turn", "cliff: forward motion refused"),
+        )
+    )
     log.on_finish({"steps": 2, "stop_reason": "duration", "microphone": {"reads": 2}})
     log.close()
     with open(path, newline="") as f:
@@ -50,8 +95,20 @@ def test_rows_carry_flags_commands_events_and_lateness(tmp_path):
 def test_a_moving_nest_can_be_recomputed_from_the_log(cli, tmp_path):
     pd = pytest.importorskip("pandas")
     log = tmp_path / "run.csv"
-    res = cli("run", "--duration", "120", "--seed", "2", "--log", str(log), "--json",
-              "--set", "nest.motion=line", "--set", "nest.speed_fraction=0.25")
+    res = cli(
+        "run",
+        "--duration",
+        "120",
+        "--seed",
+        "2",
+        "--log",
+        str(log),
+        "--json",
+        "--set",
+        "nest.motion=line",
+        "--set",
+        "nest.speed_fraction=0.25",
+    )
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     df = pd.read_csv(log)  # plain read_csv: no comment lines, no arguments

@@ -70,25 +70,37 @@ def test_reproduce_writes_json_markdown_and_figures(tmp_path):
     assert s["case"] == ["Bounded", "d_c = 2"] and s["t_s"] == [10.0, 20.0]
     assert len(s["mean"]) == 2 and len(s["ci95"][0]) == 2 and s["mean"][0][0] <= s["mean"][0][1]
     assert "Bounded (paper)" in (s_dir / "tiny-search.md").read_text()
-    for png in (s_dir / "tiny-search-found.png", s_dir / "tiny-search-snapshots.png",
-                c_dir / "tiny-containment-snapshots.png"):
+    for png in (
+        s_dir / "tiny-search-found.png",
+        s_dir / "tiny-search-snapshots.png",
+        c_dir / "tiny-containment-snapshots.png",
+    ):
         assert png.read_bytes()[:4] == b"\x89PNG"
     # Same seed, same numbers.
-    again = run_cli("reproduce", str(tmp_path / "c.yaml"), "--reps", "3", "--seed", "2", "--out",
-                    str(tmp_path / "again"))
+    again = run_cli(
+        "reproduce", str(tmp_path / "c.yaml"), "--reps", "3", "--seed", "2", "--out", str(tmp_path / "again")
+    )
     assert again.returncode == 0
-    assert json.loads((tmp_path / "again" / "tiny-containment" / "seed-2" / "tiny-containment.json").read_text()
-                      )["mean"] == c["mean"]
+    assert (
+        json.loads((tmp_path / "again" / "tiny-containment" / "seed-2" / "tiny-containment.json").read_text())["mean"]
+        == c["mean"]
+    )
 
 
-@pytest.mark.parametrize("body, message", [
-    ("name: x\nreport: containment\nbase: {swarm: {robot: 3}}\naxes: []\n", "did you mean 'robots'"),
-    ("name: x\nreport: containment\nbase: {control: {multiplier_m: 3}}\naxes: []\n", "did you mean 'multiplier_M'"),
-    ("name: x\nreport: tables\n", "choose one of"),
-    ("name: x\nreport: containment\nbase: {swarm: {duration_s: 10}}\naxes: [{name: dc, values: [1]}]\n", "no 'key'"),
-    ("name: x\nreport: search\nbase: {swarm: {duration_s: 10}}\n", "times_s"),
-    ("name: [x\n", "invalid YAML"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("name: x\nreport: containment\nbase: {swarm: {robot: 3}}\naxes: []\n", "did you mean 'robots'"),
+        ("name: x\nreport: containment\nbase: {control: {multiplier_m: 3}}\naxes: []\n", "did you mean 'multiplier_M'"),
+        ("name: x\nreport: tables\n", "choose one of"),
+        (
+            "name: x\nreport: containment\nbase: {swarm: {duration_s: 10}}\naxes: [{name: dc, values: [1]}]\n",
+            "no 'key'",
+        ),
+        ("name: x\nreport: search\nbase: {swarm: {duration_s: 10}}\n", "times_s"),
+        ("name: [x\n", "invalid YAML"),
+    ],
+)
 def test_bad_experiment_file_exits_2_with_a_clear_message(tmp_path, body, message):
     path = tmp_path / "bad.yaml"
     path.write_text(body)
@@ -104,14 +116,27 @@ def test_unknown_experiment_name_exits_2():
 
 def test_swarm_command_with_overrides(tmp_path):
     cfg = tmp_path / "s.yaml"
-    cfg.write_text(textwrap.dedent("""\
+    cfg.write_text(
+        textwrap.dedent("""\
         swarm:
           duration_s: 20
           distances_m: [2, 5]
           targets: {count: 10, radius_m: 3}
-        """))
-    res = run_cli("swarm", "--config", str(cfg), "--reps", "4", "--set", "control.multiplier_M=6",
-                  "--set", "swarm.robots=3", "--out", str(tmp_path))
+        """)
+    )
+    res = run_cli(
+        "swarm",
+        "--config",
+        str(cfg),
+        "--reps",
+        "4",
+        "--set",
+        "control.multiplier_M=6",
+        "--set",
+        "swarm.robots=3",
+        "--out",
+        str(tmp_path),
+    )
     assert res.returncode == 0, res.stderr
     assert "4 runs of 3 robots" in res.stdout and "targets found" in res.stdout
     data = json.loads((tmp_path / "swarm.json").read_text())
@@ -133,13 +158,29 @@ def test_swarm_of_the_robot_a_runtime_config_describes(tmp_path):
     cfg, seed = load_swarm_config(str(sim), ["robot.speed_m_s=0.4", "control.multiplier_M=6", "run.seed=5"])
     assert seed == 5
     assert (cfg.robot, cfg.control, cfg.sound_model, cfg.nest, cfg.world) == (
-        robot.robot, robot.control, robot.sound_model, robot.nest, robot.world)
+        robot.robot,
+        robot.control,
+        robot.sound_model,
+        robot.nest,
+        robot.world,
+    )
     assert cfg.controller_params() == robot.controller_params()
     assert cfg.duration_s == robot.run.duration_s and cfg.n_steps == round(robot.run.duration_s * robot.control.rate_hz)
     assert cfg.nest_path().waypoints.tolist() == [list(robot.nest.start_xy_m)]
     # run.seed is the default seed: the command prints exactly what --seed 5 prints.
-    args = ["swarm", "--config", str(sim), "--reps", "3", "--set", "swarm.robots=4", "--set", "run.duration_s=30",
-            "--set", "run.seed=5"]
+    args = [
+        "swarm",
+        "--config",
+        str(sim),
+        "--reps",
+        "3",
+        "--set",
+        "swarm.robots=4",
+        "--set",
+        "run.duration_s=30",
+        "--set",
+        "run.seed=5",
+    ]
     res, same = run_cli(*args), run_cli(*args[:-2], "--seed", "5")
     assert res.returncode == 0, res.stderr
     assert "3 runs of 4 robots, 30 s" in res.stdout
@@ -164,8 +205,21 @@ def test_swarm_records_one_run_for_the_viewer(tmp_path):
     from rerun.chunk import RrdReader
 
     path = tmp_path / "run.rrd"
-    res = run_cli("swarm", "--reps", "3", "--set", "swarm.duration_s=20", "--set", "swarm.targets.count=15",
-                  "--set", "swarm.targets.radius_m=3", "--record", str(path), "--record-run", "2")
+    res = run_cli(
+        "swarm",
+        "--reps",
+        "3",
+        "--set",
+        "swarm.duration_s=20",
+        "--set",
+        "swarm.targets.count=15",
+        "--set",
+        "swarm.targets.radius_m=3",
+        "--record",
+        str(path),
+        "--record-run",
+        "2",
+    )
     assert res.returncode == 0, res.stderr
     entities = {c.entity_path.lstrip("/") for c in RrdReader(str(path)).stream().to_chunks()}
     assert {"robots/robot_0/pose", "robots/robot_9/pose", "nest"} <= entities
@@ -188,11 +242,28 @@ def test_design_for_the_users_robot_says_which_set_up_it_assumed(tmp_path):
 
     (tmp_path / "robot.yaml").write_text(ROBOT)
     cfg = design.design_config(3.0, 0.0, 20.0, 2.0, 6.0, 100.0, base=read_config_data(tmp_path / "robot.yaml"))
-    assert (cfg.robot.speed_m_s, cfg.control.turn_mode, cfg.sound_model.A0, cfg.swarm.robots) == (0.3, "rotate",
-                                                                                                    120.0, 4)
+    assert (cfg.robot.speed_m_s, cfg.control.turn_mode, cfg.sound_model.A0, cfg.swarm.robots) == (
+        0.3,
+        "rotate",
+        120.0,
+        4,
+    )
     assert cfg.work_area_radius_m == 2.0 and cfg.control.multiplier_M == 6.0  # the search's, not the file's A_th
-    res = run_cli("design", "--dw", "3", "--duration", "20", "--reps", "2", "--config", tmp_path / "robot.yaml",
-                  "--set", "swarm.robots=3", "--json", timeout=600)
+    res = run_cli(
+        "design",
+        "--dw",
+        "3",
+        "--duration",
+        "20",
+        "--reps",
+        "2",
+        "--config",
+        tmp_path / "robot.yaml",
+        "--set",
+        "swarm.robots=3",
+        "--json",
+        timeout=600,
+    )
     assert res.returncode == 0, res.stderr
     found = json.loads(res.stdout)
     assert found["setup"]["robots"] == 3 and found["setup"]["speed_m_s"] == 0.3

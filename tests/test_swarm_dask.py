@@ -13,11 +13,23 @@ pytestmark = pytest.mark.realtime  # starts a local cluster of worker processes
 
 
 def test_local_cluster_sweep_is_identical_to_in_process():
-    cfgs = [swarm_config.load_config({"swarm": {"duration_s": 40, "distances_m": [2, 4],
-                                         "targets": {"count": 10, "radius_m": 3}},
-                               "control": {"work_area_radius_m": dc}}) for dc in (2.0, 3.0)]
-    cfgs.append(swarm_config.load_config({"swarm": {"duration_s": 40, "distances_m": [2, 4]},  # motion noise
-                                          "robot": {"motion": {"heading_noise_rad_per_sqrt_s": 0.35}}}))
+    cfgs = [
+        swarm_config.load_config(
+            {
+                "swarm": {"duration_s": 40, "distances_m": [2, 4], "targets": {"count": 10, "radius_m": 3}},
+                "control": {"work_area_radius_m": dc},
+            }
+        )
+        for dc in (2.0, 3.0)
+    ]
+    cfgs.append(
+        swarm_config.load_config(
+            {
+                "swarm": {"duration_s": 40, "distances_m": [2, 4]},  # motion noise
+                "robot": {"motion": {"heading_noise_rad_per_sqrt_s": 0.35}},
+            }
+        )
+    )
     cfgs.append(swarm_config.load_config({"swarm": {"duration_s": 5, "engine": "plain", "distances_m": [2]}}))
     local = distributed.run_sweep(cfgs, 5, 6)
     ticks = []
@@ -60,5 +72,8 @@ def test_the_local_cluster_refuses_a_peer_without_its_credentials():
                     tls.sendall(b"x")
                     assert tls.recv(1) != b""  # a server that required a certificate hangs up
         # The cluster itself works: its own client holds the key.
-        assert runner.run(distributed.make_chunks([swarm_config.load_config(
-            {"swarm": {"duration_s": 5, "engine": "plain", "distances_m": [2]}})], 1, 2))
+        assert runner.run(
+            distributed.make_chunks(
+                [swarm_config.load_config({"swarm": {"duration_s": 5, "engine": "plain", "distances_m": [2]}})], 1, 2
+            )
+        )

@@ -24,8 +24,10 @@ REPS = 24
 
 
 def both(data: dict) -> tuple[world.RunResults, world.RunResults]:
-    cfgs = [swarm_config.load_config({**data, "swarm": {**data.get("swarm", {}), "engine": e}})
-            for e in ("plain", "compiled")]
+    cfgs = [
+        swarm_config.load_config({**data, "swarm": {**data.get("swarm", {}), "engine": e}})
+        for e in ("plain", "compiled")
+    ]
     return tuple(engine.simulate(c, 42, 0, range(REPS)) for c in cfgs)
 
 
@@ -37,20 +39,27 @@ def assert_agree(a: np.ndarray, b: np.ndarray, what: str) -> None:
 
 def test_containment_statistic_agrees():
     # A small work area and 300 s: robots leave d_c often, so the chemotactic rules dominate.
-    plain, fast = both({"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]},
-                        "control": {"work_area_radius_m": 2.0}})
+    plain, fast = both(
+        {"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]}, "control": {"work_area_radius_m": 2.0}}
+    )
     assert_agree(plain.within, fast.within, "robots within d_r")
-    assert_agree(plain.mean_distance[:, -100:].mean(axis=1, keepdims=True),
-                 fast.mean_distance[:, -100:].mean(axis=1, keepdims=True), "mean distance")
+    assert_agree(
+        plain.mean_distance[:, -100:].mean(axis=1, keepdims=True),
+        fast.mean_distance[:, -100:].mean(axis=1, keepdims=True),
+        "mean distance",
+    )
     # Chemotaxis is active: far fewer robots stray than in a plain random walk would.
     assert fast.within[:, -1].mean() > 8.0
 
 
 def test_targets_found_with_a_wall_agree():
-    plain, fast = both({"swarm": {"duration_s": 200, "distances_m": [4],
-                                  "targets": {"count": 40, "area": "circle", "radius_m": 4}},
-                        "control": {"multiplier_M": 1, "divisor_D": 1},
-                        "world": {"walls": {"kind": "circle", "radius_m": 4}}})
+    plain, fast = both(
+        {
+            "swarm": {"duration_s": 200, "distances_m": [4], "targets": {"count": 40, "area": "circle", "radius_m": 4}},
+            "control": {"multiplier_M": 1, "divisor_D": 1},
+            "world": {"walls": {"kind": "circle", "radius_m": 4}},
+        }
+    )
     times = np.array([25.0, 50.0, 100.0, 200.0])
     count = [(r.found_time_s[:, :, None] <= times).sum(axis=1) for r in (plain, fast)]
     assert_agree(count[0].astype(float), count[1].astype(float), "targets found")
@@ -58,26 +67,40 @@ def test_targets_found_with_a_wall_agree():
 
 
 def test_moving_nest_agrees():
-    plain, fast = both({"swarm": {"duration_s": None, "distances_m": [2, 3, 5, 8]},
-                        "control": {"work_area_radius_m": 3, "multiplier_M": 6},
-                        "nest": {"motion": "line", "speed_fraction": 0.25, "line_length_m": 30}})
+    plain, fast = both(
+        {
+            "swarm": {"duration_s": None, "distances_m": [2, 3, 5, 8]},
+            "control": {"work_area_radius_m": 3, "multiplier_M": 6},
+            "nest": {"motion": "line", "speed_fraction": 0.25, "line_length_m": 30},
+        }
+    )
     assert_agree(plain.within, fast.within, "robots within d_r of a moving nest")
 
 
 def test_robot_contact_in_a_crowded_arena_agrees():
-    plain, fast = both({"swarm": {"duration_s": 60, "robots": 6, "robot_contact": True,
-                                  "distances_m": [0.5, 0.8, 1.1]},
-                        "world": {"start_distance_m": [0.0, 1.2], "walls": {"kind": "circle", "radius_m": 1.5}},
-                        "control": {"work_area_radius_m": 0.5}})
+    plain, fast = both(
+        {
+            "swarm": {"duration_s": 60, "robots": 6, "robot_contact": True, "distances_m": [0.5, 0.8, 1.1]},
+            "world": {"start_distance_m": [0.0, 1.2], "walls": {"kind": "circle", "radius_m": 1.5}},
+            "control": {"work_area_radius_m": 0.5},
+        }
+    )
     assert_agree(plain.within, fast.within, "robots within d_r with robot contact")
-    assert_agree(plain.mean_distance.mean(axis=1, keepdims=True), fast.mean_distance.mean(axis=1, keepdims=True),
-                 "mean distance with robot contact")
+    assert_agree(
+        plain.mean_distance.mean(axis=1, keepdims=True),
+        fast.mean_distance.mean(axis=1, keepdims=True),
+        "mean distance with robot contact",
+    )
 
 
 def test_rotate_turns_agree():
-    plain, fast = both({"swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]},
-                        "control": {"work_area_radius_m": 2.0, "turn_mode": "rotate", "turn_rate_rad_s": 1.5},
-                        "world": {"walls": {"kind": "rectangle", "min_xy_m": [-5, -5], "max_xy_m": [5, 5]}}})
+    plain, fast = both(
+        {
+            "swarm": {"duration_s": 300, "distances_m": [1, 2, 3, 4, 6]},
+            "control": {"work_area_radius_m": 2.0, "turn_mode": "rotate", "turn_rate_rad_s": 1.5},
+            "world": {"walls": {"kind": "rectangle", "min_xy_m": [-5, -5], "max_xy_m": [5, 5]}},
+        }
+    )
     assert_agree(plain.within, fast.within, "robots within d_r with rotate turns")
 
 
@@ -94,8 +117,12 @@ def test_a_quieter_nest_agrees():
 @pytest.mark.parametrize("engine_name", ["plain", "compiled"])
 def test_both_paths_honour_the_configured_turn_angle(engine_name):
     # Normal(90 deg, 0 deg): every turn is exactly a quarter turn to the left.
-    cfg = swarm_config.load_config({"swarm": {"duration_s": 120, "engine": engine_name},
-                                    "control": {"turn_angle_mean_deg": 90, "turn_angle_std_deg": 0}})
+    cfg = swarm_config.load_config(
+        {
+            "swarm": {"duration_s": 120, "engine": engine_name},
+            "control": {"turn_angle_mean_deg": 90, "turn_angle_std_deg": 0},
+        }
+    )
     rec = engine.record_run(cfg, 3, 0, 0, every_n_steps=1)
     dh = np.angle(np.exp(1j * np.diff(rec.robots_heading, axis=0)))
     turned = np.abs(dh) > 1e-9
@@ -116,7 +143,8 @@ def test_kernel_compiles_the_shared_rules_themselves():
     model = sound_model.SoundModel(A0=120.0, alpha_per_m=0.2, Ae=40.0)
     for d, volume in ((0.0, 1.0), (3.7, 1.0), (12.5, 0.3)):
         assert kernel.mean_level(d, model.A0, model.alpha_per_m, model.Ae, volume) == pytest.approx(
-            float(model.level(d, volume)), rel=1e-15)
+            float(model.level(d, volume)), rel=1e-15
+        )
 
 
 @nb.njit
@@ -132,7 +160,7 @@ def _geometric_draws(seed, p, n):
 def test_geometric_turn_times_have_the_bernoulli_rate(p):
     draws = _geometric_draws(12345, p, 20000)
     assert draws.min() >= 1
-    assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p ** 2 / len(draws))
+    assert abs(draws.mean() - 1 / p) < 4 * np.sqrt((1 - p) / p**2 / len(draws))
 
 
 def test_kernel_cache_is_stamped_with_exactly_the_files_compiled_into_the_kernel():
@@ -146,8 +174,12 @@ def test_kernel_cache_is_stamped_with_exactly_the_files_compiled_into_the_kernel
     from robot_runtime.swarm import kernel_cache
 
     assert kernel_cache.CACHE and kernel.CACHE is kernel_cache.CACHE
-    compiled_from = {Path(f.py_func.__code__.co_filename).resolve() for m in (kernel, streams)
-                     for f in vars(m).values() if isinstance(f, CPUDispatcher)}
+    compiled_from = {
+        Path(f.py_func.__code__.co_filename).resolve()
+        for m in (kernel, streams)
+        for f in vars(m).values()
+        if isinstance(f, CPUDispatcher)
+    }
     assert compiled_from == set(kernel_cache.SOURCES)
     for module in (geometry, chemotaxis_rules, walls, sound_model, nest, motion, kernel, streams):
         assert Path(module.__file__).resolve() in kernel_cache.SOURCES
@@ -172,8 +204,15 @@ def test_the_world_and_the_engine_do_not_import_the_kernel():
     import subprocess
     import sys
 
-    code = ("import sys, robot_runtime.swarm.engine, robot_runtime.swarm.plain_engine, robot_runtime.swarm.world; "
-            "print('robot_runtime.swarm.kernel' in sys.modules, 'numba' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=Path(kernel.__file__).resolve().parents[2])
+    code = (
+        "import sys, robot_runtime.swarm.engine, robot_runtime.swarm.plain_engine, robot_runtime.swarm.world; "
+        "print('robot_runtime.swarm.kernel' in sys.modules, 'numba' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(kernel.__file__).resolve().parents[2],
+    )
     assert out.stdout.split() == ["False", "False"]

@@ -67,27 +67,32 @@ def test_fixed_positions_from_a_file_next_to_the_config(tmp_path):
     (tmp_path / "arena").mkdir()
     (tmp_path / "arena" / "targets.yaml").write_text("- [0.5, 0.5]\n- [1.0, -1.0]\n")
     path = tmp_path / "swarm.yaml"
-    path.write_text(textwrap.dedent("""\
+    path.write_text(
+        textwrap.dedent("""\
         swarm:
           duration_s: 30
           targets: {placement: fixed, positions_file: arena/targets.yaml}
-        """))
+        """)
+    )
     cfg, _ = swarm_config.load_file(path, [])
     assert cfg.swarm.targets.positions_xy_m == ((0.5, 0.5), (1.0, -1.0)) and cfg.swarm.targets.count == 2
 
 
-@pytest.mark.parametrize("targets, message", [
-    ({"placement": "uniform-radius", "area": "rectangle"}, "needs area 'circle'"),
-    ({"placement": "fixed"}, "needs positions_xy_m or positions_file"),
-    ({"positions_xy_m": [[1.0, 2.0]]}, "need placement 'fixed'"),
-    ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0]], "count": 5}, "differs from the 1 fixed positions"),
-    ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0, 3.0]]}, r"positions_xy_m\[0\]"),
-    ({"placement": "uniform-raduis"}, "did you mean 'uniform-radius'"),
-    ({"placement": "radial-power"}, "needs radius_exponent"),
-    ({"placement": "radial-power", "radius_exponent": 0.9, "area": "rectangle"}, "'radial-power' needs area"),
-    ({"radius_exponent": 0.9}, "radius_exponent needs placement 'radial-power'"),
-    ({"placement": "radial-power", "radius_exponent": 0}, "radius_exponent"),
-])
+@pytest.mark.parametrize(
+    "targets, message",
+    [
+        ({"placement": "uniform-radius", "area": "rectangle"}, "needs area 'circle'"),
+        ({"placement": "fixed"}, "needs positions_xy_m or positions_file"),
+        ({"positions_xy_m": [[1.0, 2.0]]}, "need placement 'fixed'"),
+        ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0]], "count": 5}, "differs from the 1 fixed positions"),
+        ({"placement": "fixed", "positions_xy_m": [[1.0, 2.0, 3.0]]}, r"positions_xy_m\[0\]"),
+        ({"placement": "uniform-raduis"}, "did you mean 'uniform-radius'"),
+        ({"placement": "radial-power"}, "needs radius_exponent"),
+        ({"placement": "radial-power", "radius_exponent": 0.9, "area": "rectangle"}, "'radial-power' needs area"),
+        ({"radius_exponent": 0.9}, "radius_exponent needs placement 'radial-power'"),
+        ({"placement": "radial-power", "radius_exponent": 0}, "radius_exponent"),
+    ],
+)
 def test_bad_placements_are_one_line_config_errors(targets, message):
     with pytest.raises(ConfigError, match=message) as err:
         cfg_with(targets)
@@ -106,8 +111,11 @@ def test_a_bad_positions_file_exits_2_naming_the_file(tmp_path):
 
 
 def test_sweep_lane_spacing_and_inset_move_the_lanes():
-    base = {"swarm": {"duration_s": 100}, "control": {"work_area_radius_m": 12},
-            "nest": {"motion": "sweep", "speed_fraction": 0.25, "sweep_min_xy_m": [0, 0], "sweep_max_xy_m": [100, 100]}}
+    base = {
+        "swarm": {"duration_s": 100},
+        "control": {"work_area_radius_m": 12},
+        "nest": {"motion": "sweep", "speed_fraction": 0.25, "sweep_min_xy_m": [0, 0], "sweep_max_xy_m": [100, 100]},
+    }
 
     def lanes(**nest) -> list[float]:
         cfg = swarm_config.load_config({**base, "nest": {**base["nest"], **nest}})

@@ -35,12 +35,22 @@ NOISE = {"robot__motion__heading_noise_rad_per_sqrt_s": 0.35, "robot__motion__sp
 @pytest.mark.parametrize("noise", [{}, NOISE])
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
 def test_a_run_replayed_alone_equals_the_run_inside_the_batch(engine_name, noise):
-    cfg = small(swarm__engine=engine_name, swarm__targets__count=20, swarm__targets__radius_m=4,
-                world__walls__kind="circle", world__walls__radius_m=4, **noise)
+    cfg = small(
+        swarm__engine=engine_name,
+        swarm__targets__count=20,
+        swarm__targets__radius_m=4,
+        world__walls__kind="circle",
+        world__walls__radius_m=4,
+        **noise,
+    )
     batch = engine.simulate(cfg, 7, 2, range(5))
     alone = engine.simulate(cfg, 7, 2, [3])
-    assert_same(alone, world.RunResults(*(getattr(batch, f)[3:4] for f in
-                                          ("within", "found_time_s", "mean_distance", "nest_end", "reps"))))
+    assert_same(
+        alone,
+        world.RunResults(
+            *(getattr(batch, f)[3:4] for f in ("within", "found_time_s", "mean_distance", "nest_end", "reps"))
+        ),
+    )
     other_seed = engine.simulate(cfg, 8, 2, [3])
     assert not np.array_equal(other_seed.within, alone.within)
 
@@ -68,8 +78,10 @@ def test_robot_order_does_not_change_the_kernel_numbers(noise):
     assert_same(a, b)
 
 
-@pytest.mark.parametrize("over", [{}, {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3,
-                                  "nest__line_length_m": 15.0}])
+@pytest.mark.parametrize(
+    "over",
+    [{}, {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3, "nest__line_length_m": 15.0}],
+)
 def test_a_target_two_robots_reach_in_one_block_takes_the_earlier_time(over):
     # Dense targets where the robots crowd: two robots come within reach of one target in the same
     # block, the one stepped later reaching it first. Stepped robot by robot (a block each), its found
@@ -85,8 +97,9 @@ def test_a_target_two_robots_reach_in_one_block_takes_the_earlier_time(over):
 def test_a_moving_nest_gives_the_same_numbers_with_far_robots_stepped_alone(noise):
     # Without contact or targets, robots that cannot pause the nest in a block run that block alone
     # (robot by robot); step_major steps every robot together at every step instead.
-    cfg = small(swarm__duration_s=None, nest__motion="line", nest__speed_fraction=0.3, nest__line_length_m=15.0,
-                **noise)
+    cfg = small(
+        swarm__duration_s=None, nest__motion="line", nest__speed_fraction=0.3, nest__line_length_m=15.0, **noise
+    )
     a, _ = kernel._run(cfg, 5, 0, range(8))
     b, _ = kernel._run(cfg, 5, 0, range(8), step_major=True)
     assert_same(a, b)
@@ -95,9 +108,14 @@ def test_a_moving_nest_gives_the_same_numbers_with_far_robots_stepped_alone(nois
     assert (a.nest_end[:, 0] < 15.0 - 1e-6).any()
 
 
-@pytest.mark.parametrize("over", [{}, {"world__walls__kind": "circle", "world__walls__radius_m": 3.0},
-                                  {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3,
-                                   "nest__line_length_m": 15.0}])
+@pytest.mark.parametrize(
+    "over",
+    [
+        {},
+        {"world__walls__kind": "circle", "world__walls__radius_m": 3.0},
+        {"swarm__duration_s": None, "nest__motion": "line", "nest__speed_fraction": 0.3, "nest__line_length_m": 15.0},
+    ],
+)
 def test_skipping_target_checks_does_not_change_what_is_found(over):
     cfg = small(swarm__targets__count=200, swarm__targets__radius_m=5, **over)
     a, _ = kernel._run(cfg, 9, 0, range(6))
@@ -119,7 +137,7 @@ def test_start_positions_are_in_the_annulus_with_random_headings():
     init = world.initial_state(cfg, 1, 0, [0])
     r = np.hypot(init.x, init.y)
     assert r.min() >= 0.5 and r.max() <= 3.0
-    assert abs(np.median(r ** 2) - (0.25 + 9) / 2) < 0.8  # uniform over the annulus' area
+    assert abs(np.median(r**2) - (0.25 + 9) / 2) < 0.8  # uniform over the annulus' area
     assert np.ptp(init.heading) > 5.5
 
 
@@ -129,18 +147,29 @@ def test_nest_front_check_of_the_kernel_equals_the_shared_rule():
         nx, ny, nh = rng.normal(size=3) * 0.5
         x, y = rng.normal(size=(2, 5)) * 0.5
         expect = bool(front_blocked(np.array([nx, ny]), nh, np.column_stack([x, y]), 0.176, 0.176, 0.1))
-        assert kernel.front_blocked_run(nx, ny, np.cos(nh), np.sin(nh), x, y, np.ones(5, np.bool_), 0.176,
-                                        0.176, 0.1) == expect
+        assert (
+            kernel.front_blocked_run(nx, ny, np.cos(nh), np.sin(nh), x, y, np.ones(5, np.bool_), 0.176, 0.176, 0.1)
+            == expect
+        )
 
 
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
 def test_a_robot_in_front_pauses_the_nest(engine_name):
     # One robot 0.3 m from the nest that never drives (it turns in place at every step): in front
     # (x > 0) it holds the nest for good.
-    cfg = small(swarm__engine=engine_name, swarm__robots=1, world__start_distance_m=[0.3, 0.3],
-                swarm__duration_s=None, nest__motion="line", nest__speed_fraction=1.0, nest__line_length_m=0.5,
-                control__turn_mode="rotate", control__base_turn_probability=1.0, control__multiplier_M=1,
-                control__divisor_D=1)
+    cfg = small(
+        swarm__engine=engine_name,
+        swarm__robots=1,
+        world__start_distance_m=[0.3, 0.3],
+        swarm__duration_s=None,
+        nest__motion="line",
+        nest__speed_fraction=1.0,
+        nest__line_length_m=0.5,
+        control__turn_mode="rotate",
+        control__base_turn_probability=1.0,
+        control__multiplier_M=1,
+        control__divisor_D=1,
+    )
     data = to_dict(cfg)
     data["swarm"]["duration_s"] = 2.0
     cfg = swarm_config.load_config(data)
@@ -153,8 +182,13 @@ def test_a_robot_in_front_pauses_the_nest(engine_name):
 
 
 def test_walls_keep_robots_inside():
-    cfg = small(world__walls__kind="rectangle", world__walls__min_xy_m=[-2, -1], world__walls__max_xy_m=[2, 1],
-                world__start_distance_m=[0.0, 0.8], control__base_turn_probability=1e-9)
+    cfg = small(
+        world__walls__kind="rectangle",
+        world__walls__min_xy_m=[-2, -1],
+        world__walls__max_xy_m=[2, 1],
+        world__start_distance_m=[0.0, 0.8],
+        control__base_turn_probability=1e-9,
+    )
     rec = engine.record_run(cfg, 2, 0, 0, every_n_steps=1)
     xy = rec.robots_xy
     assert xy[..., 0].min() >= -2 + 0.176 - 1e-9 and xy[..., 0].max() <= 2 - 0.176 + 1e-9
@@ -165,8 +199,13 @@ def test_walls_keep_robots_inside():
 
 
 def test_robot_contact_keeps_robots_apart():
-    cfg = small(swarm__robot_contact=True, swarm__robots=10, world__start_distance_m=[0.0, 1.0],
-                world__walls__kind="circle", world__walls__radius_m=1.5)
+    cfg = small(
+        swarm__robot_contact=True,
+        swarm__robots=10,
+        world__start_distance_m=[0.0, 1.0],
+        world__walls__kind="circle",
+        world__walls__radius_m=1.5,
+    )
     rec = engine.record_run(cfg, 4, 0, 0, every_n_steps=1)
     last = rec.robots_xy[-1]
     gaps = np.hypot(*(last[:, None, :] - last[None, :, :]).transpose(2, 0, 1))[np.triu_indices(10, 1)]
@@ -182,8 +221,13 @@ def test_moving_nest_ends_its_line_and_duration_is_automatic():
 
 @pytest.mark.parametrize("engine_name", ["compiled", "plain"])
 def test_rotate_turns_turn_in_place_at_the_turn_rate(engine_name):
-    cfg = small(swarm__engine=engine_name, control__turn_mode="rotate", control__turn_rate_rad_s=1.5,
-                world__walls__kind="circle", world__walls__radius_m=3.0)
+    cfg = small(
+        swarm__engine=engine_name,
+        control__turn_mode="rotate",
+        control__turn_rate_rad_s=1.5,
+        world__walls__kind="circle",
+        world__walls__radius_m=3.0,
+    )
     rec = engine.record_run(cfg, 1, 0, 0, every_n_steps=1)
     dh = np.abs(np.diff(rec.robots_heading, axis=0))
     moved = np.hypot(*np.diff(rec.robots_xy, axis=0).transpose(2, 0, 1)) > 1e-12
@@ -197,8 +241,9 @@ def test_bad_values_are_config_errors():
     with pytest.raises(ConfigError, match="duration_s"):
         swarm_config.load_config({})
     with pytest.raises(ConfigError, match="exactly one of work_area_radius_m"):
-        swarm_config.load_config({"swarm": {"duration_s": 10},
-                           "control": {"work_area_radius_m": 1, "threshold_level": 60}})
+        swarm_config.load_config(
+            {"swarm": {"duration_s": 10}, "control": {"work_area_radius_m": 1, "threshold_level": 60}}
+        )
     with pytest.raises(ConfigError, match="ambient"):
         swarm_config.load_config({"swarm": {"duration_s": 10}, "control": {"threshold_level": 40}})
     with pytest.raises(ConfigError, match="did you mean 'swarm'"):
@@ -229,8 +274,13 @@ def test_swarm_and_single_robot_world_build_the_same_nest_path():
     from robot_runtime.app.robot import world_settings
     from robot_runtime.drivers.sim.world import SimWorld
 
-    sets = ["nest.motion=sweep", "nest.speed_fraction=0.2", "nest.sweep_max_xy_m=[60, 40]",
-            "control.work_area_radius_m=6", "run.duration_s=900"]
+    sets = [
+        "nest.motion=sweep",
+        "nest.speed_fraction=0.2",
+        "nest.sweep_max_xy_m=[60, 40]",
+        "control.work_area_radius_m=6",
+        "run.duration_s=900",
+    ]
     robot = runtime_config.load(runtime_config.DEFAULT_CONFIG, sets)
     data = runtime_config.apply_overrides(runtime_config.read_yaml(runtime_config.DEFAULT_CONFIG), sets)
     swarm = swarm_config.load_config(data)

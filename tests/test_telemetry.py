@@ -73,10 +73,12 @@ def read_csv(path) -> dict[str, list[str]]:
 
 
 def test_importing_telemetry_and_turning_it_off_never_imports_rerun():
-    code = ("import sys, argparse\n"
-            "from robot_runtime.cli.telemetry_args import add_arguments, observer_from_args\n"
-            "p = argparse.ArgumentParser(); add_arguments(p)\n"
-            "print(observer_from_args(p.parse_args([])), 'rerun' in sys.modules)\n")
+    code = (
+        "import sys, argparse\n"
+        "from robot_runtime.cli.telemetry_args import add_arguments, observer_from_args\n"
+        "p = argparse.ArgumentParser(); add_arguments(p)\n"
+        "print(observer_from_args(p.parse_args([])), 'rerun' in sys.modules)\n"
+    )
     out = run_python(code)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["None", "False"]
@@ -85,19 +87,36 @@ def test_importing_telemetry_and_turning_it_off_never_imports_rerun():
 def test_options_parse_and_validate(tmp_path):
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    args = parser.parse_args(["--telemetry", "connect", "--telemetry-url", "10.0.0.7:9000",
-                              "--record", str(tmp_path / "a.rrd"), "--recording-id", "field-day",
-                              "--robot-name", "explorer_2"])
+    args = parser.parse_args(
+        [
+            "--telemetry",
+            "connect",
+            "--telemetry-url",
+            "10.0.0.7:9000",
+            "--record",
+            str(tmp_path / "a.rrd"),
+            "--recording-id",
+            "field-day",
+            "--robot-name",
+            "explorer_2",
+        ]
+    )
     obs = observer_from_args(args)
     assert isinstance(obs, RerunObserver)
     assert obs.options.url == "rerun+http://10.0.0.7:9000/proxy"
     assert (obs.options.recording_id, obs.options.robot_name) == ("field-day", "explorer_2")
     assert observer_from_args(parser.parse_args(["--record", str(tmp_path / "b.rrd")])) is not None
     assert parse_url("rerun+http://[::1]:9876/proxy")[1:] == ("::1", 9876)
-    bad = [dict(url="http://host:9876/proxy"), dict(url="rerun+http://host:99999/proxy"),
-           dict(url="rerun+http://host:9876/elsewhere"), dict(robot_name="robot 1"),
-           dict(record_path=tmp_path / "run.csv"), dict(record_path=tmp_path / "missing" / "r.rrd"),
-           dict(recording_id="  "), dict(mode="viewer")]
+    bad = [
+        dict(url="http://host:9876/proxy"),
+        dict(url="rerun+http://host:99999/proxy"),
+        dict(url="rerun+http://host:9876/elsewhere"),
+        dict(robot_name="robot 1"),
+        dict(record_path=tmp_path / "run.csv"),
+        dict(record_path=tmp_path / "missing" / "r.rrd"),
+        dict(recording_id="  "),
+        dict(mode="viewer"),
+    ]
     for kwargs in bad:
         with pytest.raises(ConfigError):
             make_options(**kwargs)
@@ -113,8 +132,16 @@ def test_bad_telemetry_option_is_a_one_line_usage_error(tmp_path):
 # The observer with synthetic records
 # ---------------------------------------------------------------------------------------------
 
-INFO = RunInfo(robot_name="explorer 1", role="explorer", dt_s=0.1, threshold_level=0.42,
-               work_area_radius_m=3.0, nest_x_m=0.0, nest_y_m=0.0, seed=7)
+INFO = RunInfo(
+    robot_name="explorer 1",
+    role="explorer",
+    dt_s=0.1,
+    threshold_level=0.42,
+    work_area_radius_m=3.0,
+    nest_x_m=0.0,
+    nest_y_m=0.0,
+    seed=7,
+)
 
 
 def synthetic_records(n: int = 400) -> list[StepRecord]:
@@ -122,15 +149,31 @@ def synthetic_records(n: int = 400) -> list[StepRecord]:
     actions = ["forward", "turning", "stopped"]
     records = []
     for k in range(n):
-        records.append(StepRecord(
-            step=k, time_s=0.1 * k, x_m=2.0 * math.cos(k / 50), y_m=2.0 * math.sin(k / 50),
-            heading_rad=k / 50 + math.pi / 2, sample=math.nan if k % 5 == 0 else float(rng.uniform(0, 1)),
-            filtered=math.nan if k < 10 else float(rng.uniform(0, 1)), gradient=int(rng.integers(-1, 2)),
-            probability=float(rng.uniform(0, 0.3)), action=actions[(k // 7) % 3],
-            bumper=120 <= k < 125, cliff=k == 300, stale=k < 3, speed_m_s=0.2, turn_rate_rad_s=0.1 * (k % 3),
-            nest_x_m=0.0 if k < 200 else 1.0, nest_y_m=0.0, lateness_s=0.001 * (k % 4), overruns=k // 100,
-            events=("bumper: contact turn",) if k == 120 else (),
-            extra={"battery_v": 16.0 - k / 1000, "link": {"crc_errors": k // 50, "port": "/dev/x"}}))
+        records.append(
+            StepRecord(
+                step=k,
+                time_s=0.1 * k,
+                x_m=2.0 * math.cos(k / 50),
+                y_m=2.0 * math.sin(k / 50),
+                heading_rad=k / 50 + math.pi / 2,
+                sample=math.nan if k % 5 == 0 else float(rng.uniform(0, 1)),
+                filtered=math.nan if k < 10 else float(rng.uniform(0, 1)),
+                gradient=int(rng.integers(-1, 2)),
+                probability=float(rng.uniform(0, 0.3)),
+                action=actions[(k // 7) % 3],
+                bumper=120 <= k < 125,
+                cliff=k == 300,
+                stale=k < 3,
+                speed_m_s=0.2,
+                turn_rate_rad_s=0.1 * (k % 3),
+                nest_x_m=0.0 if k < 200 else 1.0,
+                nest_y_m=0.0,
+                lateness_s=0.001 * (k % 4),
+                overruns=k // 100,
+                events=("bumper: contact turn",) if k == 120 else (),
+                extra={"battery_v": 16.0 - k / 1000, "link": {"crc_errors": k // 50, "port": "/dev/x"}},
+            )
+        )
     return records
 
 
@@ -153,20 +196,41 @@ def test_recording_has_one_sample_per_step_equal_to_the_records(synthetic_record
     data, static = read_rrd(path)
     root = "robots/explorer_1"  # the config name made safe for an entity path
     steps = [r.step for r in records]
-    for entity in ("pose", "heading", "level/sample", "level/filtered", "level/threshold", "gradient",
-                   "probability", "action", "loop/lateness_ms", "loop/overruns", "safety",
-                   "command/speed_m_s", "base/battery_v", "base/link/crc_errors"):
+    for entity in (
+        "pose",
+        "heading",
+        "level/sample",
+        "level/filtered",
+        "level/threshold",
+        "gradient",
+        "probability",
+        "action",
+        "loop/lateness_ms",
+        "loop/overruns",
+        "safety",
+        "command/speed_m_s",
+        "base/battery_v",
+        "base/link/crc_errors",
+    ):
         assert data[f"{root}/{entity}"]["step"] == steps, entity
-    np.testing.assert_allclose(data[f"{root}/pose"]["control_time"], [r.time_s * 1e9 for r in records],
-                               rtol=0, atol=1.0)  # nanoseconds
+    np.testing.assert_allclose(
+        data[f"{root}/pose"]["control_time"], [r.time_s * 1e9 for r in records], rtol=0, atol=1.0
+    )  # nanoseconds
     pos = np.array([row[0] for row in data[f"{root}/pose"]["Points2D:positions"]])
     np.testing.assert_allclose(pos, [[r.x_m, r.y_m] for r in records], rtol=0, atol=1e-6)  # float32
     assert [row[0] for row in data[f"{root}/pose"]["Points2D:labels"]] == [r.action for r in records]
     vec = np.array([row[0] for row in data[f"{root}/heading"]["Arrows2D:vectors"]])
-    np.testing.assert_allclose(vec / np.hypot(vec[:, :1], vec[:, 1:]),
-                               [[math.cos(r.heading_rad), math.sin(r.heading_rad)] for r in records], atol=1e-5)
-    for entity, attr in (("level/sample", "sample"), ("level/filtered", "filtered"),
-                         ("probability", "probability"), ("gradient", "gradient")):
+    np.testing.assert_allclose(
+        vec / np.hypot(vec[:, :1], vec[:, 1:]),
+        [[math.cos(r.heading_rad), math.sin(r.heading_rad)] for r in records],
+        atol=1e-5,
+    )
+    for entity, attr in (
+        ("level/sample", "sample"),
+        ("level/filtered", "filtered"),
+        ("probability", "probability"),
+        ("gradient", "gradient"),
+    ):
         np.testing.assert_array_equal(scalar(data, f"{root}/{entity}"), [getattr(r, attr) for r in records])
     np.testing.assert_array_equal(scalar(data, f"{root}/action"), [ACTION_CODES[r.action] for r in records])
     assert set(scalar(data, f"{root}/level/threshold")) == {0.42}
@@ -237,8 +301,13 @@ class _StuckLogger(StepLogger):
 def test_a_stuck_sink_drops_steps_with_one_warning_and_never_blocks_the_loop(tmp_path, monkeypatch, caplog):
     monkeypatch.setattr("robot_runtime.telemetry.rerun_sink.StepLogger", _StuckLogger)
     # sim_clock_file_block_s: INFO is a simulated-clock run, whose file writer is otherwise waited for.
-    obs = RerunObserver(make_options(record_path=tmp_path / "slow.rrd"), queue_size=8, max_block_s=0.01,
-                        close_timeout_s=0.5, sim_clock_file_block_s=0.01)
+    obs = RerunObserver(
+        make_options(record_path=tmp_path / "slow.rrd"),
+        queue_size=8,
+        max_block_s=0.01,
+        close_timeout_s=0.5,
+        sim_clock_file_block_s=0.01,
+    )
     caplog.set_level(logging.WARNING, logger="robot_runtime.telemetry")
     obs.on_start(INFO)
     worst = 0.0
@@ -263,8 +332,7 @@ def test_a_stuck_sink_drops_steps_with_one_warning_and_never_blocks_the_loop(tmp
 
 def test_run_record_matches_the_csv_log(tmp_path):
     csv_path, rrd_path = tmp_path / "x.csv", tmp_path / "x.rrd"
-    out = run_cli("run", "--duration", "20", "--log", str(csv_path), "--record", str(rrd_path),
-                  "--robot-name", "scout")
+    out = run_cli("run", "--duration", "20", "--log", str(csv_path), "--record", str(rrd_path), "--robot-name", "scout")
     assert out.returncode == 0, out.stderr
     assert "telemetry" not in out.stderr
     log = read_csv(csv_path)
@@ -274,13 +342,18 @@ def test_run_record_matches_the_csv_log(tmp_path):
     root = "robots/scout"
     for entity in ("pose", "heading", "level/sample", "level/filtered", "probability", "gradient", "action"):
         assert data[f"{root}/{entity}"]["step"] == list(range(n)), entity
-    np.testing.assert_allclose(np.array(data[f"{root}/pose"]["control_time"]) / 1e9,
-                               np.array(log["time_s"], dtype=float), rtol=0, atol=2e-9)  # rerun keeps ns
+    np.testing.assert_allclose(
+        np.array(data[f"{root}/pose"]["control_time"]) / 1e9, np.array(log["time_s"], dtype=float), rtol=0, atol=2e-9
+    )  # rerun keeps ns
     pos = np.array([row[0] for row in data[f"{root}/pose"]["Points2D:positions"]])
     np.testing.assert_allclose(pos[:, 0], np.array(log["x_m"], dtype=float), atol=1e-5)
     np.testing.assert_allclose(pos[:, 1], np.array(log["y_m"], dtype=float), atol=1e-5)
-    for entity, column in (("level/sample", "sample"), ("level/filtered", "filtered"),
-                           ("probability", "probability"), ("gradient", "gradient")):
+    for entity, column in (
+        ("level/sample", "sample"),
+        ("level/filtered", "filtered"),
+        ("probability", "probability"),
+        ("gradient", "gradient"),
+    ):
         np.testing.assert_array_equal(scalar(data, f"{root}/{entity}"), np.array(log[column], dtype=float))
     assert [row[0] for row in data[f"{root}/pose"]["Points2D:labels"]] == log["action"]
     assert "robots/scout/nest" in data and "robots/scout/work_area/inner" in data
@@ -304,8 +377,9 @@ def test_connect_to_nothing_warns_once_and_costs_well_under_a_second(tmp_path):
     assert len(lines) == 1 and "telemetry" in lines[0] and str(port) in lines[0], out.stderr
     assert took - base < 3.0  # the budget is 1 s; generous against a loaded machine
     # combined with --record, the file still gets everything
-    took, out = _timed_run("--telemetry", "connect", "--telemetry-url", f"127.0.0.1:{port}",
-                           "--record", str(tmp_path / "r.rrd"))
+    took, out = _timed_run(
+        "--telemetry", "connect", "--telemetry-url", f"127.0.0.1:{port}", "--record", str(tmp_path / "r.rrd")
+    )
     assert out.returncode == 0 and len(out.stderr.strip().splitlines()) == 1
     assert read_rrd(tmp_path / "r.rrd")[0]["robots/explorer/pose"]["step"] == list(range(800))
 
@@ -340,8 +414,16 @@ def test_swarm_run_uses_the_same_layout(tmp_path):
     found = np.array([10.0, 100.25, np.inf])
     path = tmp_path / "swarm.rrd"
     t = time.perf_counter()
-    log_swarm_run(make_options(record_path=path), times_s=times, robots_xy=xy, robots_heading=heading,
-                  nest_xy=nest, work_area_radius_m=2.5, targets_xy=targets, target_found_time_s=found)
+    log_swarm_run(
+        make_options(record_path=path),
+        times_s=times,
+        robots_xy=xy,
+        robots_heading=heading,
+        nest_xy=nest,
+        work_area_radius_m=2.5,
+        targets_xy=targets,
+        target_found_time_s=found,
+    )
     print(f"swarm {n} robots x {t_n} steps logged in {time.perf_counter() - t:.2f} s")
     data, _ = read_rrd(path)
     for i in range(n):
@@ -358,11 +440,18 @@ def test_swarm_run_uses_the_same_layout(tmp_path):
     assert data["targets/remaining"]["Points2D:positions"][-1] == [[5.0, 5.0]]
     assert [v[0] for v in data["targets/found_count"]["Scalars:scalars"]] == [0.0, 1.0, 2.0]
     with pytest.raises(ValueError, match="robots_xy"):
-        log_swarm_run(make_options(record_path=path, overwrite=True), times_s=times, robots_xy=xy[:, :, :1],
-                      robots_heading=heading, nest_xy=nest, work_area_radius_m=2.5)
+        log_swarm_run(
+            make_options(record_path=path, overwrite=True),
+            times_s=times,
+            robots_xy=xy[:, :, :1],
+            robots_heading=heading,
+            nest_xy=nest,
+            work_area_radius_m=2.5,
+        )
 
 
 # --- issue 13: provenance in the recording, event levels, the probability plot's range -------------------
+
 
 def test_recording_carries_its_provenance(synthetic_recording):
     import json
@@ -375,13 +464,23 @@ def test_recording_carries_its_provenance(synthetic_recording):
     assert meta["seed"] == INFO.seed and meta["robot_name"] == "explorer 1" and meta["machine"]["cores"] >= 1
 
 
-@pytest.mark.parametrize("text, level", [
-    ("bumper: contact turn", "INFO"), ("paused: front blocked", "INFO"), ("resumed: front clear", "INFO"),
-    ("first microphone sample", "INFO"), ("waiting for the first sample", "INFO"),
-    ("microphone samples resumed", "INFO"), ("cliff and wheel drop clear", "INFO"),
-    ("microphone stale: wheels stopped", "WARN"), ("cliff: forward motion refused", "WARN"),
-    ("wheel drop: forward motion refused", "WARN"), ("kobuki link lost", "WARN"), ("serial error: EIO", "WARN"),
-])
+@pytest.mark.parametrize(
+    "text, level",
+    [
+        ("bumper: contact turn", "INFO"),
+        ("paused: front blocked", "INFO"),
+        ("resumed: front clear", "INFO"),
+        ("first microphone sample", "INFO"),
+        ("waiting for the first sample", "INFO"),
+        ("microphone samples resumed", "INFO"),
+        ("cliff and wheel drop clear", "INFO"),
+        ("microphone stale: wheels stopped", "WARN"),
+        ("cliff: forward motion refused", "WARN"),
+        ("wheel drop: forward motion refused", "WARN"),
+        ("kobuki link lost", "WARN"),
+        ("serial error: EIO", "WARN"),
+    ],
+)
 def test_routine_events_are_info_and_safety_stops_warn(text, level):
     from robot_runtime.telemetry.layout import event_level
 
@@ -424,14 +523,19 @@ def test_a_record_file_reads_back_into_pandas_equal_to_the_csv_log(tmp_path):
     np.testing.assert_allclose(pose["Points2D:positions.y"], log["y_m"], atol=1e-5)
     table = readback.scalar_table(rrd_path)
     assert list(table.index) == list(range(len(log))) and table.columns[0] == "time_s"
-    for entity, column in (("level/sample", "sample"), ("level/filtered", "filtered"),
-                           ("probability", "probability"), ("gradient", "gradient")):
+    for entity, column in (
+        ("level/sample", "sample"),
+        ("level/filtered", "filtered"),
+        ("probability", "probability"),
+        ("gradient", "gradient"),
+    ):
         np.testing.assert_array_equal(table[f"robots/explorer/{entity}"].to_numpy(), log[column].to_numpy())
     np.testing.assert_array_equal(table["robots/explorer/safety/stale (0/1)"].to_numpy(), log["stale"].to_numpy())
     assert "robots/explorer/events" in entities and "TextLog:text" in entities["robots/explorer/events"]
 
 
 # -- closing by progress (issue 24): a slow start or a slow final flush is not a hung viewer ----
+
 
 class _SlowSession:
     def __init__(self, close_gate):

@@ -22,10 +22,12 @@ from robot_runtime.telemetry.streams import find_viewer_executable
 from tests.support import free_port, run_cli
 
 RERUN = find_viewer_executable()
-pytestmark = [pytest.mark.realtime,  # a real rerun server process per test, and wall-clock waits
-              pytest.mark.skipif(RERUN is None, reason="the rerun program (pip install rerun-sdk) is missing"),
-              # the server is stopped by a signal, so its file has no footer; the reader scans it whole
-              pytest.mark.filterwarnings("ignore:RRD file has no footer")]
+pytestmark = [
+    pytest.mark.realtime,  # a real rerun server process per test, and wall-clock waits
+    pytest.mark.skipif(RERUN is None, reason="the rerun program (pip install rerun-sdk) is missing"),
+    # the server is stopped by a signal, so its file has no footer; the reader scans it whole
+    pytest.mark.filterwarnings("ignore:RRD file has no footer"),
+]
 
 
 class SavingServer:
@@ -35,8 +37,12 @@ class SavingServer:
         self.path = path
         self.port = free_port()
         self.url = f"rerun+http://127.0.0.1:{self.port}/proxy"
-        self.proc = subprocess.Popen([RERUN, "--port", str(self.port), "--bind", "127.0.0.1", "--save", str(path)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        self.proc = subprocess.Popen(
+            [RERUN, "--port", str(self.port), "--bind", "127.0.0.1", "--save", str(path)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         deadline = time.monotonic() + 20
         while True:
             try:
@@ -67,8 +73,19 @@ def server(tmp_path):
 
 def test_connect_streams_the_same_data_as_the_csv_log(server, tmp_path):
     csv_path = tmp_path / "run.csv"
-    out = run_cli("run", "--duration", "20", "--log", str(csv_path), "--telemetry", "connect",
-                  "--telemetry-url", server.url, "--recording-id", "operator-view")
+    out = run_cli(
+        "run",
+        "--duration",
+        "20",
+        "--log",
+        str(csv_path),
+        "--telemetry",
+        "connect",
+        "--telemetry-url",
+        server.url,
+        "--recording-id",
+        "operator-view",
+    )
     assert out.returncode == 0, out.stderr
     assert "telemetry" not in out.stderr
     time.sleep(0.5)  # let the server write what it received before it is asked to stop
@@ -80,8 +97,12 @@ def test_connect_streams_the_same_data_as_the_csv_log(server, tmp_path):
     assert data[f"{root}/pose"]["step"] == list(range(n))
     pos = np.array([row[0] for row in data[f"{root}/pose"]["Points2D:positions"]])
     np.testing.assert_allclose(pos, np.array([log["x_m"], log["y_m"]], dtype=float).T, atol=1e-5)
-    for entity, column in (("level/sample", "sample"), ("level/filtered", "filtered"),
-                           ("probability", "probability"), ("gradient", "gradient")):
+    for entity, column in (
+        ("level/sample", "sample"),
+        ("level/filtered", "filtered"),
+        ("probability", "probability"),
+        ("gradient", "gradient"),
+    ):
         assert data[f"{root}/{entity}"]["step"] == list(range(n))
         np.testing.assert_array_equal(scalar(data, f"{root}/{entity}"), np.array(log[column], dtype=float))
     assert [row[0] for row in data[f"{root}/pose"]["Points2D:labels"]] == log["action"]
@@ -94,8 +115,7 @@ def test_connect_streams_the_same_data_as_the_csv_log(server, tmp_path):
 def test_two_robots_share_one_recording(server):
     records = synthetic_records(100)
     for name in ("explorer_a", "explorer_b"):
-        obs = RerunObserver(make_options(mode="connect", url=server.url, recording_id="swarm-day",
-                                         robot_name=name))
+        obs = RerunObserver(make_options(mode="connect", url=server.url, recording_id="swarm-day", robot_name=name))
         obs.on_start(INFO)
         for r in records:
             obs.on_step(r)
@@ -144,8 +164,18 @@ def test_a_viewer_that_accepts_but_never_answers_cannot_hold_the_run_or_cost_the
         port = hung.getsockname()[1]
         record = tmp_path / "kept.rrd"
         t = time.perf_counter()
-        out = run_cli("run", "--duration", "600", "--telemetry", "connect", "--telemetry-url", f"127.0.0.1:{port}",
-                      "--record", str(record), timeout=120)
+        out = run_cli(
+            "run",
+            "--duration",
+            "600",
+            "--telemetry",
+            "connect",
+            "--telemetry-url",
+            f"127.0.0.1:{port}",
+            "--record",
+            str(record),
+            timeout=120,
+        )
         took = time.perf_counter() - t
     print(f"600 s run against a hung viewer: {took:.2f} s")
     assert out.returncode == 0, out.stderr  # the viewer is a warning; the file is complete

@@ -21,8 +21,19 @@ from tests.support import reap, run_cli, start_cli
 
 DURATION_S = 40
 OFFSET_S = 7.25  # the tracker's clock runs this far behind the series timeline
-SERIES = ["--condition", "chemotaxis", "--condition", "random-walk", "--reps", "3", "--duration", DURATION_S,
-          "--seed", "11", "--yes"]
+SERIES = [
+    "--condition",
+    "chemotaxis",
+    "--condition",
+    "random-walk",
+    "--reps",
+    "3",
+    "--duration",
+    DURATION_S,
+    "--seed",
+    "11",
+    "--yes",
+]
 
 
 def _manifest(folder: Path) -> list[dict]:
@@ -40,8 +51,14 @@ def series(tmp_path_factory):
     proc = start_cli("trials", *SERIES, "--pause", "30", "--out", out)
     try:
         # SIGINT while the command waits before the second trial: the first one is finished and kept.
-        assert wait_until(lambda: (out / "explorer" / "manifest.csv").exists()
-                          and any(r["status"] == "done" for r in _manifest(out)) or proc.poll() is not None, 120)
+        assert wait_until(
+            lambda: (
+                (out / "explorer" / "manifest.csv").exists()
+                and any(r["status"] == "done" for r in _manifest(out))
+                or proc.poll() is not None
+            ),
+            120,
+        )
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
@@ -86,10 +103,13 @@ def _folder_state(out: Path) -> dict:
     return {p: p.stat().st_mtime_ns for p in out.rglob("*")}
 
 
-@pytest.mark.parametrize("change, words", [
-    (["--set", "control.multiplier_M=4"], "another plan or configuration"),
-    (["--condition", "no-such"], "unknown condition 'no-such'"),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (["--set", "control.multiplier_M=4"], "another plan or configuration"),
+        (["--condition", "no-such"], "unknown condition 'no-such'"),
+    ],
+)
 def test_bad_series_input_is_refused_and_nothing_is_written(series, change, words):
     out, _, _ = series
     before = _folder_state(out)
@@ -122,8 +142,20 @@ def _tracker_file(out: Path, path: Path, rng) -> tuple[float, float]:
     return 1000 * shift[0], 1000 * shift[1]  # where the nest (at the world's origin) is in the tracker's frame
 
 
-TRACK_OPTIONS = ["--robot-id", "robot-3", "--time-col", "Time", "--id-col", "Body", "--x-col", "X (mm)",
-                 "--y-col", "Y (mm)", "--length-unit", "mm"]
+TRACK_OPTIONS = [
+    "--robot-id",
+    "robot-3",
+    "--time-col",
+    "Time",
+    "--id-col",
+    "Body",
+    "--x-col",
+    "X (mm)",
+    "--y-col",
+    "Y (mm)",
+    "--length-unit",
+    "mm",
+]
 
 
 @pytest.fixture(scope="module")
@@ -155,16 +187,20 @@ def test_the_tracker_import_recovers_the_offset_and_the_distances(tracked):
         assert np.median(err) < 0.01 and err.max() < 0.08, (np.median(err), err.max())
 
 
-@pytest.mark.parametrize("options, words", [
-    (["--robot-id", "robot-9"], "robot id robot-9 matches no row"),
-    (["--x-col", "x"], "no column 'x'"),
-    (["--offset", "1e7"], "no time in common"),
-])
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        (["--robot-id", "robot-9"], "robot id robot-9 matches no row"),
+        (["--x-col", "x"], "no column 'x'"),
+        (["--offset", "1e7"], "no time in common"),
+    ],
+)
 def test_bad_tracker_input_is_refused_and_nothing_is_written(tracked, options, words):
     out, path, nest, _ = tracked
     before = _folder_state(out)
-    res = run_cli("trials", "import-track", out, path, *TRACK_OPTIONS, *options, "--nest", f"{nest[0]},{nest[1]}",
-                  "--force")
+    res = run_cli(
+        "trials", "import-track", out, path, *TRACK_OPTIONS, *options, "--nest", f"{nest[0]},{nest[1]}", "--force"
+    )
     assert res.returncode == 2 and words in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert _folder_state(out) == before
 
@@ -200,13 +236,19 @@ def test_the_analysis_tables_and_figure(tracked, tmp_path):
     # The figure holds what the table says: a solid and a dashed curve with a band per condition, and the source.
     from robot_runtime.swarm.trial_figures import distance_figure
 
-    rows = [{**r, "t_s": float(r["t_s"]), "mean_m": float(r["mean_m"]), "ci95_m": float(r["ci95_m"]),
-             "n": int(r["n"])} for r in table]
+    rows = [
+        {**r, "t_s": float(r["t_s"]), "mean_m": float(r["mean_m"]), "ci95_m": float(r["ci95_m"]), "n": int(r["n"])}
+        for r in table
+    ]
     fig = distance_figure(rows, title="t", source_text="tracker")
     ax = fig.axes[0]
     labels = [line.get_label() for line in ax.get_lines()]
-    assert labels == ["chemotaxis: trials (n = 3)", "chemotaxis: simulated (n = 4)",
-                      "random-walk: trials (n = 2)", "random-walk: simulated (n = 4)"]
+    assert labels == [
+        "chemotaxis: trials (n = 3)",
+        "chemotaxis: simulated (n = 4)",
+        "random-walk: trials (n = 2)",
+        "random-walk: simulated (n = 4)",
+    ]
     assert len(ax.collections) == 4  # the bands
     assert "tracker" in " ".join(t.get_text() for t in ax.texts)
     first = [r for r in rows if r["condition"] == "chemotaxis" and r["source"] == "trials"]
@@ -232,12 +274,30 @@ def test_the_operator_is_asked_where_to_put_the_robot_and_can_stop(tmp_path):
     master, slave = pty.openpty()  # a terminal on stdin: the command asks before every trial
     out = tmp_path / "asked"
     try:
-        proc = start_cli("trials", "--condition", "chemotaxis", "--reps", "2", "--duration", "5",
-                         "--start-pose", "1.2,0,180", "--out", out, stdin=slave)
+        proc = start_cli(
+            "trials",
+            "--condition",
+            "chemotaxis",
+            "--reps",
+            "2",
+            "--duration",
+            "5",
+            "--start-pose",
+            "1.2,0,180",
+            "--out",
+            out,
+            stdin=slave,
+        )
         try:
             os.write(master, b"\n")  # go for the first trial
-            assert wait_until(lambda: len(_manifest(out)) == 1 and _manifest(out)[0]["status"] == "done"
-                              if (out / "explorer" / "manifest.csv").exists() else proc.poll() is not None, 60)
+            assert wait_until(
+                lambda: (
+                    len(_manifest(out)) == 1 and _manifest(out)[0]["status"] == "done"
+                    if (out / "explorer" / "manifest.csv").exists()
+                    else proc.poll() is not None
+                ),
+                60,
+            )
             os.write(master, b"q\n")  # and stop before the second
             stdout, stderr = proc.communicate(timeout=60)
         finally:
@@ -258,8 +318,20 @@ def test_the_operator_is_asked_where_to_put_the_robot_and_can_stop(tmp_path):
 def test_two_explorers_of_one_series_are_analysed_together(tmp_path):
     out = tmp_path / "two"
     for name in ("explorer-a", "explorer-b"):
-        res = run_cli("trials", "--set", f"robot.name={name}", "--reps", "1", "--duration", "5", "--yes",
-                      "--seed", "3", "--out", out)
+        res = run_cli(
+            "trials",
+            "--set",
+            f"robot.name={name}",
+            "--reps",
+            "1",
+            "--duration",
+            "5",
+            "--yes",
+            "--seed",
+            "3",
+            "--out",
+            out,
+        )
         assert res.returncode == 0, res.stderr
     res = run_cli("trials", "analyze", out, "--sim-reps", "2", "--json", timeout=300)
     assert res.returncode == 0, res.stderr
@@ -271,8 +343,17 @@ def test_two_explorers_of_one_series_are_analysed_together(tmp_path):
 
 
 def test_the_nest_logs_its_steps_in_the_world_frame(tmp_path):
-    res = run_cli("nest", "--duration", "2", "--log", tmp_path / "nest.csv", "--set", "nest.motion=line",
-                  "--set", "nest.speed_fraction=0.5")
+    res = run_cli(
+        "nest",
+        "--duration",
+        "2",
+        "--log",
+        tmp_path / "nest.csv",
+        "--set",
+        "nest.motion=line",
+        "--set",
+        "nest.speed_fraction=0.5",
+    )
     assert res.returncode == 0, res.stderr
     meta = json.loads((tmp_path / "nest.meta.json").read_text())
     assert meta["run"]["role"] == "nest" and meta["frame"]["name"] == "world" and meta["rows"] == 80

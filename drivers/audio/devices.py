@@ -25,8 +25,10 @@ PA_INVALID_DEVICE = -9996
 PA_DEVICE_UNAVAILABLE = -9985
 EBUSY = 16
 
-PORTAUDIO_HINT = ("the PortAudio library is missing: install the system package libportaudio2 "
-                  "(Debian/Ubuntu: apt-get install libportaudio2)")
+PORTAUDIO_HINT = (
+    "the PortAudio library is missing: install the system package libportaudio2 "
+    "(Debian/Ubuntu: apt-get install libportaudio2)"
+)
 
 
 def import_sounddevice() -> Any:
@@ -38,7 +40,8 @@ def import_sounddevice() -> Any:
     except ImportError as err:
         raise MissingDependencyError(
             f"cannot use the audio backends: the Python package sounddevice is missing "
-            f"({install_command('robot')}) ({err})") from err
+            f"({install_command('robot')}) ({err})"
+        ) from err
     return sounddevice
 
 
@@ -68,12 +71,19 @@ def list_devices(sd: Any) -> list[DeviceInfo]:
     except sd.PortAudioError as err:
         raise DeviceStartError(f"cannot list the audio devices: {err}") from err
     din, dout = _default_indices(sd)
-    return [DeviceInfo(index=i, name=d["name"], hostapi=hostapis[d["hostapi"]]["name"],
-                       max_input_channels=int(d["max_input_channels"]),
-                       max_output_channels=int(d["max_output_channels"]),
-                       default_samplerate=float(d["default_samplerate"]),
-                       default_input=(i == din), default_output=(i == dout))
-            for i, d in enumerate(raw)]
+    return [
+        DeviceInfo(
+            index=i,
+            name=d["name"],
+            hostapi=hostapis[d["hostapi"]]["name"],
+            max_input_channels=int(d["max_input_channels"]),
+            max_output_channels=int(d["max_output_channels"]),
+            default_samplerate=float(d["default_samplerate"]),
+            default_input=(i == din),
+            default_output=(i == dout),
+        )
+        for i, d in enumerate(raw)
+    ]
 
 
 def _default_indices(sd: Any) -> tuple[int, int]:
@@ -102,11 +112,24 @@ def device_table(devices: list[DeviceInfo]) -> str:
     rows = [("", "index", "name", "host api", "in", "out", "default rate")]
     for d in devices:
         mark = (">" if d.default_input else " ") + ("<" if d.default_output else " ")
-        rows.append((mark, str(d.index), d.name, d.hostapi, str(d.max_input_channels),
-                     str(d.max_output_channels), f"{d.default_samplerate:g} Hz"))
+        rows.append(
+            (
+                mark,
+                str(d.index),
+                d.name,
+                d.hostapi,
+                str(d.max_input_channels),
+                str(d.max_output_channels),
+                f"{d.default_samplerate:g} Hz",
+            )
+        )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(c.rjust(w) if i in (1, 4, 5) else c.ljust(w) for i, (c, w) in
-                       enumerate(zip(r, widths, strict=True))).rstrip() for r in rows]
+    lines = [
+        "  ".join(
+            c.rjust(w) if i in (1, 4, 5) else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        for r in rows
+    ]
     lines.append("> default input, < default output")
     return "\n".join(lines)
 
@@ -114,8 +137,10 @@ def device_table(devices: list[DeviceInfo]) -> str:
 def server_hint() -> str:
     where = os.environ.get("PULSE_SERVER")
     server = f" at PULSE_SERVER={where}" if where else ""
-    return (f"PortAudio sees no sound card and no sound server{server}: is the sound server "
-            f"(pulseaudio or pipewire) running, and was it running before this program started?")
+    return (
+        f"PortAudio sees no sound card and no sound server{server}: is the sound server "
+        f"(pulseaudio or pipewire) running, and was it running before this program started?"
+    )
 
 
 def _available(devices: list[DeviceInfo], kind: str) -> str:
@@ -159,48 +184,78 @@ def find_device(sd: Any, device: str | int | None, kind: str) -> DeviceInfo:
             raise DeviceStartError(f"no {kind} device matches {device!r}; {_available(devices, kind)}")
         if len(matches) > 1:
             listed = "; ".join(d.label() for d in matches)
-            raise DeviceStartError(f"{device!r} matches {len(matches)} {kind} devices ({listed}): "
-                                   f"give more of the name or the index")
+            raise DeviceStartError(
+                f"{device!r} matches {len(matches)} {kind} devices ({listed}): give more of the name or the index"
+            )
         found = matches[0]
     if found.channels(kind) == 0:
         raise DeviceStartError(f"device {found.label()} has no {kind} channels; {_available(devices, kind)}")
     return found
 
 
-def translate(err: BaseException, sd: Any, device: DeviceInfo, kind: str, sample_rate_hz: float,
-              channels: int) -> DeviceStartError:
+def translate(
+    err: BaseException, sd: Any, device: DeviceInfo, kind: str, sample_rate_hz: float, channels: int
+) -> DeviceStartError:
     """A PortAudio error on opening a stream, as one line that says what to change."""
     code = err.args[1] if len(err.args) > 1 and isinstance(err.args[1], int) else None
     host = err.args[2] if len(err.args) > 2 else None
     text = str(err)
     where = f"{kind} device {device.label()}"
     if code == PA_INVALID_SAMPLE_RATE:
-        return DeviceStartError(f"the {where} does not support a sample rate of {sample_rate_hz:.0f} Hz "
-                                f"(its default rate is {device.default_samplerate:g} Hz): set sample_rate_hz")
+        return DeviceStartError(
+            f"the {where} does not support a sample rate of {sample_rate_hz:.0f} Hz "
+            f"(its default rate is {device.default_samplerate:g} Hz): set sample_rate_hz"
+        )
     if code == PA_INVALID_CHANNEL_COUNT:
-        return DeviceStartError(f"the {where} has {device.channels(kind)} channel(s), "
-                                f"{channels} were asked for: set channel to a smaller index")
-    busy = code == PA_DEVICE_UNAVAILABLE or "busy" in text.lower() or (
-        code == PA_UNANTICIPATED_HOST_ERROR and isinstance(host, tuple) and len(host) > 1
-        and abs(int(host[1])) == EBUSY)
+        return DeviceStartError(
+            f"the {where} has {device.channels(kind)} channel(s), "
+            f"{channels} were asked for: set channel to a smaller index"
+        )
+    busy = (
+        code == PA_DEVICE_UNAVAILABLE
+        or "busy" in text.lower()
+        or (
+            code == PA_UNANTICIPATED_HOST_ERROR
+            and isinstance(host, tuple)
+            and len(host) > 1
+            and abs(int(host[1])) == EBUSY
+        )
+    )
     if busy:
-        return DeviceStartError(f"the {where} is busy (another program is using it): close that program "
-                                f"or choose the sound server's device (e.g. 'pulse' or 'default') ({text})")
+        return DeviceStartError(
+            f"the {where} is busy (another program is using it): close that program "
+            f"or choose the sound server's device (e.g. 'pulse' or 'default') ({text})"
+        )
     if code == PA_INVALID_DEVICE:
-        return DeviceStartError(f"the {where} is no longer available ({text}); "
-                                f"{_available(list_devices(sd), kind)}")
+        return DeviceStartError(f"the {where} is no longer available ({text}); {_available(list_devices(sd), kind)}")
     return DeviceStartError(f"cannot open the {where} at {sample_rate_hz:.0f} Hz: {text}")
 
 
-def open_stream(sd: Any, kind: str, device: DeviceInfo, *, sample_rate_hz: int, channels: int,
-                blocksize: int, callback: Any, latency: str) -> Any:
+def open_stream(
+    sd: Any,
+    kind: str,
+    device: DeviceInfo,
+    *,
+    sample_rate_hz: int,
+    channels: int,
+    blocksize: int,
+    callback: Any,
+    latency: str,
+) -> Any:
     """Check the settings and open (not start) an input or output stream of float32 samples."""
     check = sd.check_input_settings if kind == "input" else sd.check_output_settings
     cls = sd.InputStream if kind == "input" else sd.OutputStream
     try:
         check(device=device.index, channels=channels, dtype="float32", samplerate=sample_rate_hz)
-        return cls(device=device.index, channels=channels, dtype="float32", samplerate=sample_rate_hz,
-                   blocksize=blocksize, callback=callback, latency=latency)
+        return cls(
+            device=device.index,
+            channels=channels,
+            dtype="float32",
+            samplerate=sample_rate_hz,
+            blocksize=blocksize,
+            callback=callback,
+            latency=latency,
+        )
     except sd.PortAudioError as err:
         raise translate(err, sd, device, kind, sample_rate_hz, channels) from err
     except ValueError as err:  # sounddevice's own argument checks

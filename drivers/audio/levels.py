@@ -40,8 +40,15 @@ class LevelMeter:
     signal; its start-up transient (the first few blocks) is small for a high-pass on audio.
     """
 
-    def __init__(self, *, gain: float, channel: int = 0, max_frames: int = 4096,
-                 highpass_hz: float | None = None, sample_rate_hz: float = 48000.0) -> None:
+    def __init__(
+        self,
+        *,
+        gain: float,
+        channel: int = 0,
+        max_frames: int = 4096,
+        highpass_hz: float | None = None,
+        sample_rate_hz: float = 48000.0,
+    ) -> None:
         self.gain = float(gain)
         self.channel = int(channel)
         self._work = np.zeros(max_frames, dtype=np.float64)
@@ -141,7 +148,7 @@ class NoiseSource:
         done = 0
         while done < frames:  # at most two slices unless the block is longer than the buffer
             take = min(frames - done, n - self.position)
-            mono[done:done + take] = self.buffer[self.position:self.position + take]
+            mono[done : done + take] = self.buffer[self.position : self.position + take]
             done += take
             self.position = (self.position + take) % n
         g = self.ramp.gains(frames)

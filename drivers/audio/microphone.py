@@ -60,15 +60,21 @@ class SoundDeviceMicrophone(Microphone):
         if config.channel >= self.device.max_input_channels:
             raise DeviceStartError(
                 f"microphone channel {config.channel} does not exist: input device {self.device.label()} "
-                f"has {self.device.max_input_channels} channel(s) (channel counts from 0)")
+                f"has {self.device.max_input_channels} channel(s) (channel counts from 0)"
+            )
         self.block_frames = config.block_frames
         self.sample_rate_hz = config.sample_rate_hz
         self._block_s = self.block_frames / config.sample_rate_hz
         # Input samples are within full scale (|x| <= 1), so RMS <= 1; twice that leaves room for
         # the high-pass filter's overshoot. Anything above is a fault, not a sound (the loop's rule).
         self.full_scale = 2.0 * config.gain
-        self._meter = LevelMeter(gain=config.gain, channel=config.channel, max_frames=self.block_frames,
-                                 highpass_hz=config.highpass_hz, sample_rate_hz=config.sample_rate_hz)
+        self._meter = LevelMeter(
+            gain=config.gain,
+            channel=config.channel,
+            max_frames=self.block_frames,
+            highpass_hz=config.highpass_hz,
+            sample_rate_hz=config.sample_rate_hz,
+        )
         self._levels = np.zeros(self.RING)
         self._times = np.zeros(self.RING)
         self._count = 0  # blocks published; written only by the callback thread
@@ -80,9 +86,16 @@ class SoundDeviceMicrophone(Microphone):
         self._underflows = 0
         self._offset_s: float | None = None
         self._last_stream_time = 0.0
-        self._stream = open_stream(sd, "input", self.device, sample_rate_hz=config.sample_rate_hz,
-                                   channels=config.channel + 1, blocksize=self.block_frames,
-                                   callback=self._callback, latency=config.latency)
+        self._stream = open_stream(
+            sd,
+            "input",
+            self.device,
+            sample_rate_hz=config.sample_rate_hz,
+            channels=config.channel + 1,
+            blocksize=self.block_frames,
+            callback=self._callback,
+            latency=config.latency,
+        )
         try:
             self._stream.start()
         except sd.PortAudioError as err:
@@ -90,8 +103,9 @@ class SoundDeviceMicrophone(Microphone):
             raise DeviceStartError(f"cannot start the input stream of {self.device.label()}: {err}") from err
 
     @classmethod
-    def from_config(cls, config: MicrophoneConfig, context: BackendContext, *,
-                    explorer: PoseSource | None = None) -> SoundDeviceMicrophone:
+    def from_config(
+        cls, config: MicrophoneConfig, context: BackendContext, *, explorer: PoseSource | None = None
+    ) -> SoundDeviceMicrophone:
         # ``explorer`` locates the robot in a simulated sound field; a real microphone hears the real one.
         if config.control_rate_hz is None:
             # One level per control step: follow the loop's rate unless told otherwise.
@@ -154,11 +168,18 @@ class SoundDeviceMicrophone(Microphone):
         return [self._sample(k, offset, now) for k in range(first, count)]
 
     def stats(self) -> dict[str, Any]:
-        return {"samples": self._count, "overflows": self._overflows, "underflows": self._underflows,
-                "repeated": self._repeated, "skipped": self._skipped,
-                "block_frames": self.block_frames, "sample_rate_hz": self.sample_rate_hz,
-                "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
-                "device": self.device.label()}
+        return {
+            "samples": self._count,
+            "overflows": self._overflows,
+            "underflows": self._underflows,
+            "repeated": self._repeated,
+            "skipped": self._skipped,
+            "block_frames": self.block_frames,
+            "sample_rate_hz": self.sample_rate_hz,
+            "latency_s": float(self._stream.latency),
+            "active": bool(self._stream.active),
+            "device": self.device.label(),
+        }
 
     def _close(self) -> None:
         # abort(): no need to wait for pending input; close() frees the device for others.

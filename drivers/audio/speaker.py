@@ -49,9 +49,16 @@ class SoundDeviceSpeaker(Speaker):
         self._volume = config.volume
         self._underflows = 0
         self._blocks = 0
-        self._stream = open_stream(sd, "output", self.device, sample_rate_hz=config.sample_rate_hz,
-                                   channels=1, blocksize=self.BLOCK_FRAMES, callback=self._callback,
-                                   latency=config.latency)
+        self._stream = open_stream(
+            sd,
+            "output",
+            self.device,
+            sample_rate_hz=config.sample_rate_hz,
+            channels=1,
+            blocksize=self.BLOCK_FRAMES,
+            callback=self._callback,
+            latency=config.latency,
+        )
 
     @classmethod
     def from_config(cls, config: SpeakerConfig, context: BackendContext) -> SoundDeviceSpeaker:
@@ -104,6 +111,10 @@ class SoundDeviceSpeaker(Speaker):
         return self._source.ramp.current
 
     def stats(self) -> dict[str, Any]:
-        return {"blocks": self._blocks, "underflows": self._underflows,
-                "latency_s": float(self._stream.latency), "active": bool(self._stream.active),
-                "device": self.device.label()}
+        return {
+            "blocks": self._blocks,
+            "underflows": self._underflows,
+            "latency_s": float(self._stream.latency),
+            "active": bool(self._stream.active),
+            "device": self.device.label(),
+        }

@@ -71,8 +71,7 @@ REQUEST_HW_VERSION = 0x01
 REQUEST_FW_VERSION = 0x02
 REQUEST_UDID = 0x08
 
-SOUND_SEQUENCES = {"on": 0, "off": 1, "recharge": 2, "button": 3, "error": 4,
-                   "cleaning-start": 5, "cleaning-end": 6}
+SOUND_SEQUENCES = {"on": 0, "off": 1, "recharge": 2, "button": 3, "error": 4, "cleaning-start": 5, "cleaning-end": 6}
 
 #: General-purpose output bits; the shadow word starts with every power rail on.
 GP_OUTPUT_DEFAULT = 0x00F0
@@ -85,6 +84,7 @@ COMPATIBLE_FIRMWARE_MAJOR = 1
 # ---------------------------------------------------------------------------------------------
 # Frames
 # ---------------------------------------------------------------------------------------------
+
 
 def checksum(body: bytes) -> int:
     """XOR of the length byte and every payload byte (``body`` = length byte + payload)."""
@@ -123,6 +123,7 @@ def parse_hex(text: str) -> bytes:
 # ---------------------------------------------------------------------------------------------
 # Feedback packets (base -> host)
 # ---------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class BasicSensors:
@@ -249,9 +250,10 @@ def _u8(*names: str) -> tuple[Field, ...]:
 
 def _versions(sub_id: int, name: str, old_numbers: dict[int, tuple[Any, ...]]) -> tuple[PacketFormat, PacketFormat]:
     """The version formats: patch, minor, major, 0; and old firmware's 2-byte number."""
-    return (PacketFormat(sub_id, name, _u8("patch", "minor", "major"), unused=1, packet=Version),
-            PacketFormat(sub_id, name, (Field("number", "H"),), packet=Version, known=old_numbers,
-                         known_default=(0, 0, 0)))
+    return (
+        PacketFormat(sub_id, name, _u8("patch", "minor", "major"), unused=1, packet=Version),
+        PacketFormat(sub_id, name, (Field("number", "H"),), packet=Version, known=old_numbers, known_default=(0, 0, 0)),
+    )
 
 
 # Old firmware sent versions as a 2-byte number; the official driver maps the known ones.
@@ -259,35 +261,80 @@ _OLD_HW_VERSIONS = {104: (1, 0, 4)}
 _OLD_FW_VERSIONS = {123: (1, 0, 0), 10100: (1, 1, 0), 110: (1, 1, 0), 10101: (1, 1, 1), 111: (1, 1, 1)}
 
 #: Every feedback sub-payload: id -> its formats (two for the versions: current and legacy).
-FEEDBACK_FORMATS: dict[int, tuple[PacketFormat, ...]] = {f[0].sub_id: f for f in (
-    (PacketFormat(FB_BASIC, "basic", (
-        Field("timestamp_ms", "H", wraps=True), *_u8("bumper", "wheel_drop", "cliff"),
-        Field("left_encoder", "H", wraps=True), Field("right_encoder", "H", wraps=True),
-        Field("left_pwm", "b"), Field("right_pwm", "b"),
-        *_u8("buttons", "charger", "battery_raw", "over_current")), packet=BasicSensors),),
-    (PacketFormat(FB_DOCK_IR, "docking_ir", _u8("right", "central", "left"), packet=DockingIR),),
-    (PacketFormat(FB_INERTIAL, "inertial", (Field("angle_cdeg", "h"), Field("angle_rate_cdeg_s", "h")),
-                  unused=3, packet=Inertial),),
-    (PacketFormat(FB_CLIFF, "cliff_adc", tuple(Field(n, "H") for n in ("right", "central", "left")),
-                  packet=CliffADC),),
-    (PacketFormat(FB_CURRENT, "current", _u8("left", "right"), packet=MotorCurrent),),
-    _versions(FB_HW_VERSION, "hw_version", _OLD_HW_VERSIONS),
-    _versions(FB_FW_VERSION, "fw_version", _OLD_FW_VERSIONS),
-    # The gyro chip is mounted rotated: robot x = -raw y, robot y = +raw x, robot z = +raw z.
-    (PacketFormat(FB_RAW_GYRO, "raw_gyro", (Field("frame_id", "B", wraps=True), Field("count", "B")),
-                  samples=Samples("samples_deg_s", "h", 3, "count", GYRO_DEG_S_PER_DIGIT,
-                                  ((1, -1), (0, 1), (2, 1))), packet=RawGyro),),
-    (PacketFormat(FB_GP_INPUT, "gp_input", (Field("digital", "H"), Field("analog", "H", count=4)), unused=6,
-                  packet=GPInput),),
-    (PacketFormat(FB_UDID, "udid", (Field("udid", "I", count=3),), packet=UniqueDeviceId),),
-    (PacketFormat(FB_CONTROLLER, "controller_info", (Field("type", "B"), *(Field(n, "I") for n in "pid")),
-                  packet=ControllerInfo),),
-)}
+FEEDBACK_FORMATS: dict[int, tuple[PacketFormat, ...]] = {
+    f[0].sub_id: f
+    for f in (
+        (
+            PacketFormat(
+                FB_BASIC,
+                "basic",
+                (
+                    Field("timestamp_ms", "H", wraps=True),
+                    *_u8("bumper", "wheel_drop", "cliff"),
+                    Field("left_encoder", "H", wraps=True),
+                    Field("right_encoder", "H", wraps=True),
+                    Field("left_pwm", "b"),
+                    Field("right_pwm", "b"),
+                    *_u8("buttons", "charger", "battery_raw", "over_current"),
+                ),
+                packet=BasicSensors,
+            ),
+        ),
+        (PacketFormat(FB_DOCK_IR, "docking_ir", _u8("right", "central", "left"), packet=DockingIR),),
+        (
+            PacketFormat(
+                FB_INERTIAL,
+                "inertial",
+                (Field("angle_cdeg", "h"), Field("angle_rate_cdeg_s", "h")),
+                unused=3,
+                packet=Inertial,
+            ),
+        ),
+        (
+            PacketFormat(
+                FB_CLIFF, "cliff_adc", tuple(Field(n, "H") for n in ("right", "central", "left")), packet=CliffADC
+            ),
+        ),
+        (PacketFormat(FB_CURRENT, "current", _u8("left", "right"), packet=MotorCurrent),),
+        _versions(FB_HW_VERSION, "hw_version", _OLD_HW_VERSIONS),
+        _versions(FB_FW_VERSION, "fw_version", _OLD_FW_VERSIONS),
+        # The gyro chip is mounted rotated: robot x = -raw y, robot y = +raw x, robot z = +raw z.
+        (
+            PacketFormat(
+                FB_RAW_GYRO,
+                "raw_gyro",
+                (Field("frame_id", "B", wraps=True), Field("count", "B")),
+                samples=Samples("samples_deg_s", "h", 3, "count", GYRO_DEG_S_PER_DIGIT, ((1, -1), (0, 1), (2, 1))),
+                packet=RawGyro,
+            ),
+        ),
+        (
+            PacketFormat(
+                FB_GP_INPUT,
+                "gp_input",
+                (Field("digital", "H"), Field("analog", "H", count=4)),
+                unused=6,
+                packet=GPInput,
+            ),
+        ),
+        (PacketFormat(FB_UDID, "udid", (Field("udid", "I", count=3),), packet=UniqueDeviceId),),
+        (
+            PacketFormat(
+                FB_CONTROLLER,
+                "controller_info",
+                (Field("type", "B"), *(Field(n, "I") for n in "pid")),
+                packet=ControllerInfo,
+            ),
+        ),
+    )
+}
 
 #: Exact data lengths of the fixed-size feedback ids (raw gyro varies: ``raw_gyro_length_ok``).
 FEEDBACK_LENGTHS: dict[int, tuple[int, ...]] = {
     sub_id: tuple(sorted(f.size for f in formats))
-    for sub_id, formats in FEEDBACK_FORMATS.items() if all(f.samples is None for f in formats)}
+    for sub_id, formats in FEEDBACK_FORMATS.items()
+    if all(f.samples is None for f in formats)
+}
 
 
 def raw_gyro_length_ok(length: int) -> bool:
@@ -313,6 +360,7 @@ def parse_feedback(subpayloads: Iterable[tuple[int, bytes]]) -> Feedback:
 
 
 # Feedback builders (the emulator and the tests speak the firmware's side).
+
 
 def _fb(sub_id: int) -> PacketFormat:
     return FEEDBACK_FORMATS[sub_id][0]
@@ -370,15 +418,18 @@ def fb_controller_info(gain_type: int, p: int, i: int, d: int) -> bytes:
 # ---------------------------------------------------------------------------------------------
 
 #: Every command sub-payload: id -> its format; the field names are the keys of ``Command.values``.
-COMMAND_FORMATS: dict[int, PacketFormat] = {f.sub_id: f for f in (
-    PacketFormat(CMD_BASE_CONTROL, "base_control", (Field("speed_mm_s", "h"), Field("radius_mm", "h"))),
-    PacketFormat(CMD_SOUND, "sound", (Field("note", "H"), Field("duration_ms", "B"))),
-    PacketFormat(CMD_SOUND_SEQUENCE, "sound_sequence", (Field("sequence", "B", hi=6),)),
-    PacketFormat(CMD_REQUEST_EXTRA, "request_extra", (Field("flags", "H"),)),
-    PacketFormat(CMD_GP_OUTPUT, "gp_output", (Field("bits", "H"),)),
-    PacketFormat(CMD_SET_GAIN, "set_controller_gain", (Field("type", "B", hi=1), *(Field(n, "I") for n in "pid"))),
-    PacketFormat(CMD_GET_GAIN, "get_controller_gain", unused=1),
-)}
+COMMAND_FORMATS: dict[int, PacketFormat] = {
+    f.sub_id: f
+    for f in (
+        PacketFormat(CMD_BASE_CONTROL, "base_control", (Field("speed_mm_s", "h"), Field("radius_mm", "h"))),
+        PacketFormat(CMD_SOUND, "sound", (Field("note", "H"), Field("duration_ms", "B"))),
+        PacketFormat(CMD_SOUND_SEQUENCE, "sound_sequence", (Field("sequence", "B", hi=6),)),
+        PacketFormat(CMD_REQUEST_EXTRA, "request_extra", (Field("flags", "H"),)),
+        PacketFormat(CMD_GP_OUTPUT, "gp_output", (Field("bits", "H"),)),
+        PacketFormat(CMD_SET_GAIN, "set_controller_gain", (Field("type", "B", hi=1), *(Field(n, "I") for n in "pid"))),
+        PacketFormat(CMD_GET_GAIN, "get_controller_gain", unused=1),
+    )
+}
 
 #: The exact data length of each command id.
 COMMAND_LENGTHS: dict[int, tuple[int, ...]] = {sub_id: (f.size,) for sub_id, f in COMMAND_FORMATS.items()}
@@ -453,6 +504,7 @@ def parse_commands(subpayloads: Iterable[tuple[int, bytes]]) -> list[Command]:
 # ---------------------------------------------------------------------------------------------
 # (v, w) <-> (speed, radius)
 # ---------------------------------------------------------------------------------------------
+
 
 def _clamp_trunc(x: float) -> int:
     return int(min(float(INT16_MAX), max(float(INT16_MIN), x)))  # int() truncates toward zero

@@ -48,30 +48,39 @@ def _spy_file(port: str) -> str | None:
 class KobukiConfig:
     port: str = spec("/dev/kobuki", doc="serial port or pyserial URL of the base")
     dead_man_s: float = spec(0.6, gt=0.0, le=5.0, doc="send zero when no command came for this long [s]")
-    command_rate_hz: float = spec(20.0, ge=10.0, le=100.0,
-                                  doc="minimum base-control rate when feedback is missing [Hz]")
+    command_rate_hz: float = spec(
+        20.0, ge=10.0, le=100.0, doc="minimum base-control rate when feedback is missing [Hz]"
+    )
     link_timeout_s: float = spec(0.1, gt=0.0, le=5.0, doc="no valid frame for this long = link down [s]")
-    feedback_stop_s: float = spec(0.2, gt=0.0, le=5.0,
-                                  doc="no valid frame for this long = wheels stopped until feedback returns [s]")
+    feedback_stop_s: float = spec(
+        0.2, gt=0.0, le=5.0, doc="no valid frame for this long = wheels stopped until feedback returns [s]"
+    )
     reconnect_min_s: float = spec(0.5, gt=0.0, le=60.0, doc="first delay before reopening a lost port [s]")
     reconnect_max_s: float = spec(5.0, gt=0.0, le=600.0, doc="longest delay between reopen attempts [s]")
-    reconnect_timeout_s: float = spec(3.0, gt=0.0, le=3600.0,
-                                      doc="a base away this long ends the run with an error [s]")
+    reconnect_timeout_s: float = spec(
+        3.0, gt=0.0, le=3600.0, doc="a base away this long ends the run with an error [s]"
+    )
     start_timeout_s: float = spec(3.0, gt=0.0, le=60.0, doc="wait this long for the firmware version [s]")
     max_speed_m_s: float = spec(0.7, gt=0.0, le=0.7, doc="speed limit [m/s] (the base's own is 0.7)")
-    max_turn_rate_rad_s: float = spec(math.pi, gt=0.0, le=math.pi,
-                                      doc="turn-rate limit [rad/s] (the gyro degrades above 1.9)")
+    max_turn_rate_rad_s: float = spec(
+        math.pi, gt=0.0, le=math.pi, doc="turn-rate limit [rad/s] (the gyro degrades above 1.9)"
+    )
     use_gyro: bool = spec(True, doc="heading from the gyro (true) or from wheel odometry (false)")
     guardian: bool = spec(True, doc="a separate process stops the wheels if the runtime dies or freezes")
 
     def validate(self) -> None:
         if not self.port.strip():
-            raise ConfigError("port is empty: give a device such as /dev/kobuki or a pyserial URL",
-                              key="port")
+            raise ConfigError("port is empty: give a device such as /dev/kobuki or a pyserial URL", key="port")
         spy_file = _spy_file(self.port)
         if spy_file is not None and os.path.lexists(spy_file):
-            raise ConfigError(f"the spy:// log file {spy_file!r} already exists: pyserial would write over it; "
-                              "remove it or name a new file", key="port")
+            raise ConfigError(
+                f"the spy:// log file {spy_file!r} already exists: pyserial would write over it; "
+                "remove it or name a new file",
+                key="port",
+            )
         if self.reconnect_max_s < self.reconnect_min_s:
-            raise ConfigError(f"reconnect_max_s ({self.reconnect_max_s}) is below reconnect_min_s "
-                              f"({self.reconnect_min_s}); make it at least as large", key="reconnect_max_s")
+            raise ConfigError(
+                f"reconnect_max_s ({self.reconnect_max_s}) is below reconnect_min_s "
+                f"({self.reconnect_min_s}); make it at least as large",
+                key="reconnect_max_s",
+            )

@@ -52,8 +52,11 @@ def _raw_gyro_ok(data: bytes) -> bool:
 class FrameDecoder:
     """Incremental decoder with rejection statistics."""
 
-    def __init__(self, known_lengths: dict[int, tuple[int, ...]] | None = None,
-                 variable_rules: dict[int, Callable[[bytes], bool]] | None = None) -> None:
+    def __init__(
+        self,
+        known_lengths: dict[int, tuple[int, ...]] | None = None,
+        variable_rules: dict[int, Callable[[bytes], bool]] | None = None,
+    ) -> None:
         if known_lengths is None:
             known_lengths = codec.FEEDBACK_LENGTHS
             if variable_rules is None:
@@ -87,8 +90,12 @@ class FrameDecoder:
         self._buf.clear()
 
     def stats(self) -> dict[str, int | dict[str, int]]:
-        return {"frames": self.frames, "bytes_in": self.bytes_in, "bytes_skipped": self.bytes_skipped,
-                "rejected": dict(self.rejected)}
+        return {
+            "frames": self.frames,
+            "bytes_in": self.bytes_in,
+            "bytes_skipped": self.bytes_skipped,
+            "rejected": dict(self.rejected),
+        }
 
     def flush(self) -> list[Frame]:
         """The stream has ended (a capture file): decide what was held back waiting for more bytes.
@@ -128,7 +135,7 @@ class FrameDecoder:
                 verdict = "truncated"
             if verdict == "ok" and subs is not None:  # ("ok" always comes with its sub-payloads)
                 length = buf[j + 2]
-                out.append(Frame(bytes(buf[j + 3:j + 3 + length]), subs, self._offset + j))
+                out.append(Frame(bytes(buf[j + 3 : j + 3 + length]), subs, self._offset + j))
                 self.frames += 1
                 pos = j + 4 + length
             else:
@@ -160,8 +167,7 @@ class FrameDecoder:
             k = buf.find(codec.HEADER, k + 1, limit)
         return verdict, subs
 
-    def _examine_one(self, buf: bytearray, j: int,
-                     n: int) -> tuple[str | None, tuple[tuple[int, bytes], ...] | None]:
+    def _examine_one(self, buf: bytearray, j: int, n: int) -> tuple[str | None, tuple[tuple[int, bytes], ...] | None]:
         """The checks of one candidate on its own (structure, then checksum)."""
         if n - j < 3:
             return None, None
@@ -193,7 +199,7 @@ class FrameDecoder:
             if rule is not None and not rule(data):
                 return "sub_length", None
         x = 0
-        for b in buf[j + 2:end + 1]:
+        for b in buf[j + 2 : end + 1]:
             x ^= b
         if x:
             return "checksum", None

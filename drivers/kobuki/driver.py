@@ -84,18 +84,32 @@ def open_port(url: str, serial_module: ModuleType | None = None) -> Serial:
     serial = serial_module or _import_serial()
     try:
         port: Serial = serial.serial_for_url(
-            url, baudrate=115200, bytesize=serial.EIGHTBITS, parity=serial.PARITY_NONE,
-            stopbits=serial.STOPBITS_ONE, rtscts=False, xonxoff=False, dsrdtr=False,
-            timeout=_READ_TIMEOUT_S, write_timeout=0.5, exclusive=True)
+            url,
+            baudrate=115200,
+            bytesize=serial.EIGHTBITS,
+            parity=serial.PARITY_NONE,
+            stopbits=serial.STOPBITS_ONE,
+            rtscts=False,
+            xonxoff=False,
+            dsrdtr=False,
+            timeout=_READ_TIMEOUT_S,
+            write_timeout=0.5,
+            exclusive=True,
+        )
         return port
     except ValueError as err:
-        raise ConfigError(f"cannot use {url!r} as a serial port ({err}); give a device path such as "
-                          "/dev/kobuki or a pyserial URL such as spy:///dev/kobuki", key="port") from err
+        raise ConfigError(
+            f"cannot use {url!r} as a serial port ({err}); give a device path such as "
+            "/dev/kobuki or a pyserial URL such as spy:///dev/kobuki",
+            key="port",
+        ) from err
     except serial.SerialException as err:
         code = getattr(err, "errno", None)
         if code == errno.ENOENT:
-            hint = ("no such device: is the base switched on and its USB cable plugged in? "
-                    "/dev/kobuki needs the udev rule 99-kobuki.rules (robot-runtime config init udev)")
+            hint = (
+                "no such device: is the base switched on and its USB cable plugged in? "
+                "/dev/kobuki needs the udev rule 99-kobuki.rules (robot-runtime config init udev)"
+            )
         elif code == errno.EACCES:
             hint = "permission denied: add yourself to the dialout group (then log in again)"
         elif code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK):
@@ -189,16 +203,25 @@ class KobukiBase(Base):
     def _start_guardian(self) -> GuardianClient | None:
         cfg = self.config
         if not cfg.guardian:
-            log.warning("the Kobuki guardian is off (guardian: false): if this process dies or freezes, "
-                        "the base keeps its last command")
+            log.warning(
+                "the Kobuki guardian is off (guardian: false): if this process dies or freezes, "
+                "the base keeps its last command"
+            )
             return None
         fd = port_fd(self._port)
         if fd is None:
-            raise DeviceStartError(f"the Kobuki guardian needs a port with a file descriptor and {cfg.port} "
-                                   "has none; use a device or spy:// URL, or set guardian: false (then the "
-                                   "base keeps its last command if this process dies)")
-        return GuardianClient(fd, port=cfg.port, stop_frame=codec.frame(codec.base_control(0, 0)),
-                              dead_man_s=cfg.dead_man_s, start_timeout_s=cfg.start_timeout_s)
+            raise DeviceStartError(
+                f"the Kobuki guardian needs a port with a file descriptor and {cfg.port} "
+                "has none; use a device or spy:// URL, or set guardian: false (then the "
+                "base keeps its last command if this process dies)"
+            )
+        return GuardianClient(
+            fd,
+            port=cfg.port,
+            stop_frame=codec.frame(codec.base_control(0, 0)),
+            dead_man_s=cfg.dead_man_s,
+            start_timeout_s=cfg.start_timeout_s,
+        )
 
     def _wait_for_version(self, verify: bool) -> None:
         cfg = self.config
@@ -207,18 +230,24 @@ class KobukiBase(Base):
             if self._last_frame_time is None:
                 raise DeviceTimeoutError(
                     f"no feedback from the Kobuki on {cfg.port} within {cfg.start_timeout_s} s: is the base "
-                    "switched on (the power switch is on its side) and is this the right port?")
+                    "switched on (the power switch is on its side) and is this the right port?"
+                )
             raise DeviceTimeoutError(
                 f"the Kobuki on {cfg.port} streams feedback but did not answer the version request within "
-                f"{cfg.start_timeout_s} s; check the firmware (recommended 1.1.4 or 1.2.0)")
+                f"{cfg.start_timeout_s} s; check the firmware (recommended 1.1.4 or 1.2.0)"
+            )
         fw = self.fw_version
         if verify and fw is not None and fw.major != codec.COMPATIBLE_FIRMWARE_MAJOR:
             raise DeviceStartError(
                 f"the Kobuki firmware is {fw}, but this driver speaks major version "
-                f"{codec.COMPATIBLE_FIRMWARE_MAJOR}; flash firmware 1.2.0 (or 1.1.4)")
+                f"{codec.COMPATIBLE_FIRMWARE_MAJOR}; flash firmware 1.2.0 (or 1.1.4)"
+            )
         if fw is not None and fw.as_tuple not in codec.RECOMMENDED_FIRMWARE:
-            log.warning("Kobuki firmware %s is not one of the recommended versions 1.1.4 or 1.2.0; "
-                        "it should work, but consider flashing 1.2.0", fw)
+            log.warning(
+                "Kobuki firmware %s is not one of the recommended versions 1.1.4 or 1.2.0; "
+                "it should work, but consider flashing 1.2.0",
+                fw,
+            )
         # The gain answer is wanted too, but old firmware may not know the request (unverified).
         clock.wait_until(lambda: self.controller_info is not None, 0.5, poll_s=0.02)
         if self.controller_info is None:
@@ -243,8 +272,14 @@ class KobukiBase(Base):
             stale = self._feedback_stale_locked(time.monotonic())
         if basic is None:
             return BaseState(pose=pose, extra=extra, stale=stale)
-        return BaseState(pose=pose, bumper=basic.bumper != 0, cliff=basic.cliff != 0,
-                         wheel_drop=basic.wheel_drop != 0, extra=extra, stale=stale)
+        return BaseState(
+            pose=pose,
+            bumper=basic.bumper != 0,
+            cliff=basic.cliff != 0,
+            wheel_drop=basic.wheel_drop != 0,
+            extra=extra,
+            stale=stale,
+        )
 
     def _release(self) -> None:
         self._shutdown()
@@ -304,26 +339,43 @@ class KobukiBase(Base):
         up = self._port is not None and 0.0 <= age < self.config.link_timeout_s
         out = {
             "link_up": 1 if up else 0,
-            "frames": d.frames, "frames_per_s": float(len(self._frame_times)),
-            "feedback_age_s": age, "rejected_total": d.rejected_total, "bytes_skipped": d.bytes_skipped,
-            "reconnects": self.reconnects, "disconnects": self.disconnects,
-            "dead_man_stops": self.dead_man_stops, "feedback_stops": self.feedback_stops,
+            "frames": d.frames,
+            "frames_per_s": float(len(self._frame_times)),
+            "feedback_age_s": age,
+            "rejected_total": d.rejected_total,
+            "bytes_skipped": d.bytes_skipped,
+            "reconnects": self.reconnects,
+            "disconnects": self.disconnects,
+            "dead_man_stops": self.dead_man_stops,
+            "feedback_stops": self.feedback_stops,
             "write_timeouts": self.write_timeouts,
             "odometry_reinits": self._odom.reinits,
             "guardian_pid": self._guardian.pid if self._guardian is not None else 0,
-            "guardian_stops": self.guardian_stops, "guardian_frames": self.guardian_frames,
+            "guardian_stops": self.guardian_stops,
+            "guardian_frames": self.guardian_frames,
         }
         for reason, count in d.rejected.items():
             out[f"rejected_{reason}"] = count
         basic: codec.BasicSensors | None = self._feedback.get("basic")
         if basic is not None:
-            out.update(battery_v=basic.battery_v, charger=basic.charger, charging=int(basic.charging),
-                       charged=int(basic.charged), adapter=int(basic.adapter), buttons=basic.buttons,
-                       over_current=basic.over_current, bumper_bits=basic.bumper, cliff_bits=basic.cliff,
-                       wheel_drop_bits=basic.wheel_drop)
+            out.update(
+                battery_v=basic.battery_v,
+                charger=basic.charger,
+                charging=int(basic.charging),
+                charged=int(basic.charged),
+                adapter=int(basic.adapter),
+                buttons=basic.buttons,
+                over_current=basic.over_current,
+                bumper_bits=basic.bumper,
+                cliff_bits=basic.cliff,
+                wheel_drop_bits=basic.wheel_drop,
+            )
         if self.fw_version is not None:
-            out.update(firmware_major=self.fw_version.major, firmware_minor=self.fw_version.minor,
-                       firmware_patch=self.fw_version.patch)
+            out.update(
+                firmware_major=self.fw_version.major,
+                firmware_minor=self.fw_version.minor,
+                firmware_patch=self.fw_version.patch,
+            )
         return out
 
     # -- the reader thread ------------------------------------------------------------------
@@ -394,8 +446,11 @@ class KobukiBase(Base):
             self.guardian_stops += news.stops
             self.guardian_frames += news.frames
             if news.stops:
-                log.warning("the Kobuki guardian stopped the wheels: this process sent it no heartbeat for "
-                            "more than %g s (was it frozen?); carrying on from a stopped base", self.config.dead_man_s)
+                log.warning(
+                    "the Kobuki guardian stopped the wheels: this process sent it no heartbeat for "
+                    "more than %g s (was it frozen?); carrying on from a stopped base",
+                    self.config.dead_man_s,
+                )
 
     def _dead_man_due(self, now: float) -> bool:
         with self._lock:
@@ -445,8 +500,11 @@ class KobukiBase(Base):
             stale = self._feedback_stale_locked(now)
             if stale and not self._feedback_stale:
                 self.feedback_stops += 1
-                log.warning("no valid Kobuki feedback for %.0f ms (feedback_stop_s): wheels commanded to zero "
-                            "until feedback returns", 1000 * self.config.feedback_stop_s)
+                log.warning(
+                    "no valid Kobuki feedback for %.0f ms (feedback_stop_s): wheels commanded to zero "
+                    "until feedback returns",
+                    1000 * self.config.feedback_stop_s,
+                )
             elif self._feedback_stale and not stale:
                 log.warning("Kobuki feedback is back: the wheels follow the host's commands again")
             self._feedback_stale = stale
@@ -457,8 +515,10 @@ class KobukiBase(Base):
             self._outbox = []
             if self._want_version and now - self._last_version_request >= _VERSION_REQUEST_PERIOD_S:
                 self._last_version_request = now
-                subs += [codec.request_extra(codec.REQUEST_HW_VERSION | codec.REQUEST_FW_VERSION
-                                             | codec.REQUEST_UDID), codec.get_controller_gain()]
+                subs += [
+                    codec.request_extra(codec.REQUEST_HW_VERSION | codec.REQUEST_FW_VERSION | codec.REQUEST_UDID),
+                    codec.get_controller_gain(),
+                ]
         port = self._port
         assert port is not None  # called by _poll_once, on an open port
         port.write(codec.frame(*subs))
@@ -510,9 +570,11 @@ class KobukiBase(Base):
         except (DeviceStartError, ConfigError) as err:
             away = now - self._lost_at if self._lost_at is not None else 0.0
             if away >= cfg.reconnect_timeout_s:
-                self._fail(f"the Kobuki on {cfg.port} vanished {away:.1f} s ago and did not come back "
-                           f"within reconnect_timeout_s = {cfg.reconnect_timeout_s:g} s (USB cable, power switch?); "
-                           "no stop command can reach it: if it was moving when it vanished, it may still be")
+                self._fail(
+                    f"the Kobuki on {cfg.port} vanished {away:.1f} s ago and did not come back "
+                    f"within reconnect_timeout_s = {cfg.reconnect_timeout_s:g} s (USB cable, power switch?); "
+                    "no stop command can reach it: if it was moving when it vanished, it may still be"
+                )
                 return
             self._backoff_s = min(self.config.reconnect_max_s, self._backoff_s * 2.0)
             # The last attempt lands on the deadline: a base back at 2.9 s of 3 s is not given up.
@@ -548,8 +610,9 @@ class KobukiBase(Base):
             except Exception:  # a device that vanishes again can fail its close in many ways
                 pass
         if self._returned_stopped:
-            log.warning("the Kobuki on %s came back after the run gave up on it: a stop command was sent",
-                        self.config.port)
+            log.warning(
+                "the Kobuki on %s came back after the run gave up on it: a stop command was sent", self.config.port
+            )
 
     def _write_stop(self, port: Serial) -> bool:
         try:
@@ -596,8 +659,7 @@ class KobukiBase(Base):
         try:
             if self._write_stop(port):
                 self._returned_stopped = True
-                log.warning("the Kobuki on %s answered again at the close: a stop command was sent",
-                            self.config.port)
+                log.warning("the Kobuki on %s answered again at the close: a stop command was sent", self.config.port)
         finally:
             try:
                 port.close()

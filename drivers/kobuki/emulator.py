@@ -44,11 +44,21 @@ from robot_runtime.drivers.kobuki.faults import FaultInjector
 
 
 class KobukiEmulator:
-    def __init__(self, *, link: str | None = None, firmware: tuple[int, int, int] = (1, 2, 0),
-                 hardware: tuple[int, int, int] = (1, 0, 4), udid: tuple[int, int, int] = (97713968,
-                 842422349, 1361404194), old_version_format: bool = False, answer_requests: bool = True,
-                 rate_hz: float = 50.0, seed: int = 0, initial_ticks: tuple[int, int] = (65300, 40),
-                 gyro_offset_deg: float = 37.5, battery_v: float = 16.2) -> None:
+    def __init__(
+        self,
+        *,
+        link: str | None = None,
+        firmware: tuple[int, int, int] = (1, 2, 0),
+        hardware: tuple[int, int, int] = (1, 0, 4),
+        udid: tuple[int, int, int] = (97713968, 842422349, 1361404194),
+        old_version_format: bool = False,
+        answer_requests: bool = True,
+        rate_hz: float = 50.0,
+        seed: int = 0,
+        initial_ticks: tuple[int, int] = (65300, 40),
+        gyro_offset_deg: float = 37.5,
+        battery_v: float = 16.2,
+    ) -> None:
         self.link = link
         self.firmware = (firmware[0], firmware[1], firmware[2])
         self.hardware = (hardware[0], hardware[1], hardware[2])
@@ -73,8 +83,14 @@ class KobukiEmulator:
         self._v = self._w = 0.0
         self._t0 = time.monotonic()
         self._last_step = self._t0
-        self._sensors = {"bumper": 0, "cliff": 0, "wheel_drop": 0, "charger": 0, "buttons": 0,
-                         "battery_raw": int(round(battery_v * 10))}
+        self._sensors = {
+            "bumper": 0,
+            "cliff": 0,
+            "wheel_drop": 0,
+            "charger": 0,
+            "buttons": 0,
+            "battery_raw": int(round(battery_v * 10)),
+        }
         self._pending_extra = 0
         self._pending_gain = False
         self.gain = (1, 100000, 100, 2000)  # type, P, I, D
@@ -102,8 +118,10 @@ class KobukiEmulator:
         if self._thread is not None:
             return self
         if self.link and os.path.lexists(self.link) and not os.path.islink(self.link):
-            raise InputError(f"{self.link} exists and is not a symlink: not replacing it with the emulator's "
-                             "link (move it away or choose another path)")
+            raise InputError(
+                f"{self.link} exists and is not a symlink: not replacing it with the emulator's "
+                "link (move it away or choose another path)"
+            )
         self._open_pty()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="kobuki-emulator", daemon=True)
@@ -164,12 +182,24 @@ class KobukiEmulator:
     def now(self) -> float:
         return time.monotonic() - self._t0
 
-    def set_sensors(self, *, bumper: int | None = None, cliff: int | None = None,
-                    wheel_drop: int | None = None, charger: int | None = None,
-                    battery_v: float | None = None, buttons: int | None = None) -> None:
+    def set_sensors(
+        self,
+        *,
+        bumper: int | None = None,
+        cliff: int | None = None,
+        wheel_drop: int | None = None,
+        charger: int | None = None,
+        battery_v: float | None = None,
+        buttons: int | None = None,
+    ) -> None:
         with self._lock:
-            for key, value in (("bumper", bumper), ("cliff", cliff), ("wheel_drop", wheel_drop),
-                               ("charger", charger), ("buttons", buttons)):
+            for key, value in (
+                ("bumper", bumper),
+                ("cliff", cliff),
+                ("wheel_drop", wheel_drop),
+                ("charger", charger),
+                ("buttons", buttons),
+            ):
                 if value is not None:
                     self._sensors[key] = int(value)
             if battery_v is not None:
@@ -223,8 +253,12 @@ class KobukiEmulator:
     def _handle_request(self) -> None:
         with self._lock:
             request, self._request = self._request, None
-            if request is None and self._master is None and self._return_at is not None \
-                    and time.monotonic() >= self._return_at:
+            if (
+                request is None
+                and self._master is None
+                and self._return_at is not None
+                and time.monotonic() >= self._return_at
+            ):
                 request, self._return_at = "reconnect", None
             if request == "disconnect" and self._master is not None:
                 self._close_pty()
@@ -342,9 +376,19 @@ class KobukiEmulator:
             wheels = codec.wheel_speeds(self._v, self._w)
             left_pwm, right_pwm = (max(-127, min(127, int(x * 150))) for x in wheels)
             basic = codec.BasicSensors(
-                stamp, s["bumper"], s["wheel_drop"], s["cliff"], math.floor(self._ticks[0]) & 0xFFFF,
-                math.floor(self._ticks[1]) & 0xFFFF, left_pwm, right_pwm, s["buttons"], s["charger"],
-                s["battery_raw"], 0)
+                stamp,
+                s["bumper"],
+                s["wheel_drop"],
+                s["cliff"],
+                math.floor(self._ticks[0]) & 0xFFFF,
+                math.floor(self._ticks[1]) & 0xFFFF,
+                left_pwm,
+                right_pwm,
+                s["buttons"],
+                s["charger"],
+                s["battery_raw"],
+                0,
+            )
             gyro = self._heading + self._gyro_offset_rad
             angle = int(round(math.degrees(math.atan2(math.sin(gyro), math.cos(gyro))) * 100.0))
             angle = max(codec.INT16_MIN, min(codec.INT16_MAX, angle))
@@ -353,10 +397,15 @@ class KobukiEmulator:
             raw_z = int(round(rate_deg / codec.GYRO_DEG_S_PER_DIGIT))
             raw_z = max(codec.INT16_MIN, min(codec.INT16_MAX, raw_z))
             raw = [(self._rng.randint(-3, 3), self._rng.randint(-3, 3), raw_z) for _ in range(n)]
-            parts = [codec.fb_basic(basic), codec.fb_docking_ir(),
-                     codec.fb_inertial(angle, int(round(rate_deg * 100.0))),
-                     codec.fb_cliff_adc(2000, 2000, 2000), codec.fb_current(0, 0),
-                     codec.fb_raw_gyro(self._frame_counter, raw), codec.fb_gp_input()]
+            parts = [
+                codec.fb_basic(basic),
+                codec.fb_docking_ir(),
+                codec.fb_inertial(angle, int(round(rate_deg * 100.0))),
+                codec.fb_cliff_adc(2000, 2000, 2000),
+                codec.fb_current(0, 0),
+                codec.fb_raw_gyro(self._frame_counter, raw),
+                codec.fb_gp_input(),
+            ]
             if self.answer_requests:
                 parts += self._answers()
             self._frame_counter += 1

@@ -50,7 +50,7 @@ def _subpayloads(frame: bytes) -> list[tuple[int, bytes]]:
     out, i = [], 0
     while i < len(payload):
         sub_id, n = payload[i], payload[i + 1]
-        out.append((sub_id, payload[i + 2:i + 2 + n]))
+        out.append((sub_id, payload[i + 2 : i + 2 + n]))
         i += 2 + n
     return out
 
@@ -86,9 +86,9 @@ def apply(kind: str | None, frame: bytes, rng: random.Random) -> Faulted:
         return Faulted(codec.HEADER + bytes([rng.randint(1, 255)]) + junk + frame, kind, frame)
     if kind == "bit_flip":
         i = rng.randrange(len(frame))
-        return Faulted(frame[:i] + bytes([frame[i] ^ (1 << rng.randrange(8))]) + frame[i + 1:], kind, None)
+        return Faulted(frame[:i] + bytes([frame[i] ^ (1 << rng.randrange(8))]) + frame[i + 1 :], kind, None)
     if kind == "truncate":
-        return Faulted(frame[:rng.randint(3, len(frame) - 1)], kind, None)
+        return Faulted(frame[: rng.randint(3, len(frame) - 1)], kind, None)
     if kind == "wrong_length":
         (first_id, first), *rest = _subpayloads(frame)
         if not first:

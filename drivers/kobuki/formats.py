@@ -18,8 +18,7 @@ from typing import Any
 INT16_MIN, INT16_MAX = -32768, 32767
 
 #: The range of each struct code a field can have.
-CODE_RANGES = {"B": (0, 0xFF), "b": (-0x80, 0x7F), "H": (0, 0xFFFF), "h": (INT16_MIN, INT16_MAX),
-                "I": (0, 0xFFFFFFFF)}
+CODE_RANGES = {"B": (0, 0xFF), "b": (-0x80, 0x7F), "H": (0, 0xFFFF), "h": (INT16_MIN, INT16_MAX), "I": (0, 0xFFFFFFFF)}
 
 
 def check_int(name: str, value: int, lo: int, hi: int) -> int:
@@ -140,15 +139,13 @@ class PacketFormat:
     def values(self, data: bytes) -> dict[str, Any]:
         """Field name -> raw value(s) of a sub-payload's data; samples typed (scaled, in robot axes)."""
         flat = iter(self.wire.unpack_from(data))
-        out = {f.name: (tuple(next(flat) for _ in range(f.count)) if f.count > 1 else next(flat))
-               for f in self.fields}
+        out = {f.name: (tuple(next(flat) for _ in range(f.count)) if f.count > 1 else next(flat)) for f in self.fields}
         if self.samples is not None:
             s = self.samples
             n = (len(data) - self.size) // s.size
             raw = struct.unpack_from(f"<{n * s.width}{s.code}", data, self.size)
             out.pop(s.count_field)
-            out[s.name] = tuple(tuple(sign * raw[s.width * k + i] * s.scale for i, sign in s.axes)
-                                for k in range(n))
+            out[s.name] = tuple(tuple(sign * raw[s.width * k + i] * s.scale for i, sign in s.axes) for k in range(n))
         return out
 
     def parse(self, data: bytes) -> Any:

@@ -75,7 +75,7 @@ class Watch:
         """Take the runtime's bytes; returns the commands other than heartbeats, in order."""
         commands = []
         for i in range(len(data)):
-            byte = data[i:i + 1]
+            byte = data[i : i + 1]
             if byte == HEARTBEAT:
                 self.last_beat = now
                 self.tripped = False  # the runtime is back: watch it again
@@ -150,8 +150,9 @@ class Guardian:
                     return 0
                 if self.watch.trip_due(now):
                     silent = self.watch.silent_for(now)
-                    written = self._stop_wheels(f"no heartbeat from the runtime (pid {self.settings.runtime_pid}) "
-                                                f"for {silent:.2f} s (frozen?)")
+                    written = self._stop_wheels(
+                        f"no heartbeat from the runtime (pid {self.settings.runtime_pid}) for {silent:.2f} s (frozen?)"
+                    )
                     self.watch.tripped = True
                     self._tell(TRIPPED + STOP_FRAME_WRITTEN * written)
                 if self.watch.alive_due(now):

@@ -69,21 +69,40 @@ def _describe_exit(code: int | None) -> str:
 class GuardianClient:
     """One guardian process watching this runtime on behalf of one open port."""
 
-    def __init__(self, port_fd: int, *, port: str, stop_frame: bytes, dead_man_s: float,
-                 start_timeout_s: float = 5.0, repeats: int = 3, repeat_gap_s: float = 0.02) -> None:
+    def __init__(
+        self,
+        port_fd: int,
+        *,
+        port: str,
+        stop_frame: bytes,
+        dead_man_s: float,
+        start_timeout_s: float = 5.0,
+        repeats: int = 3,
+        repeat_gap_s: float = 0.02,
+    ) -> None:
         self.dead_man_s = dead_man_s
         self.beat_s = dead_man_s / 6.0  # the trip time does not depend on it: only how early it may come
         self.port = port
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         settings = protocol.GuardianSettings(
-            socket_fd=theirs.fileno(), dead_man_s=dead_man_s, beat_s=self.beat_s,
-            stop_frame_hex=stop_frame.hex(), repeats=repeats, repeat_gap_s=repeat_gap_s, port=port,
-            runtime_pid=os.getpid())
+            socket_fd=theirs.fileno(),
+            dead_man_s=dead_man_s,
+            beat_s=self.beat_s,
+            stop_frame_hex=stop_frame.hex(),
+            repeats=repeats,
+            repeat_gap_s=repeat_gap_s,
+            port=port,
+            runtime_pid=os.getpid(),
+        )
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", _MODULE, settings.to_json()], pass_fds=(theirs.fileno(),),
-                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, start_new_session=True,
-                env=_import_path_env())
+                [sys.executable, "-m", _MODULE, settings.to_json()],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                start_new_session=True,
+                env=_import_path_env(),
+            )
         except OSError as err:
             ours.close()
             raise DeviceStartError(f"cannot start the Kobuki guardian process: {err}") from err
@@ -112,8 +131,10 @@ class GuardianClient:
         except (TimeoutError, OSError):
             first = None
         if first != protocol.ALIVE:
-            raise DeviceStartError(f"the Kobuki guardian process (pid {self.pid}) did not start within "
-                                   f"{timeout_s:g} s ({_describe_exit(self._proc.poll())}); see its message above")
+            raise DeviceStartError(
+                f"the Kobuki guardian process (pid {self.pid}) did not start within "
+                f"{timeout_s:g} s ({_describe_exit(self._proc.poll())}); see its message above"
+            )
         self._last_heard = time.monotonic()
 
     # -- what the driver calls --------------------------------------------------------------
@@ -136,8 +157,9 @@ class GuardianClient:
         self._send(protocol.HEARTBEAT)
         news = self._read(now)
         if now - self._last_heard > self.dead_man_s:
-            raise GuardianLost(f"the Kobuki guardian (pid {self.pid}) has not answered for "
-                               f"{now - self._last_heard:.2f} s")
+            raise GuardianLost(
+                f"the Kobuki guardian (pid {self.pid}) has not answered for {now - self._last_heard:.2f} s"
+            )
         return news
 
     def _send(self, message: bytes) -> None:

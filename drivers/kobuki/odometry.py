@@ -23,11 +23,13 @@ def tick_delta(prev: int, cur: int) -> int:
     return d - 65536 if d >= 32768 else d
 
 
-
-
 class Odometry:
-    def __init__(self, use_gyro: bool = True, metres_per_tick: float = codec.METRES_PER_TICK,
-                 wheel_base_m: float = codec.WHEEL_BASE_M) -> None:
+    def __init__(
+        self,
+        use_gyro: bool = True,
+        metres_per_tick: float = codec.METRES_PER_TICK,
+        wheel_base_m: float = codec.WHEEL_BASE_M,
+    ) -> None:
         self.use_gyro = use_gyro
         self.metres_per_tick = metres_per_tick
         self.wheel_base_m = wheel_base_m

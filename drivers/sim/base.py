@@ -25,8 +25,7 @@ class SimBase(Base):
     @classmethod
     def from_config(cls, config: SimBaseConfig | None, context: BackendContext) -> SimBase:
         config = config or SimBaseConfig()
-        return cls(require_world(context), context.clock,
-                   BaseLimits(config.max_speed_m_s, config.max_turn_rate_rad_s))
+        return cls(require_world(context), context.clock, BaseLimits(config.max_speed_m_s, config.max_turn_rate_rad_s))
 
     def _send_velocity(self, speed_m_s: float, turn_rate_rad_s: float) -> None:
         self.world.set_command(speed_m_s, turn_rate_rad_s, self.clock.now())

@@ -16,8 +16,7 @@ from robot_runtime.drivers.sim.world import SimWorld, require_world
 
 
 class SimMicrophone(Microphone):
-    def __init__(self, world: SimWorld, clock: Clock, config: SimMicrophoneConfig,
-                 explorer: PoseSource | None) -> None:
+    def __init__(self, world: SimWorld, clock: Clock, config: SimMicrophoneConfig, explorer: PoseSource | None) -> None:
         super().__init__()
         self.world = world
         self.clock = clock
@@ -27,8 +26,9 @@ class SimMicrophone(Microphone):
         self.delivered = 0
 
     @classmethod
-    def from_config(cls, config: SimMicrophoneConfig | None, context: BackendContext, *,
-                    explorer: PoseSource | None = None) -> SimMicrophone:
+    def from_config(
+        cls, config: SimMicrophoneConfig | None, context: BackendContext, *, explorer: PoseSource | None = None
+    ) -> SimMicrophone:
         return cls(require_world(context), context.clock, config or SimMicrophoneConfig(), explorer)
 
     def _in_dropout(self, t: float) -> bool:

@@ -52,6 +52,7 @@ class WorldSettings:
     dt_s: float  # longest integration step
     motion: MotionRealism = MotionRealism()  # noise and acceleration limits of the body's wheels
 
+
 _TIME_TOLERANCE_S = 1e-9
 
 
@@ -82,8 +83,7 @@ class SimWorld:
         if s.start_pose is not None:
             return s.start_pose
         nx, ny, _ = self.nest.pose()
-        x, y, h = start_poses(rng, 1, (nx, ny), *s.start_distance_m, wall=self.wall,
-                              body_radius_m=self.robot_radius)
+        x, y, h = start_poses(rng, 1, (nx, ny), *s.start_distance_m, wall=self.wall, body_radius_m=self.robot_radius)
         return Pose(float(x[0]), float(y[0]), float(h[0]))
 
     def true_pose(self) -> Pose:
@@ -133,8 +133,9 @@ class SimWorld:
             heading_noise, speed_noise, max_lin, max_ang = self._realism
             z_heading = self.motion_rng.standard_normal() if heading_noise > 0 else 0.0
             z_speed = self.motion_rng.standard_normal() if speed_noise > 0 else 0.0
-            v, w, kick, *held = motion.realize(v, w, *self._held, h, heading_noise, speed_noise, max_lin, max_ang,
-                                               z_heading, z_speed)
+            v, w, kick, *held = motion.realize(
+                v, w, *self._held, h, heading_noise, speed_noise, max_lin, max_ang, z_heading, z_speed
+            )
             self._held = (float(held[0]), float(held[1]))
             self.heading = float(motion.turn(self.heading, float(kick)))
         x, y, heading = motion.arc(self.x, self.y, self.heading, v, w, h)
@@ -146,8 +147,14 @@ class SimWorld:
         self.x, self.y, self.heading = float(x), float(y), float(heading)
         self.bumper_latched |= bool(hit)
         pose = self.pose_of_explorer()
-        blocked = front_blocked((nx, ny), nh, [(pose.x_m, pose.y_m)], self.settings.nest_radius_m,
-                                self.robot_radius, self.settings.nest_pause_distance_m)
+        blocked = front_blocked(
+            (nx, ny),
+            nh,
+            [(pose.x_m, pose.y_m)],
+            self.settings.nest_radius_m,
+            self.robot_radius,
+            self.settings.nest_pause_distance_m,
+        )
         self.nest.step(h, bool(blocked))
 
     def take_bumper(self) -> bool:

@@ -71,8 +71,9 @@ class ControlConfig:
     divisor_D: float = spec(1000.0, ge=1, doc="D: P = P_b / D when below threshold and rising")
     work_area_radius_m: float | None = spec(None, gt=0, doc="d_c (m); give this or threshold_level")
     threshold_level: float | None = spec(None, gt=0, doc="A_th (level units); give this or d_c")
-    turn_mode: str = spec("instant", choices=("instant", "rotate"),
-                          doc="instant (simulation) or rotate in place at turn_rate_rad_s")
+    turn_mode: str = spec(
+        "instant", choices=("instant", "rotate"), doc="instant (simulation) or rotate in place at turn_rate_rad_s"
+    )
     turn_rate_rad_s: float = spec(math.pi, gt=0, le=20, doc="rotation rate of rotate-mode turns")
     turn_angle_mean_deg: float = spec(180.0, doc="mean of the random turn angle (deg)")
     turn_angle_std_deg: float = spec(90.0, ge=0, doc="std of the random turn angle (deg)")
@@ -80,8 +81,10 @@ class ControlConfig:
 
     def validate(self) -> None:
         if (self.work_area_radius_m is None) == (self.threshold_level is None):
-            raise ConfigError("give exactly one of work_area_radius_m (d_c, metres) and threshold_level "
-                              "(A_th, a level)", key="control")
+            raise ConfigError(
+                "give exactly one of work_area_radius_m (d_c, metres) and threshold_level (A_th, a level)",
+                key="control",
+            )
 
     @property
     def dt_s(self) -> float:
@@ -99,9 +102,13 @@ class NestConfig:
     sweep_max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="upper-right corner of the swept area")
     sweep_lane_spacing_m: float | None = spec(None, gt=0, doc="distance between sweep lanes (m); empty: 2 d_c")
     sweep_inset_m: float | None = spec(None, ge=0, doc="sweep inset from the area's border (m); empty: d_c")
-    sweep_passes: int | None = spec(None, ge=1, doc="lawn-mower passes after which the nest stops where the "
-                                                    "last one ends (1: vertical lanes only, 2: then horizontal); "
-                                                    "empty: sweep again until the run ends")
+    sweep_passes: int | None = spec(
+        None,
+        ge=1,
+        doc="lawn-mower passes after which the nest stops where the "
+        "last one ends (1: vertical lanes only, 2: then horizontal); "
+        "empty: sweep again until the run ends",
+    )
     pause_distance_m: float = spec(0.1, ge=0, doc="d_n: pause while anything is this close to the front")
     radius_m: float = spec(0.176, gt=0, doc="nest body radius (m)")
     volume: float = spec(1.0, ge=0, le=1, doc="speaker volume (0..1)")
@@ -117,23 +124,28 @@ class WallConfig:
 
     def wall(self):
         from robot_runtime.model.walls import Wall
+
         return Wall(self.kind, self.center_xy_m, self.radius_m, self.min_xy_m, self.max_xy_m)
 
 
 @dataclass(frozen=True)
 class WorldConfig:
     walls: WallConfig = field(default_factory=WallConfig)
-    start_distance_m: tuple[float, float] = spec((0.5, 3.0), doc="explorer starts uniformly this far "
-                                                 "from the nest (m), random heading")
-    start_pose: tuple[float, float, float] | None = spec(None, doc="fixed start [x_m, y_m, heading_deg] "
-                                                         "instead of a random one")
+    start_distance_m: tuple[float, float] = spec(
+        (0.5, 3.0), doc="explorer starts uniformly this far from the nest (m), random heading"
+    )
+    start_pose: tuple[float, float, float] | None = spec(
+        None, doc="fixed start [x_m, y_m, heading_deg] instead of a random one"
+    )
     nest_is_obstacle: bool = spec(True, doc="the nest's body triggers the explorer's bumper")
 
     def validate(self) -> None:
         lo, hi = self.start_distance_m
         if not 0 <= lo <= hi:
-            raise ConfigError(f"start_distance_m {list(self.start_distance_m)} must be [min, max] with "
-                              "0 <= min <= max", key="world.start_distance_m")
+            raise ConfigError(
+                f"start_distance_m {list(self.start_distance_m)} must be [min, max] with 0 <= min <= max",
+                key="world.start_distance_m",
+            )
 
 
 @dataclass(frozen=True)
@@ -220,11 +232,18 @@ class RobotSections:
     def controller_params(self) -> ControllerParams:
         c = self.control
         return ControllerParams(
-            speed_m_s=self.robot.speed_m_s, threshold_level=self.threshold_level, dt_s=c.dt_s,
-            block_size=c.block_size, p_base=c.base_turn_probability, multiplier_m=c.multiplier_M,
-            divisor_d=c.divisor_D, turn_mode=c.turn_mode, turn_rate_rad_s=c.turn_rate_rad_s,
+            speed_m_s=self.robot.speed_m_s,
+            threshold_level=self.threshold_level,
+            dt_s=c.dt_s,
+            block_size=c.block_size,
+            p_base=c.base_turn_probability,
+            multiplier_m=c.multiplier_M,
+            divisor_d=c.divisor_D,
+            turn_mode=c.turn_mode,
+            turn_rate_rad_s=c.turn_rate_rad_s,
             turn_mean_rad=math.radians(c.turn_angle_mean_deg),
-            turn_std_rad=math.radians(c.turn_angle_std_deg))
+            turn_std_rad=math.radians(c.turn_angle_std_deg),
+        )
 
 
 @dataclass(frozen=True)
@@ -243,8 +262,14 @@ class RuntimeConfig(RobotSections):
 
 # The sections built by ``build`` from their dataclass (``config-keys`` lists them); ``sound_model``
 # also takes ``include:`` and ``backends`` is validated per backend, so both have their own readers.
-_SECTIONS = {"robot": RobotConfig, "control": ControlConfig, "sound_model": SoundModel,
-             "nest": NestConfig, "world": WorldConfig, "run": RunConfig}
+_SECTIONS = {
+    "robot": RobotConfig,
+    "control": ControlConfig,
+    "sound_model": SoundModel,
+    "nest": NestConfig,
+    "world": WorldConfig,
+    "run": RunConfig,
+}
 SECTION_NAMES = (*_SECTIONS, "backends")
 SOUND_MODEL_KEYS = tuple(f.name for f in dataclasses.fields(SoundModel))
 
@@ -310,8 +335,13 @@ def _drop_other_backend(section: dict, new_name: Any, text: str) -> None:
         return
     for k in dropped:
         del section[k]
-    log.warning("--set %s: the %s backend's settings from the file (%s) do not apply to %s and "
-                "were dropped", text, old_name, ", ".join(dropped), new_name)
+    log.warning(
+        "--set %s: the %s backend's settings from the file (%s) do not apply to %s and were dropped",
+        text,
+        old_name,
+        ", ".join(dropped),
+        new_name,
+    )
 
 
 def blame_overrides(err: ConfigError, overrides: list[str] | None) -> ConfigError:
@@ -344,8 +374,7 @@ def _sections_mapping(data: Any, source: str | None) -> dict:
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ConfigError(f"the file must hold a mapping of sections, got {type(data).__name__}",
-                          source=source)
+        raise ConfigError(f"the file must hold a mapping of sections, got {type(data).__name__}", source=source)
     return data
 
 
@@ -375,8 +404,11 @@ def read_sound_model_file(path: str | Path) -> tuple[SoundModel, dict]:
     model = build(SoundModel, values, source=source)
     missing = [k for k in SOUND_MODEL_KEYS if k not in values]
     if missing:
-        raise ConfigError(f"required key(s) missing: {', '.join(missing)} (a sound-model file needs all "
-                          f"of {keys}; write one with 'robot-runtime calibrate fit')", source=source)
+        raise ConfigError(
+            f"required key(s) missing: {', '.join(missing)} (a sound-model file needs all "
+            f"of {keys}; write one with 'robot-runtime calibrate fit')",
+            source=source,
+        )
     return model, fit
 
 
@@ -420,8 +452,9 @@ def _backends(data: Any, source: str | None) -> BackendsConfig:
         cls = registry.config_class(role, name, source=source, key=f"{key}.backend")
         if cls is None:
             if section:
-                raise ConfigError(f"backend {name!r} takes no settings, got {', '.join(section)}",
-                                  source=source, key=key)
+                raise ConfigError(
+                    f"backend {name!r} takes no settings, got {', '.join(section)}", source=source, key=key
+                )
             settings = None
         else:
             settings = build(cls, section, source=source, prefix=key)
@@ -431,14 +464,20 @@ def _backends(data: Any, source: str | None) -> BackendsConfig:
 
 def _with_default_work_area(control: Any) -> Any:
     """The raw ``control`` section, given d_c = 10 m (the paper's simulated value) if it has no d_c or A_th."""
-    if control is None or (isinstance(control, dict) and "work_area_radius_m" not in control
-                           and "threshold_level" not in control):
+    if control is None or (
+        isinstance(control, dict) and "work_area_radius_m" not in control and "threshold_level" not in control
+    ):
         return {**(control or {}), "work_area_radius_m": 10.0}
     return control
 
 
-def parse(data: Any, *, source: str | None = None, base_dir: Path | None = None,
-          extra_sections: Mapping[str, type] | None = None) -> tuple[RuntimeConfig, dict[str, Any]]:
+def parse(
+    data: Any,
+    *,
+    source: str | None = None,
+    base_dir: Path | None = None,
+    extra_sections: Mapping[str, type] | None = None,
+) -> tuple[RuntimeConfig, dict[str, Any]]:
     """Validate parsed YAML into a ``RuntimeConfig`` and the caller's ``extra_sections``.
 
     ``extra_sections`` maps more section names to their dataclasses (the swarm's ``swarm``); they
@@ -453,12 +492,16 @@ def parse(data: Any, *, source: str | None = None, base_dir: Path | None = None,
             hint = did_you_mean(key, known, otherwise=f"sections are {', '.join(known)}")
             raise ConfigError(f"unknown section{hint}", source=source, key=str(key))
     data = {**data, "control": _with_default_work_area(data.get("control"))}
-    parts = {name: build(cls, data.get(name), source=source, prefix=name)
-             for name, cls in _SECTIONS.items() if name != "sound_model"}
+    parts = {
+        name: build(cls, data.get(name), source=source, prefix=name)
+        for name, cls in _SECTIONS.items()
+        if name != "sound_model"
+    }
     extras = {name: build(cls, data.get(name), source=source, prefix=name) for name, cls in extra.items()}
     sound_model = read_sound_model(data.get("sound_model"), source, base_dir or Path.cwd())
-    cfg = RuntimeConfig(sound_model=sound_model, backends=_backends(data.get("backends"), source),
-                        source=source, **parts)
+    cfg = RuntimeConfig(
+        sound_model=sound_model, backends=_backends(data.get("backends"), source), source=source, **parts
+    )
     consistency.check_runtime(cfg, cfg.source)
     return cfg, extras
 
@@ -477,9 +520,11 @@ def load(path: str | Path | None = None, overrides: list[str] | None = None) -> 
     (``sim``, ``turtlebot2``, ``nest``, ``kobuki-emulator``); default the shipped ``sim.yaml``."""
     path = resources.config_path(path)
     if not path.exists():
-        raise ConfigError(f"configuration file not found: {path} (the shipped ones are "
-                          f"{', '.join(resources.CONFIG_NAMES)}: give --config NAME, or write an editable "
-                          "copy with robot-runtime config init NAME)")
+        raise ConfigError(
+            f"configuration file not found: {path} (the shipped ones are "
+            f"{', '.join(resources.CONFIG_NAMES)}: give --config NAME, or write an editable "
+            "copy with robot-runtime config init NAME)"
+        )
     try:
         return from_mapping(read_config_data(path, overrides), source=str(path), base_dir=path.resolve().parent)
     except ConfigError as err:

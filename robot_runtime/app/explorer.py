@@ -27,8 +27,9 @@ class ExplorerPolicy(Policy):
 
     uses_microphone = True
 
-    def __init__(self, controller: ChemotaxisController,
-                 nest_position: Callable[[], tuple[float, float] | None] | None = None) -> None:
+    def __init__(
+        self, controller: ChemotaxisController, nest_position: Callable[[], tuple[float, float] | None] | None = None
+    ) -> None:
         if controller.n != 1:
             raise ValueError("the control loop drives one robot; use the swarm simulator for batches")
         self.controller = controller
@@ -44,16 +45,26 @@ class ExplorerPolicy(Policy):
             raise ValueError("ExplorerPolicy.update needs a fresh sample")
         out = self.controller.update(np.array([sample.level]), np.array([bumper]))
         return Decision(
-            speed_m_s=float(out.forward_speed[0]), turn_rate_rad_s=float(out.turn_rate[0]),
-            action=ACTION_NAMES[int(out.action[0])], filtered=float(out.filtered[0]),
-            gradient=int(out.gradient[0]), probability=float(out.probability[0]),
-            new_turn=bool(out.new_turn[0]), nest_xy_m=self._nest(),
-            events=("bumper: contact turn",) if bumper else ())
+            speed_m_s=float(out.forward_speed[0]),
+            turn_rate_rad_s=float(out.turn_rate[0]),
+            action=ACTION_NAMES[int(out.action[0])],
+            filtered=float(out.filtered[0]),
+            gradient=int(out.gradient[0]),
+            probability=float(out.probability[0]),
+            new_turn=bool(out.new_turn[0]),
+            nest_xy_m=self._nest(),
+            events=("bumper: contact turn",) if bumper else (),
+        )
 
     def on_stale(self, observation: Observation) -> Decision:
         c = self.controller
-        return Decision(action=ACTION_NAMES[STOPPED], filtered=float(c.filtered[0]), gradient=int(c.gradient[0]),
-                        probability=float(c.probability[0]), nest_xy_m=self._nest())
+        return Decision(
+            action=ACTION_NAMES[STOPPED],
+            filtered=float(c.filtered[0]),
+            gradient=int(c.gradient[0]),
+            probability=float(c.probability[0]),
+            nest_xy_m=self._nest(),
+        )
 
     def summary(self) -> dict:
         return {"turns": int(self.controller.turns[0])}
@@ -63,13 +74,19 @@ def make_explorer_loop(cfg: RuntimeConfig, robot: Robot, observers: Sequence[Run
     """The explorer's loop on an opened robot (base and microphone)."""
     controller = ChemotaxisController(cfg.controller_params(), 1, robot.context.rng("controller"))
     policy = ExplorerPolicy(controller, robot.nest_position if robot.knows_nest else None)
-    return ControlLoop(policy, opened(robot.base, "base"), robot.clock, dt_s=cfg.control.dt_s,
-                       microphone=opened(robot.microphone, "microphone"),
-                       stale_sample_s=cfg.control.stale_sample_s, observers=observers, frame=robot.frame)
+    return ControlLoop(
+        policy,
+        opened(robot.base, "base"),
+        robot.clock,
+        dt_s=cfg.control.dt_s,
+        microphone=opened(robot.microphone, "microphone"),
+        stale_sample_s=cfg.control.stale_sample_s,
+        observers=observers,
+        frame=robot.frame,
+    )
 
 
-def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (),
-                 clock: Clock | None = None) -> dict:
+def run_explorer(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (), clock: Clock | None = None) -> dict:
     """Run one explorer for ``cfg.run.duration_s``; returns the summary (loop + statistics)."""
     stats = RunStats()
     with open_robot(cfg, ("base", "microphone"), clock) as robot:

@@ -45,8 +45,10 @@ class Frame:
         if self.nest_xy_m is not None:
             out["nest_xy_m"] = list(self.nest_xy_m)
         if not self.world_known:
-            out["note"] = ("no start pose and no simulated world: poses are raw odometry and the nest's "
-                           "position is unknown, so distances from the nest are unknown")
+            out["note"] = (
+                "no start pose and no simulated world: poses are raw odometry and the nest's "
+                "position is unknown, so distances from the nest are unknown"
+            )
         return out
 
 
@@ -54,8 +56,13 @@ class Frame:
 SIMULATED = Frame(WORLD, "simulated world")
 
 
-def base_frame(odometry_in_world: bool, simulated_start: Pose | None, operator_start: Pose | None,
-               nest_xy_m: tuple[float, float], nest_stationary: bool) -> Frame:
+def base_frame(
+    odometry_in_world: bool,
+    simulated_start: Pose | None,
+    operator_start: Pose | None,
+    nest_xy_m: tuple[float, float],
+    nest_stationary: bool,
+) -> Frame:
     """The frame of one run: see the module docstring for the order of the cases."""
     if odometry_in_world:
         return SIMULATED
@@ -63,6 +70,10 @@ def base_frame(odometry_in_world: bool, simulated_start: Pose | None, operator_s
         return Frame(WORLD, "simulated start pose + odometry", simulated_start)
     if operator_start is not None:
         # A moving nest's position is known only to the nest robot (its own log, joined by time).
-        return Frame(WORLD, "operator's start pose + odometry", operator_start,
-                     (nest_xy_m[0], nest_xy_m[1]) if nest_stationary else None)
+        return Frame(
+            WORLD,
+            "operator's start pose + odometry",
+            operator_start,
+            (nest_xy_m[0], nest_xy_m[1]) if nest_stationary else None,
+        )
     return Frame(ODOMETRY, "odometry only (no start pose)")

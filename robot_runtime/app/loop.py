@@ -147,16 +147,21 @@ class _Safety:
             events.append(f"microphone level invalid ({invalid}): wheels stopped")
             if not self.warned_invalid:
                 self.warned_invalid = True
-                log.warning("the microphone reported an impossible level (%s): a stale sample, the wheels "
-                            "stop until valid samples return", invalid)
+                log.warning(
+                    "the microphone reported an impossible level (%s): a stale sample, the wheels "
+                    "stop until valid samples return",
+                    invalid,
+                )
         elif invalid is None and self.invalid:
             events.append("valid microphone levels resumed")
         if base_stale and not self.base_stale:
             events.append("base feedback stale: wheels stopped")
             if not self.warned_base:
                 self.warned_base = True
-                log.warning("the base's feedback is too old to trust (bumper, cliff and wheel drop unseen): "
-                            "the wheels stop until fresh feedback returns")
+                log.warning(
+                    "the base's feedback is too old to trust (bumper, cliff and wheel drop unseen): "
+                    "the wheels stop until fresh feedback returns"
+                )
         elif self.base_stale and not base_stale:
             events.append("base feedback resumed")
         self.invalid, self.base_stale = invalid is not None, base_stale
@@ -179,9 +184,18 @@ class _Safety:
 
 
 class ControlLoop:
-    def __init__(self, policy: Policy, base: Base, clock: Clock, *, dt_s: float,
-                 microphone: Microphone | None = None, stale_sample_s: float = 0.5,
-                 observers: Sequence[RunObserver] = (), frame: Frame | None = None) -> None:
+    def __init__(
+        self,
+        policy: Policy,
+        base: Base,
+        clock: Clock,
+        *,
+        dt_s: float,
+        microphone: Microphone | None = None,
+        stale_sample_s: float = 0.5,
+        observers: Sequence[RunObserver] = (),
+        frame: Frame | None = None,
+    ) -> None:
         if policy.uses_microphone and microphone is None:
             raise ValueError(f"{type(policy).__name__} listens to the microphone, but none was given")
         if not dt_s > 0:
@@ -253,24 +267,30 @@ class ControlLoop:
                 # Whatever ended the loop, the wheels stop before anything else happens.
                 signals.shutting_down = True
                 self.base.stop()
-        summary = {"steps": self.steps, "sim_time_s": self.steps * self.dt_s,
-                   "wall_time_s": time.perf_counter() - wall_start,
-                   "overruns": self.clock.overruns - overruns_before, "stale_steps": self.stale_steps,
-                   "invalid_samples": self.invalid_samples, "stale_feedback_steps": self.stale_feedback_steps,
-                   "interrupted": self._interrupted, "stop_reason": self._stop_reason or DURATION}
+        summary = {
+            "steps": self.steps,
+            "sim_time_s": self.steps * self.dt_s,
+            "wall_time_s": time.perf_counter() - wall_start,
+            "overruns": self.clock.overruns - overruns_before,
+            "stale_steps": self.stale_steps,
+            "invalid_samples": self.invalid_samples,
+            "stale_feedback_steps": self.stale_feedback_steps,
+            "interrupted": self._interrupted,
+            "stop_reason": self._stop_reason or DURATION,
+        }
         summary.update(self.policy.summary())
         self._notify("on_finish", summary)
         if failure is not None:
             raise RunFailed(summary, failure) from failure
         return summary
 
-    def _step(self, k: int, t0: float, deadline: float, safety: _Safety,
-              overruns_before: int) -> tuple[StepRecord, str | None]:
+    def _step(
+        self, k: int, t0: float, deadline: float, safety: _Safety, overruns_before: int
+    ) -> tuple[StepRecord, str | None]:
         now = self.clock.now()
         state = self.base.state()
         sample = self.microphone.read() if self.microphone is not None else None
-        old = self.microphone is not None and (sample is None
-                                                or now - sample.timestamp_s > self.stale_sample_s)
+        old = self.microphone is not None and (sample is None or now - sample.timestamp_s > self.stale_sample_s)
         invalid = None
         if self.microphone is not None and sample is not None and not old:  # (not old: a sample arrived)
             invalid = invalid_level(sample.level, getattr(self.microphone, "full_scale", math.inf))
@@ -303,14 +323,32 @@ class ControlLoop:
             pose = odom if self.frame is None else self.frame.to_world(odom)
         nx, ny = decision.nest_xy_m if decision.nest_xy_m is not None else (math.nan, math.nan)
         record = StepRecord(
-            step=k, time_s=now - t0, x_m=pose.x_m, y_m=pose.y_m, heading_rad=pose.heading_rad,
-            odom_x_m=odom.x_m, odom_y_m=odom.y_m, odom_heading_rad=odom.heading_rad,
+            step=k,
+            time_s=now - t0,
+            x_m=pose.x_m,
+            y_m=pose.y_m,
+            heading_rad=pose.heading_rad,
+            odom_x_m=odom.x_m,
+            odom_y_m=odom.y_m,
+            odom_heading_rad=odom.heading_rad,
             utc_s=math.nan if self.clock.simulated else time.time(),
             sample=observation.sample.level if observation.sample is not None else math.nan,
-            filtered=decision.filtered, gradient=decision.gradient, probability=decision.probability,
-            action=action, new_turn=decision.new_turn,
-            bumper=state.bumper, cliff=state.cliff, wheel_drop=state.wheel_drop, stale=stale or state.stale,
-            speed_m_s=v, turn_rate_rad_s=w, nest_x_m=nx, nest_y_m=ny,
-            lateness_s=max(0.0, now - deadline), overruns=self.clock.overruns - overruns_before,
-            events=(*events, *decision.events), extra=state.extra)
+            filtered=decision.filtered,
+            gradient=decision.gradient,
+            probability=decision.probability,
+            action=action,
+            new_turn=decision.new_turn,
+            bumper=state.bumper,
+            cliff=state.cliff,
+            wheel_drop=state.wheel_drop,
+            stale=stale or state.stale,
+            speed_m_s=v,
+            turn_rate_rad_s=w,
+            nest_x_m=nx,
+            nest_y_m=ny,
+            lateness_s=max(0.0, now - deadline),
+            overruns=self.clock.overruns - overruns_before,
+            events=(*events, *decision.events),
+            extra=state.extra,
+        )
         return record, decision.done

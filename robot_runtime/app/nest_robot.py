@@ -25,9 +25,17 @@ from robot_runtime.core.geometry import Pose, compose, wrap_angle
 from robot_runtime.model.nest import NestMotion, NestPath
 
 
-def follow_path(pose: Pose, path: NestPath, travelled_m: float, speed_m_s: float, *,
-                lookahead_m: float = 0.3, gain: float = 2.0, max_rate_rad_s: float = 1.5,
-                align_rad: float = 0.6) -> tuple[float, float]:
+def follow_path(
+    pose: Pose,
+    path: NestPath,
+    travelled_m: float,
+    speed_m_s: float,
+    *,
+    lookahead_m: float = 0.3,
+    gain: float = 2.0,
+    max_rate_rad_s: float = 1.5,
+    align_rad: float = 0.6,
+) -> tuple[float, float]:
     """(speed, turn rate) steering ``pose`` to the path point ``lookahead_m`` ahead of ``travelled_m``.
 
     Far off heading, it rotates in place first (a Kobuki turns on the spot), then drives.
@@ -73,8 +81,14 @@ class NestPolicy(Policy):
             events = ("paused: front blocked",)
         elif was_paused and not blocked:
             events = ("resumed: front clear",)
-        return Decision(speed_m_s=v, turn_rate_rad_s=w, action="stopped" if v == w == 0.0 else "forward",
-                        pose=pose, nest_xy_m=(pose.x_m, pose.y_m), events=events)
+        return Decision(
+            speed_m_s=v,
+            turn_rate_rad_s=w,
+            action="stopped" if v == w == 0.0 else "forward",
+            pose=pose,
+            nest_xy_m=(pose.x_m, pose.y_m),
+            events=events,
+        )
 
     def summary(self) -> dict:
         return {"nest_travelled_m": self.motion.travelled_m, "nest_paused_s": self.motion.paused_s}
@@ -86,8 +100,9 @@ def place_nest(cfg: RuntimeConfig) -> tuple[RuntimeConfig, NestPath, Pose]:
     x0, y0, heading0 = (float(v) for v in path.position(0.0))
     start = Pose(x0, y0, heading0)
     # In simulation the nest robot is the world's only robot: place it at the path start.
-    cfg = replace(cfg, world=replace(cfg.world, start_pose=(start.x_m, start.y_m, math.degrees(heading0)),
-                                     nest_is_obstacle=False))
+    cfg = replace(
+        cfg, world=replace(cfg.world, start_pose=(start.x_m, start.y_m, math.degrees(heading0)), nest_is_obstacle=False)
+    )
     return cfg, path, start
 
 
@@ -100,8 +115,7 @@ def run_nest(cfg: RuntimeConfig, observers: Sequence[RunObserver] = (), clock: C
         # The nest places itself on its path: its odometry's zero is the path's start.
         robot = replace(robot, frame=SIMULATED if in_world else Frame(WORLD, "nest path start + odometry", start))
         policy = NestPolicy(path, cfg.nest_speed_m_s, start, in_world)
-        loop = ControlLoop(policy, base, robot.clock, dt_s=cfg.control.dt_s, observers=observers,
-                           frame=robot.frame)
+        loop = ControlLoop(policy, base, robot.clock, dt_s=cfg.control.dt_s, observers=observers, frame=robot.frame)
         try:
             speaker.set_volume(cfg.nest.volume)
             speaker.start()

@@ -23,16 +23,28 @@ from robot_runtime.core.errors import ConfigError
 CSV_UNITS = {
     "time_s": "s since the run started (loop clock)",
     "utc_s": "wall clock: the step's absolute time, s since 1970-01-01 UTC (nan on the simulated clock)",
-    "x_m": "m, in the run's frame (meta 'frame': the world frame when known, else odometry)", "y_m": "m",
-    "heading_rad": "rad, in the run's frame", "odom_x_m": "m, the base's raw odometry (zero where it was "
-    "switched on; the world's own on a simulated base)", "odom_y_m": "m", "odom_heading_rad": "rad",
+    "x_m": "m, in the run's frame (meta 'frame': the world frame when known, else odometry)",
+    "y_m": "m",
+    "heading_rad": "rad, in the run's frame",
+    "odom_x_m": "m, the base's raw odometry (zero where it was switched on; the world's own on a simulated base)",
+    "odom_y_m": "m",
+    "odom_heading_rad": "rad",
     "nest_x_m": "m, the nest's position when known (simulated world, nest robot), else nan",
-    "nest_y_m": "m", "sample": "microphone level (nan when stale)", "filtered": "block mean (nan before the first)",
-    "gradient": "-1, 0 or 1", "probability": "turn probability of this step", "action": "forward, turning, stopped",
-    "new_turn": "0/1, a turn started", "speed_m_s": "m/s commanded (after the base's limits)",
-    "turn_rate_rad_s": "rad/s commanded", "bumper": "0/1", "cliff": "0/1", "wheel_drop": "0/1",
-    "stale": "0/1, microphone stale: wheels stopped", "lateness_s": "s the step started after its deadline "
-    "(wall clock; nan on the simulated clock, which is never late)", "overruns": "late steps so far",
+    "nest_y_m": "m",
+    "sample": "microphone level (nan when stale)",
+    "filtered": "block mean (nan before the first)",
+    "gradient": "-1, 0 or 1",
+    "probability": "turn probability of this step",
+    "action": "forward, turning, stopped",
+    "new_turn": "0/1, a turn started",
+    "speed_m_s": "m/s commanded (after the base's limits)",
+    "turn_rate_rad_s": "rad/s commanded",
+    "bumper": "0/1",
+    "cliff": "0/1",
+    "wheel_drop": "0/1",
+    "stale": "0/1, microphone stale: wheels stopped",
+    "lateness_s": "s the step started after its deadline (wall clock; nan on the simulated clock, which is never late)",
+    "overruns": "late steps so far",
     "events": "'; '-joined events",
 }
 
@@ -72,10 +84,16 @@ class CsvLog(RunObserver):
     def on_start(self, info: RunInfo) -> None:
         self._wall = info.clock == "wall"
         self._provenance.update(seed=info.seed, config=provenance.json_safe(info.config))
-        self._meta["run"] = {"robot_name": info.robot_name, "role": info.role, "dt_s": info.dt_s,
-                             "clock": info.clock, "threshold_level": info.threshold_level,
-                             "work_area_radius_m": info.work_area_radius_m, "backends": info.backends,
-                             "config_source": info.config_source}
+        self._meta["run"] = {
+            "robot_name": info.robot_name,
+            "role": info.role,
+            "dt_s": info.dt_s,
+            "clock": info.clock,
+            "threshold_level": info.threshold_level,
+            "work_area_radius_m": info.work_area_radius_m,
+            "backends": info.backends,
+            "config_source": info.config_source,
+        }
         self._meta["frame"] = info.frame
         provenance.write_sidecar(self.path, self._provenance, **self._meta)
 
@@ -84,12 +102,35 @@ class CsvLog(RunObserver):
         if self.failure is not None:
             return
         r = record
-        self._writer.writerow([
-            repr(r.time_s), repr(r.utc_s) if self._wall else "nan", repr(r.x_m), repr(r.y_m), repr(r.heading_rad),
-            repr(r.odom_x_m), repr(r.odom_y_m), repr(r.odom_heading_rad), repr(r.nest_x_m), repr(r.nest_y_m),
-            repr(r.sample), repr(r.filtered), r.gradient, repr(r.probability), r.action, int(r.new_turn),
-            repr(r.speed_m_s), repr(r.turn_rate_rad_s), int(r.bumper), int(r.cliff), int(r.wheel_drop),
-            int(r.stale), repr(r.lateness_s) if self._wall else "nan", r.overruns, "; ".join(r.events)])
+        self._writer.writerow(
+            [
+                repr(r.time_s),
+                repr(r.utc_s) if self._wall else "nan",
+                repr(r.x_m),
+                repr(r.y_m),
+                repr(r.heading_rad),
+                repr(r.odom_x_m),
+                repr(r.odom_y_m),
+                repr(r.odom_heading_rad),
+                repr(r.nest_x_m),
+                repr(r.nest_y_m),
+                repr(r.sample),
+                repr(r.filtered),
+                r.gradient,
+                repr(r.probability),
+                r.action,
+                int(r.new_turn),
+                repr(r.speed_m_s),
+                repr(r.turn_rate_rad_s),
+                int(r.bumper),
+                int(r.cliff),
+                int(r.wheel_drop),
+                int(r.stale),
+                repr(r.lateness_s) if self._wall else "nan",
+                r.overruns,
+                "; ".join(r.events),
+            ]
+        )
         if self.attempted - self.rows >= self.chunk_rows:
             self._flush()
 
@@ -127,8 +168,10 @@ class CsvLog(RunObserver):
         """One line on what the log is missing, or ``None`` when it holds every row."""
         if self.failure is None and self.rows == self.attempted:
             return None
-        return (f"log {self.path}: only {self.rows} of {self.attempted} rows were written "
-                f"({self.failure or 'not closed'}); the file holds the first {self.rows}")
+        return (
+            f"log {self.path}: only {self.rows} of {self.attempted} rows were written "
+            f"({self.failure or 'not closed'}); the file holds the first {self.rows}"
+        )
 
     def on_finish(self, summary: dict) -> None:
         if self.failure is None and self.attempted > self.rows:
@@ -187,10 +230,17 @@ class RunStats(RunObserver):
     def summary(self) -> dict:
         frame = {"frame": self.frame["name"]} if self.frame else {}
         if not self.n:
-            unknown = {key: UNKNOWN for key in ("share_inside_dc", "share_within_dc_plus_4", "mean_distance_m",
-                                                "max_distance_m")}
+            unknown = {
+                key: UNKNOWN
+                for key in ("share_inside_dc", "share_within_dc_plus_4", "mean_distance_m", "max_distance_m")
+            }
             note = self.frame.get("note", "the nest's position was never known in this run's frame")
             return {**frame, **unknown, "distance_note": note, "bumps": self.bumps}
-        return {**frame, "share_inside_dc": self.inside / self.n,
-                "share_within_dc_plus_4": self.steps_within_dc_plus_4 / self.n,
-                "mean_distance_m": self.sum_d / self.n, "max_distance_m": self.max_d, "bumps": self.bumps}
+        return {
+            **frame,
+            "share_inside_dc": self.inside / self.n,
+            "share_within_dc_plus_4": self.steps_within_dc_plus_4 / self.n,
+            "mean_distance_m": self.sum_d / self.n,
+            "max_distance_m": self.max_d,
+            "bumps": self.bumps,
+        }

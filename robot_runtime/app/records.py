@@ -18,10 +18,33 @@ log = logging.getLogger(__name__)
 
 #: Columns of the per-step CSV log, in order (``StepRecord`` attribute names). Flags are 0/1,
 #: ``events`` is the step's events joined by "; " (empty when none), NaN is written as "nan".
-CSV_COLUMNS = ("time_s", "utc_s", "x_m", "y_m", "heading_rad", "odom_x_m", "odom_y_m", "odom_heading_rad",
-               "nest_x_m", "nest_y_m", "sample", "filtered",
-               "gradient", "probability", "action", "new_turn", "speed_m_s", "turn_rate_rad_s",
-               "bumper", "cliff", "wheel_drop", "stale", "lateness_s", "overruns", "events")
+CSV_COLUMNS = (
+    "time_s",
+    "utc_s",
+    "x_m",
+    "y_m",
+    "heading_rad",
+    "odom_x_m",
+    "odom_y_m",
+    "odom_heading_rad",
+    "nest_x_m",
+    "nest_y_m",
+    "sample",
+    "filtered",
+    "gradient",
+    "probability",
+    "action",
+    "new_turn",
+    "speed_m_s",
+    "turn_rate_rad_s",
+    "bumper",
+    "cliff",
+    "wheel_drop",
+    "stale",
+    "lateness_s",
+    "overruns",
+    "events",
+)
 
 
 @dataclass(frozen=True)
@@ -103,8 +126,9 @@ class Observers:
             try:
                 getattr(obs, method)(*args)
             except Exception as err:  # an observer must never stop the robot
-                log.warning("%s failed in %s (%s); it is switched off for the rest of the run",
-                            type(obs).__name__, method, err)
+                log.warning(
+                    "%s failed in %s (%s); it is switched off for the rest of the run", type(obs).__name__, method, err
+                )
                 self.active.remove(obs)
 
     def close(self) -> None:

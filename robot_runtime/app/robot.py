@@ -48,12 +48,18 @@ def world_settings(cfg: RuntimeConfig) -> WorldSettings:
     return WorldSettings(
         sound_model=cfg.sound_model,
         nest_path=cfg.nest_path(),
-        nest_speed_m_s=cfg.nest_speed_m_s, nest_radius_m=cfg.nest.radius_m,
-        nest_pause_distance_m=cfg.nest.pause_distance_m, nest_is_obstacle=cfg.world.nest_is_obstacle,
-        wall=cfg.world.walls.wall(), robot_radius_m=cfg.robot.radius_m,
+        nest_speed_m_s=cfg.nest_speed_m_s,
+        nest_radius_m=cfg.nest.radius_m,
+        nest_pause_distance_m=cfg.nest.pause_distance_m,
+        nest_is_obstacle=cfg.world.nest_is_obstacle,
+        wall=cfg.world.walls.wall(),
+        robot_radius_m=cfg.robot.radius_m,
         start_pose=operator_start_pose(cfg),
-        start_distance_m=cfg.world.start_distance_m, volume=cfg.nest.volume, dt_s=cfg.control.dt_s,
-        motion=cfg.robot.motion)
+        start_distance_m=cfg.world.start_distance_m,
+        volume=cfg.nest.volume,
+        dt_s=cfg.control.dt_s,
+        motion=cfg.robot.motion,
+    )
 
 
 def make_context(cfg: RuntimeConfig, clock: Clock, roles: Sequence[str] = ROLES) -> BackendContext:
@@ -121,8 +127,13 @@ def robot_frame(cfg: RuntimeConfig, context: BackendContext, base: Base | None) 
     (``explorer_pose``), else the operator's start pose, else the odometry's own (world unknown)."""
     in_world = base is None or base.odometry_in_world_frame
     simulated_start = context.world.start_pose if context.world is not None else None
-    return base_frame(in_world, simulated_start, operator_start_pose(cfg), cfg.nest.start_xy_m,
-                      cfg.nest.motion == "stationary" or cfg.nest.speed_fraction == 0)
+    return base_frame(
+        in_world,
+        simulated_start,
+        operator_start_pose(cfg),
+        cfg.nest.start_xy_m,
+        cfg.nest.motion == "stationary" or cfg.nest.speed_fraction == 0,
+    )
 
 
 def check_clock(cfg: RuntimeConfig, clock: Clock, roles: Sequence[str]) -> None:
@@ -130,11 +141,18 @@ def check_clock(cfg: RuntimeConfig, clock: Clock, roles: Sequence[str]) -> None:
     commanded as fast as the loop can spin, its dead-man timer and guardian tripping at random)."""
     if not clock.simulated:
         return
-    real = [f"backends.{role} is {getattr(cfg.backends, role).name!r}" for role in roles
-            if getattr(cfg.backends, role).name != "sim"]
+    real = [
+        f"backends.{role} is {getattr(cfg.backends, role).name!r}"
+        for role in roles
+        if getattr(cfg.backends, role).name != "sim"
+    ]
     if real:
-        raise ConfigError(f"the simulated clock is for simulated devices only, but {', '.join(real)}: "
-                          "use --clock wall (run.clock: wall)", source=cfg.source, key="run.clock")
+        raise ConfigError(
+            f"the simulated clock is for simulated devices only, but {', '.join(real)}: "
+            "use --clock wall (run.clock: wall)",
+            source=cfg.source,
+            key="run.clock",
+        )
 
 
 @contextlib.contextmanager
@@ -158,8 +176,11 @@ def open_robot(cfg: RuntimeConfig, roles: Sequence[str], clock: Clock | None = N
             base = stack.enter_context(registry.create("base", choice.name, choice.settings, context))
         if "microphone" in roles:
             choice = cfg.backends.microphone
-            microphone = stack.enter_context(registry.create("microphone", choice.name, choice.settings, context,
-                                                             explorer=explorer_pose(context, base)))
+            microphone = stack.enter_context(
+                registry.create(
+                    "microphone", choice.name, choice.settings, context, explorer=explorer_pose(context, base)
+                )
+            )
         if "speaker" in roles:
             choice = cfg.backends.speaker
             speaker = stack.enter_context(registry.create("speaker", choice.name, choice.settings, context))
@@ -168,11 +189,19 @@ def open_robot(cfg: RuntimeConfig, roles: Sequence[str], clock: Clock | None = N
 
 def run_info(cfg: RuntimeConfig, role: str, robot: Robot) -> RunInfo:
     nest = robot.nest_position() or cfg.nest.start_xy_m
-    return RunInfo(robot_name=cfg.robot.name, role=role, dt_s=cfg.control.dt_s,
-                   threshold_level=cfg.threshold_level, work_area_radius_m=cfg.work_area_radius_m,
-                   nest_x_m=nest[0], nest_y_m=nest[1],
-                   backends={r: getattr(cfg.backends, r).name for r in ("base", "microphone", "speaker")},
-                   config_source=provenance.portable_source(cfg.source), seed=cfg.run.seed, clock=cfg.run.clock,
-                   max_turn_probability=cfg.control.base_turn_probability * cfg.control.multiplier_M,
-                   config=provenance.portable_config(to_dict(cfg)),
-                   frame=robot.frame.describe() if robot.frame is not None else {})
+    return RunInfo(
+        robot_name=cfg.robot.name,
+        role=role,
+        dt_s=cfg.control.dt_s,
+        threshold_level=cfg.threshold_level,
+        work_area_radius_m=cfg.work_area_radius_m,
+        nest_x_m=nest[0],
+        nest_y_m=nest[1],
+        backends={r: getattr(cfg.backends, r).name for r in ("base", "microphone", "speaker")},
+        config_source=provenance.portable_source(cfg.source),
+        seed=cfg.run.seed,
+        clock=cfg.run.clock,
+        max_turn_probability=cfg.control.base_turn_probability * cfg.control.multiplier_M,
+        config=provenance.portable_config(to_dict(cfg)),
+        frame=robot.frame.describe() if robot.frame is not None else {},
+    )

@@ -41,17 +41,22 @@ class TrackLayout:
     heading_unit: str = "rad"
 
     def check(self, header: list[str], source: str) -> None:
-        for name, unit, units in (("length_unit", self.length_unit, LENGTH_UNITS),
-                                  ("time_unit", self.time_unit, TIME_UNITS),
-                                  ("heading_unit", self.heading_unit, HEADING_UNITS)):
+        for name, unit, units in (
+            ("length_unit", self.length_unit, LENGTH_UNITS),
+            ("time_unit", self.time_unit, TIME_UNITS),
+            ("heading_unit", self.heading_unit, HEADING_UNITS),
+        ):
             if unit not in units:
                 raise ConfigError(f"{name} {unit!r} is not one of {', '.join(units)}", source=source)
         wanted = [c for c in (self.time, self.robot_id, self.x, self.y, self.heading) if c is not None]
         missing = [c for c in wanted if c not in header]
         if missing:
-            raise ConfigError(f"the tracker file has no column {missing[0]!r} (its columns: "
-                              f"{', '.join(header[:12])}); name the columns with --time-col, --id-col, "
-                              "--x-col, --y-col, --heading-col or a --layout file", source=source)
+            raise ConfigError(
+                f"the tracker file has no column {missing[0]!r} (its columns: "
+                f"{', '.join(header[:12])}); name the columns with --time-col, --id-col, "
+                "--x-col, --y-col, --heading-col or a --layout file",
+                source=source,
+            )
 
 
 #: Presets of common exports (column names still overridable): see docs/trials.md.
@@ -82,8 +87,9 @@ def tracks_from_rows(rows: list[dict], layout: TrackLayout, source: str) -> dict
             y = float(row[layout.y]) * LENGTH_UNITS[layout.length_unit]
             h = float(row[layout.heading]) * HEADING_UNITS[layout.heading_unit] if layout.heading else math.nan
         except (TypeError, ValueError):
-            raise ConfigError(f"line {i} of the tracker file is not numeric in its time, x, y or heading",
-                              source=source) from None
+            raise ConfigError(
+                f"line {i} of the tracker file is not numeric in its time, x, y or heading", source=source
+            ) from None
         if math.isfinite(t) and math.isfinite(x) and math.isfinite(y):  # a lost marker is a gap, not a pose
             by_id.setdefault(str(row[layout.robot_id]).strip(), []).append((t, x, y, h))
     out = {}
@@ -130,8 +136,10 @@ def estimate_offset(track: Track, trials: list[dict]) -> tuple[float, list[float
         if not math.isnan(k_onset):
             estimates.append(t_onset - k_onset)
     if not estimates:
-        raise ConfigError("the offset between the tracker's clock and the trials cannot be estimated: no "
-                          "start of motion found in both (give --offset SECONDS)")
+        raise ConfigError(
+            "the offset between the tracker's clock and the trials cannot be estimated: no "
+            "start of motion found in both (give --offset SECONDS)"
+        )
     return float(np.median(estimates)), estimates
 
 

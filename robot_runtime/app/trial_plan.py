@@ -34,8 +34,20 @@ ORDERS = ("random", "fixed")
 #: A trial attempt's status in the manifest.
 RUNNING, DONE, STOPPED, FAULT = "running", "done", "stopped", "fault"
 
-MANIFEST_COLUMNS = ("trial", "condition", "rep", "seed", "attempt", "log", "start_utc", "end_utc",
-                    "timeline_start_s", "status", "stop_reason", "steps")
+MANIFEST_COLUMNS = (
+    "trial",
+    "condition",
+    "rep",
+    "seed",
+    "attempt",
+    "log",
+    "start_utc",
+    "end_utc",
+    "timeline_start_s",
+    "status",
+    "stop_reason",
+    "steps",
+)
 
 
 @dataclass(frozen=True)
@@ -77,40 +89,66 @@ def conditions_from(plan_file: dict | None, names: list[str], source: str | None
     defined = dict(BUILTIN_CONDITIONS)
     extra = (plan_file or {}).get("conditions") or {}
     if not isinstance(extra, dict) or not all(isinstance(v, dict) for v in extra.values()):
-        raise ConfigError("conditions must map each name to a mapping of configuration keys "
-                          "(e.g. moving-nest: {nest.motion: line})", source=source, key="conditions")
+        raise ConfigError(
+            "conditions must map each name to a mapping of configuration keys (e.g. moving-nest: {nest.motion: line})",
+            source=source,
+            key="conditions",
+        )
     defined.update({str(k): dict(v) for k, v in extra.items()})
     chosen = names or list(extra) or ["chemotaxis", "random-walk"]
     unknown = [n for n in chosen if n not in defined]
     if unknown:
-        raise ConfigError(f"unknown condition {unknown[0]!r}: the conditions are {', '.join(defined)} "
-                          "(a plan file defines more)", source=source, key="--condition")
+        raise ConfigError(
+            f"unknown condition {unknown[0]!r}: the conditions are {', '.join(defined)} (a plan file defines more)",
+            source=source,
+            key="--condition",
+        )
     if len(set(chosen)) != len(chosen):
         raise ConfigError("a condition is named twice", key="--condition")
     return {n: defined[n] for n in chosen}
 
 
-def make_plan(robot: str, conditions: dict[str, dict], reps: int, order: str, seed: int, duration_s: float,
-              start_pose: tuple[float, float, float] | None = None) -> Plan:
+def make_plan(
+    robot: str,
+    conditions: dict[str, dict],
+    reps: int,
+    order: str,
+    seed: int,
+    duration_s: float,
+    start_pose: tuple[float, float, float] | None = None,
+) -> Plan:
     """Every trial in run order, each with its own seed."""
     names = [c for _ in range(reps) for c in conditions]
     if order == "random":
         names = [names[i] for i in np.random.default_rng(seed).permutation(len(names))]
     # Repetitions are counted in run order, so "rep 1" of a condition is its first trial.
     trials = tuple(Trial(i, c, names[:i].count(c), seed + i) for i, c in enumerate(names, start=1))
-    return Plan(robot, conditions, reps, order, seed, float(duration_s),
-                None if start_pose is None else (start_pose[0], start_pose[1], start_pose[2]), trials)
+    return Plan(
+        robot,
+        conditions,
+        reps,
+        order,
+        seed,
+        float(duration_s),
+        None if start_pose is None else (start_pose[0], start_pose[1], start_pose[2]),
+        trials,
+    )
 
 
 def identity(plan: dict, config: dict) -> dict:
     """What must agree between a folder's series and the command continuing it (no device paths)."""
+
     def strip(value):
         if isinstance(value, dict):
             return {k: strip(v) for k, v in value.items() if k not in ("port", "device", "seed", "duration_s")}
         return value
-    return {"plan": {k: plan[k] for k in ("robot", "conditions", "reps", "order", "seed", "duration_s",
-                                          "start_pose", "trials")},
-            "config": strip(config)}
+
+    return {
+        "plan": {
+            k: plan[k] for k in ("robot", "conditions", "reps", "order", "seed", "duration_s", "start_pose", "trials")
+        },
+        "config": strip(config),
+    }
 
 
 def differences(a, b, path: str = "") -> list[str]:
@@ -122,8 +160,11 @@ def differences(a, b, path: str = "") -> list[str]:
         return out
     if isinstance(a, list | tuple) and isinstance(b, list | tuple) and len(a) == len(b):
         return [d for i, (x, y) in enumerate(zip(a, b, strict=True)) for d in differences(x, y, f"{path}[{i}]")]
-    return [] if a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) \
+    return (
+        []
+        if a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
         else [path or "(top)"]
+    )
 
 
 def manifest_text(rows: list[dict]) -> str:

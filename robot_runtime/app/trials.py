@@ -71,23 +71,38 @@ class Series:
         self.folder.mkdir(parents=True, exist_ok=True)
         plan_path = self.folder / PLAN_FILE
         if not plan_path.exists():
-            doc = {**self.plan.to_dict(), "config": self.config, "work_area_radius_m": self.work_area_radius_m,
-                   "created_utc_s": self.created_utc_s,
-                   "provenance": self.provenance}
+            doc = {
+                **self.plan.to_dict(),
+                "config": self.config,
+                "work_area_radius_m": self.work_area_radius_m,
+                "created_utc_s": self.created_utc_s,
+                "provenance": self.provenance,
+            }
             _atomic(plan_path, json.dumps(provenance.json_safe(doc), indent=1) + "\n")
         _atomic(self.manifest_path, tp.manifest_text(self.rows))
-        provenance.write_sidecar(self.manifest_path, self.provenance, description="one row per trial attempt",
-                                 columns=MANIFEST_UNITS, rows=len(self.rows))
+        provenance.write_sidecar(
+            self.manifest_path,
+            self.provenance,
+            description="one row per trial attempt",
+            columns=MANIFEST_UNITS,
+            rows=len(self.rows),
+        )
 
 
 MANIFEST_UNITS = {
-    "trial": "1-based index in run order", "condition": "the condition's name (plan.json: its keys)",
-    "rep": "repetition of the condition", "seed": "the trial's run.seed", "attempt": "1, 2... (a re-run "
-    "of a stopped or failed trial)", "log": "the attempt's step log (this folder)",
-    "start_utc": "ISO 8601 UTC", "end_utc": "ISO 8601 UTC (empty while running)",
+    "trial": "1-based index in run order",
+    "condition": "the condition's name (plan.json: its keys)",
+    "rep": "repetition of the condition",
+    "seed": "the trial's run.seed",
+    "attempt": "1, 2... (a re-run of a stopped or failed trial)",
+    "log": "the attempt's step log (this folder)",
+    "start_utc": "ISO 8601 UTC",
+    "end_utc": "ISO 8601 UTC (empty while running)",
     "timeline_start_s": "the trial's start on the series timeline: UTC s since 1970 on the wall clock, "
-    "a simulated timeline on the simulated clock", "status": "running (cut off), done, stopped, fault",
-    "stop_reason": "the loop's stop reason", "steps": "control steps",
+    "a simulated timeline on the simulated clock",
+    "status": "running (cut off), done, stopped, fault",
+    "stop_reason": "the loop's stop reason",
+    "steps": "control steps",
 }
 
 
@@ -107,18 +122,29 @@ def open_series(out_dir: str | Path, plan: tp.Plan, config: RuntimeConfig, prov:
         return Series(folder, plan, resolved, [], time.time(), prov, config.work_area_radius_m)
     try:
         old = json.loads(plan_path.read_text(encoding="utf-8"))
-        rows = tp.parse_manifest((folder / MANIFEST_FILE).read_text(encoding="utf-8")) \
-            if (folder / MANIFEST_FILE).exists() else []
+        rows = (
+            tp.parse_manifest((folder / MANIFEST_FILE).read_text(encoding="utf-8"))
+            if (folder / MANIFEST_FILE).exists()
+            else []
+        )
     except (OSError, ValueError, KeyError) as err:
-        raise ConfigError(f"{folder} holds a trial series that cannot be read ({err}): "
-                          "give another --out") from None
+        raise ConfigError(f"{folder} holds a trial series that cannot be read ({err}): give another --out") from None
     new_doc = provenance.json_safe(plan.to_dict())
     diff = tp.differences(tp.identity(old, old.get("config", {})), tp.identity(new_doc, resolved))
     if diff:
-        raise ConfigError(f"{folder} holds a trial series of another plan or configuration (differs in "
-                          f"{', '.join(diff[:4])}{' ...' if len(diff) > 4 else ''}): give another --out")
-    return Series(folder, plan, old.get("config", resolved), rows, float(old.get("created_utc_s", 0.0)),
-                  old.get("provenance", prov), old.get("work_area_radius_m"))
+        raise ConfigError(
+            f"{folder} holds a trial series of another plan or configuration (differs in "
+            f"{', '.join(diff[:4])}{' ...' if len(diff) > 4 else ''}): give another --out"
+        )
+    return Series(
+        folder,
+        plan,
+        old.get("config", resolved),
+        rows,
+        float(old.get("created_utc_s", 0.0)),
+        old.get("provenance", prov),
+        old.get("work_area_radius_m"),
+    )
 
 
 def timeline_start(series: Series, trial: tp.Trial, wall: bool) -> float:
@@ -127,10 +153,13 @@ def timeline_start(series: Series, trial: tp.Trial, wall: bool) -> float:
     return series.created_utc_s + (trial.index - 1) * (series.plan.duration_s + SIM_GAP_S)
 
 
-def run_series(series: Series, configs: dict[int, RuntimeConfig],
-               before: Callable[[tp.Trial, int], bool],
-               observers_for: Callable[[tp.Trial], Sequence[RunObserver]] = lambda trial: (),
-               clock_for: Callable[[], Clock] | None = None) -> str:
+def run_series(
+    series: Series,
+    configs: dict[int, RuntimeConfig],
+    before: Callable[[tp.Trial, int], bool],
+    observers_for: Callable[[tp.Trial], Sequence[RunObserver]] = lambda trial: (),
+    clock_for: Callable[[], Clock] | None = None,
+) -> str:
     """Run the pending trials; returns how the series ended: ``complete``, ``stopped`` (the operator
     declined, or a stop signal ended a trial: the wheels were stopped) or ``fault`` (a device failed,
     or a trial's log misses data). ``before(trial, position)`` returns False to stop before the trial."""
@@ -141,10 +170,19 @@ def run_series(series: Series, configs: dict[int, RuntimeConfig],
         cfg = configs[trial.index]
         attempt, path = series.log_path(trial)
         log = CsvLog(path)
-        row = {"trial": trial.index, "condition": trial.condition, "rep": trial.rep, "seed": trial.seed,
-               "attempt": attempt, "log": path.name, "start_utc": provenance.now_utc(),
-               "timeline_start_s": repr(timeline_start(series, trial, cfg.run.clock == "wall")),
-               "status": tp.RUNNING, "stop_reason": "", "steps": 0}
+        row = {
+            "trial": trial.index,
+            "condition": trial.condition,
+            "rep": trial.rep,
+            "seed": trial.seed,
+            "attempt": attempt,
+            "log": path.name,
+            "start_utc": provenance.now_utc(),
+            "timeline_start_s": repr(timeline_start(series, trial, cfg.run.clock == "wall")),
+            "status": tp.RUNNING,
+            "stop_reason": "",
+            "steps": 0,
+        }
         series.rows.append(row)
         series.write_manifest()
         failure: RunFailed | None = None
@@ -157,14 +195,18 @@ def run_series(series: Series, configs: dict[int, RuntimeConfig],
             # recorded as what it was before the error goes on to the command.
             log.close()
             aborted = isinstance(err, KeyboardInterrupt)
-            row.update(end_utc=provenance.now_utc(), status=tp.STOPPED if aborted else tp.FAULT,
-                       stop_reason=str(err) or type(err).__name__)
+            row.update(
+                end_utc=provenance.now_utc(),
+                status=tp.STOPPED if aborted else tp.FAULT,
+                stop_reason=str(err) or type(err).__name__,
+            )
             series.write_manifest()
             raise
         finally:
             log.close()
-        row.update(end_utc=provenance.now_utc(), stop_reason=summary.get("stop_reason", ""),
-                   steps=summary.get("steps", 0))
+        row.update(
+            end_utc=provenance.now_utc(), stop_reason=summary.get("stop_reason", ""), steps=summary.get("steps", 0)
+        )
         if failure is not None or log.loss():
             row["status"] = tp.FAULT
             if log.loss():

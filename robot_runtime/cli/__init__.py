@@ -76,20 +76,30 @@ class CommandParser(OneLineParser):
         super().__init__(*args, **kwargs)
         default = (lambda value: value) if top_level else (lambda value: argparse.SUPPRESS)
         group = self.add_argument_group("output and logging (any command)")
-        group.add_argument("-v", "--verbose", action="count", default=default(0),
-                           help="more messages: -v info, -vv debug")
-        group.add_argument("-q", "--quiet", action="store_true", default=default(False),
-                           help="errors only, no progress")
-        group.add_argument("--log-level", choices=logs.LEVELS, default=default(None), type=str.lower,
-                           help="the log level itself (overrides -v and -q)")
+        group.add_argument(
+            "-v", "--verbose", action="count", default=default(0), help="more messages: -v info, -vv debug"
+        )
+        group.add_argument(
+            "-q", "--quiet", action="store_true", default=default(False), help="errors only, no progress"
+        )
+        group.add_argument(
+            "--log-level",
+            choices=logs.LEVELS,
+            default=default(None),
+            type=str.lower,
+            help="the log level itself (overrides -v and -q)",
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = CommandParser(  # its subcommand parsers are CommandParsers too (argparse's parser_class)
-        prog="robot-runtime", top_level=True,
+        prog="robot-runtime",
+        top_level=True,
         description="Chemotaxis virtual fence for TurtleBot2 swarms: a nest robot plays white noise, "
-                    "explorers climb its sound gradient and stay near it without any fence.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        "explorers climb its sound gradient and stay near it without any fence.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"robot-runtime {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:

@@ -26,8 +26,11 @@ DURATION = checks.number(0.0, MAX_DURATION_S, lo_open=True)
 
 
 def register(sub) -> None:
-    audio = sub.add_parser("audio", help="sound devices: list them, meter a microphone, play noise",
-                           description="Check the real audio path of a robot before a run.")
+    audio = sub.add_parser(
+        "audio",
+        help="sound devices: list them, meter a microphone, play noise",
+        description="Check the real audio path of a robot before a run.",
+    )
     cmds = audio.add_subparsers(dest="audio_command", metavar="AUDIO_COMMAND")
     audio.set_defaults(func=lambda args: (audio.print_help(), 2)[1])
 
@@ -92,8 +95,10 @@ def meter_line(level: float, gain: float, rate_hz: float, overflows: int, width:
     db = 20 * math.log10(rms) if rms > 0 else -math.inf
     filled = 0 if db == -math.inf else max(0, min(width, round((db + 60) / 60 * width)))
     db_text = "  -inf" if db == -math.inf else f"{db:6.1f}"
-    return (f"[{'#' * filled}{' ' * (width - filled)}] level {level:10.3f}  {db_text} dBFS  "
-            f"{rate_hz:5.1f} samples/s  overflows {overflows}")
+    return (
+        f"[{'#' * filled}{' ' * (width - filled)}] level {level:10.3f}  {db_text} dBFS  "
+        f"{rate_hz:5.1f} samples/s  overflows {overflows}"
+    )
 
 
 def cmd_level(args: argparse.Namespace) -> int:
@@ -101,8 +106,11 @@ def cmd_level(args: argparse.Namespace) -> int:
     from robot_runtime.drivers.audio.microphone import SoundDeviceMicrophone
 
     _require(args)
-    config = _config(MicrophoneConfig, args, {"device": "device", "gain": "gain", "sample_rate_hz": "rate",
-                                              "channel": "channel", "highpass_hz": "highpass"})
+    config = _config(
+        MicrophoneConfig,
+        args,
+        {"device": "device", "gain": "gain", "sample_rate_hz": "rate", "channel": "channel", "highpass_hz": "highpass"},
+    )
     # With --json the meter goes to stderr, and only to a terminal (a log gets the result alone).
     meter = sys.stderr if args.json else sys.stdout
     tty = meter.isatty()
@@ -110,8 +118,12 @@ def cmd_level(args: argparse.Namespace) -> int:
     levels: list[float] = []
     with SoundDeviceMicrophone(config) as mic:
         if show:
-            print(f"metering {mic.device.label()} at {config.sample_rate_hz} Hz, {mic.block_frames} frames "
-                  f"per sample; Ctrl-C stops", file=meter, flush=True)
+            print(
+                f"metering {mic.device.label()} at {config.sample_rate_hz} Hz, {mic.block_frames} frames "
+                f"per sample; Ctrl-C stops",
+                file=meter,
+                flush=True,
+            )
         start = time.monotonic()
         window: list[tuple[float, int]] = [(start, 0)]
         next_print = start + (0.1 if tty else 1.0)
@@ -128,7 +140,7 @@ def cmd_level(args: argparse.Namespace) -> int:
                 window.append((now, stats["samples"]))
                 # Keep the newest entry older than 1 s too, so the rate spans a full second.
                 old = [i for i, w in enumerate(window) if now - w[0] > 1.0]
-                window = window[old[-1]:] if old else window
+                window = window[old[-1] :] if old else window
                 (t0, n0), (t1, n1) = window[0], window[-1]
                 rate = (n1 - n0) / (t1 - t0) if t1 > t0 else 0.0
                 line = meter_line(levels[-1], config.gain, rate, stats["overflows"])
@@ -142,11 +154,21 @@ def cmd_level(args: argparse.Namespace) -> int:
         print(file=meter)
     mean = sum(levels) / len(levels) if levels else math.nan
     if args.json:
-        print_json({"device": mic.device.label(), "samples": stats["samples"], "elapsed_s": elapsed,
-                    "mean_level": mean, "overflows": stats["overflows"], "underflows": stats["underflows"]})
+        print_json(
+            {
+                "device": mic.device.label(),
+                "samples": stats["samples"],
+                "elapsed_s": elapsed,
+                "mean_level": mean,
+                "overflows": stats["overflows"],
+                "underflows": stats["underflows"],
+            }
+        )
         return 0
-    print(f"{stats['samples']} samples in {elapsed:.1f} s, mean level {mean:.3f}, "
-          f"overflows {stats['overflows']}, underflows {stats['underflows']}")
+    print(
+        f"{stats['samples']} samples in {elapsed:.1f} s, mean level {mean:.3f}, "
+        f"overflows {stats['overflows']}, underflows {stats['underflows']}"
+    )
     return 0
 
 
@@ -155,12 +177,16 @@ def cmd_noise(args: argparse.Namespace) -> int:
     from robot_runtime.drivers.audio.speaker import SoundDeviceSpeaker
 
     _require(args)
-    config = _config(SpeakerConfig, args, {"device": "device", "volume": "volume", "seed": "seed",
-                                           "distribution": "distribution"})
+    config = _config(
+        SpeakerConfig, args, {"device": "device", "volume": "volume", "seed": "seed", "distribution": "distribution"}
+    )
     with SoundDeviceSpeaker(config) as speaker:
         how_long = f"for {args.duration:g} s" if args.duration is not None else "until Ctrl-C"
-        print(f"playing {config.distribution} noise on {speaker.device.label()} at volume "
-              f"{config.volume:g} {how_long}", file=sys.stderr if args.json else sys.stdout, flush=True)
+        print(
+            f"playing {config.distribution} noise on {speaker.device.label()} at volume {config.volume:g} {how_long}",
+            file=sys.stderr if args.json else sys.stdout,
+            flush=True,
+        )
         speaker.start()
         start = time.monotonic()
         try:
@@ -172,8 +198,14 @@ def cmd_noise(args: argparse.Namespace) -> int:
         stats = speaker.stats()
     elapsed = time.monotonic() - start
     if args.json:
-        print_json({"device": speaker.device.label(), "blocks": stats["blocks"], "elapsed_s": elapsed,
-                    "underflows": stats["underflows"]})
+        print_json(
+            {
+                "device": speaker.device.label(),
+                "blocks": stats["blocks"],
+                "elapsed_s": elapsed,
+                "underflows": stats["underflows"],
+            }
+        )
         return 0
     print(f"played {stats['blocks']} blocks in {elapsed:.1f} s, underflows {stats['underflows']}")
     return 0

@@ -48,65 +48,114 @@ examples:
 
 def register(sub) -> None:
     parser = sub.add_parser(
-        "calibrate", help="record walk-ins, fit the sound model, compute the activation threshold",
+        "calibrate",
+        help="record walk-ins, fit the sound model, compute the activation threshold",
         description="Calibrate the nest's sound model on your hardware (the paper's walk-in procedure).",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     cal = parser.add_subparsers(dest="calibrate_command", metavar="STEP")
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 
-    rec = cal.add_parser("record", help="drive straight at the speaker, logging distance and level",
-                         description="Drive the explorer straight at the nest's speaker while logging "
-                                     "one row per control step (time, distance, raw level) to one CSV "
-                                     "per run.")
-    rec.add_argument("--config", metavar="FILE|NAME", help="runtime config, a file or a shipped one by name "
-                     "(default: sim)")
-    rec.add_argument("--start-distance", type=DISTANCE, default=15.0, metavar="M",
-                     help="distance from the speaker at the start of each run (default 15 m)")
-    rec.add_argument("--min-distance", type=DISTANCE, default=0.3, metavar="M",
-                     help="stop this close to the speaker (default 0.3 m)")
-    rec.add_argument("--speed", type=checks.number(0.0, 10.0, lo_open=True), default=0.1, metavar="M_S",
-                     help="driving speed (default 0.1 m/s, the paper's)")
+    rec = cal.add_parser(
+        "record",
+        help="drive straight at the speaker, logging distance and level",
+        description="Drive the explorer straight at the nest's speaker while logging "
+        "one row per control step (time, distance, raw level) to one CSV "
+        "per run.",
+    )
+    rec.add_argument(
+        "--config", metavar="FILE|NAME", help="runtime config, a file or a shipped one by name (default: sim)"
+    )
+    rec.add_argument(
+        "--start-distance",
+        type=DISTANCE,
+        default=15.0,
+        metavar="M",
+        help="distance from the speaker at the start of each run (default 15 m)",
+    )
+    rec.add_argument(
+        "--min-distance", type=DISTANCE, default=0.3, metavar="M", help="stop this close to the speaker (default 0.3 m)"
+    )
+    rec.add_argument(
+        "--speed",
+        type=checks.number(0.0, 10.0, lo_open=True),
+        default=0.1,
+        metavar="M_S",
+        help="driving speed (default 0.1 m/s, the paper's)",
+    )
     rec.add_argument("--reps", type=checks.integer(1, 1000), default=5, help="number of walk-in runs (default 5)")
     add_deprecated(rec, "--runs", "--reps")
     rec.add_argument("--out", required=True, metavar="DIR", help="directory for the run CSVs")
-    rec.add_argument("--yes", action="store_true",
-                     help="do not wait for the operator between runs: drive back to the start instead")
+    rec.add_argument(
+        "--yes", action="store_true", help="do not wait for the operator between runs: drive back to the start instead"
+    )
     rec.add_argument("--seed", type=checks.seed, default=None, help="random seed (simulated devices)")
     add_overrides(rec)
     add_json(rec, "the session's runs")
     rec.set_defaults(func=_record)
 
-    fit = cal.add_parser("fit", help="fit A0, alpha, Ae and sigma to walk-in CSVs",
-                         description="Fit A(d) = A0 exp(-alpha d) + Ae by bounded non-linear least "
-                                     "squares and measure the relative noise in 1 m segments.")
+    fit = cal.add_parser(
+        "fit",
+        help="fit A0, alpha, Ae and sigma to walk-in CSVs",
+        description="Fit A(d) = A0 exp(-alpha d) + Ae by bounded non-linear least "
+        "squares and measure the relative noise in 1 m segments.",
+    )
     fit.add_argument("files", nargs="*", metavar="CSV", help="walk-in CSV files (or directories of them)")
     fit.add_argument("--out", required=True, metavar="YAML", help="sound-model file to write")
     fit.add_argument("--plot", metavar="PNG", help="also write the calibration figure")
     fit.add_argument("--force", action="store_true", help="overwrite existing --out / --plot files")
-    fit.add_argument("--loss", choices=("linear", "soft_l1", "huber"), default="linear",
-                     help="robust loss against outliers (default linear: plain least squares)")
-    fit.add_argument("--weighting", choices=("relative", "none"), default="relative",
-                     help="relative: weight samples by 1/A(d), right for multiplicative noise (default); "
-                          "none: the paper's unweighted fit")
-    fit.add_argument("--initial", metavar="A0=..,alpha_per_m=..,Ae=..",
-                     help="starting values (default: found from the data)")
-    fit.add_argument("--segment", type=DISTANCE, default=1.0, metavar="M",
-                     help="segment length of the noise analysis (default 1 m)")
-    fit.add_argument("--min-span", type=checks.number(0.0, 1e6), default=5.0, metavar="M",
-                     help="smallest distance range accepted (default 5 m)")
+    fit.add_argument(
+        "--loss",
+        choices=("linear", "soft_l1", "huber"),
+        default="linear",
+        help="robust loss against outliers (default linear: plain least squares)",
+    )
+    fit.add_argument(
+        "--weighting",
+        choices=("relative", "none"),
+        default="relative",
+        help="relative: weight samples by 1/A(d), right for multiplicative noise (default); "
+        "none: the paper's unweighted fit",
+    )
+    fit.add_argument(
+        "--initial", metavar="A0=..,alpha_per_m=..,Ae=..", help="starting values (default: found from the data)"
+    )
+    fit.add_argument(
+        "--segment", type=DISTANCE, default=1.0, metavar="M", help="segment length of the noise analysis (default 1 m)"
+    )
+    fit.add_argument(
+        "--min-span",
+        type=checks.number(0.0, 1e6),
+        default=5.0,
+        metavar="M",
+        help="smallest distance range accepted (default 5 m)",
+    )
     fit.add_argument("--min-samples", type=checks.integer(1), default=30, help="fewest samples accepted (default 30)")
-    fit.add_argument("--max-evaluations", type=checks.integer(1, 10_000_000), default=2000, metavar="N",
-                     help="model evaluations allowed per fit pass (default 2000)")
+    fit.add_argument(
+        "--max-evaluations",
+        type=checks.integer(1, 10_000_000),
+        default=2000,
+        metavar="N",
+        help="model evaluations allowed per fit pass (default 2000)",
+    )
     add_json(fit, "the fitted model, its intervals and the noise")
     fit.set_defaults(func=_fit)
 
-    thr = cal.add_parser("threshold", help="print the activation threshold A(d_c) for a sound model",
-                         description="Print A_th = A(d_c) for the robot's config.")
+    thr = cal.add_parser(
+        "threshold",
+        help="print the activation threshold A(d_c) for a sound model",
+        description="Print A_th = A(d_c) for the robot's config.",
+    )
     thr.add_argument("--model", required=True, metavar="YAML", help="sound-model file from `calibrate fit`")
     group = thr.add_mutually_exclusive_group(required=True)
     group.add_argument("--dc", type=checks.number(), metavar="M", help="work-area radius d_c")
-    group.add_argument("--dw", type=checks.number(), metavar="M",
-                       help="radius d_w that should hold 95 %% of the swarm (stationary nest: d_c = d_w - 4)")
+    group.add_argument(
+        "--dw",
+        type=checks.number(),
+        metavar="M",
+        help="radius d_w that should hold 95 %% of the swarm (stationary nest: d_c = d_w - 4)",
+    )
     add_json(thr, "the threshold")
     thr.set_defaults(func=_threshold)
 
@@ -140,8 +189,9 @@ def _fit(args) -> int:
     if args.plot:
         _check_figure_format(args.plot)
     # Before the fit, not after it: writable, neither one of the walk-ins nor the other, locked.
-    checks.outputs({"--out": args.out, "--plot": args.plot}, force=args.force,
-                   inputs={f"the walk-in file {p}": p for p in paths})
+    checks.outputs(
+        {"--out": args.out, "--plot": args.plot}, force=args.force, inputs={f"the walk-in file {p}": p for p in paths}
+    )
     runs = read_walkins(paths)
     _check_one_microphone(runs)
     empty = [r.path for r in runs if len(r) == 0]
@@ -149,34 +199,38 @@ def _fit(args) -> int:
         log.warning("%s holds no samples", path)
     for run in runs:
         if len(run) and "stopped" not in run.metadata:
-            log.warning("%s has no '# stopped:' line at its end: the recording was cut short (killed?); "
-                        "it is fitted as far as it goes", run.path)
+            log.warning(
+                "%s has no '# stopped:' line at its end: the recording was cut short (killed?); "
+                "it is fitted as far as it goes",
+                run.path,
+            )
     distance = np.concatenate([r.distance_m for r in runs])
     level = np.concatenate([r.level for r in runs])
-    options = FitOptions(loss=args.loss, weighting=args.weighting,
-                         initial=parse_initial(args.initial) if args.initial else None,
-                         min_samples=args.min_samples, min_span_m=args.min_span,
-                         max_evaluations=args.max_evaluations)
+    options = FitOptions(
+        loss=args.loss,
+        weighting=args.weighting,
+        initial=parse_initial(args.initial) if args.initial else None,
+        min_samples=args.min_samples,
+        min_span_m=args.min_span,
+        max_evaluations=args.max_evaluations,
+    )
     result = fit_sound_model(distance, level, options)
     noise = analyse_noise([(r.distance_m, r.level) for r in runs if len(r)], segment_m=args.segment)
     if not args.json:
         print(format_fit(result, noise, len(runs) - len(empty)))
-    model = SoundModel(A0=result.A0.value, alpha_per_m=result.alpha_per_m.value, Ae=result.Ae.value,
-                       sigma=noise.sigma)
+    model = SoundModel(A0=result.A0.value, alpha_per_m=result.alpha_per_m.value, Ae=result.Ae.value, sigma=noise.sigma)
     section = fit_section(result, noise, [str(p) for p in paths])
     section["provenance"] = provenance.collect(config={"options": vars(options), "sources": [str(p) for p in paths]})
     written = [checks.written(lambda: write_sound_model(args.out, model, section), args.out, args.out)]
     if args.plot:
         from robot_runtime.calibration.plot import plot_calibration
 
-        written.append(checks.written(lambda: plot_calibration(args.plot, runs, result, noise), args.plot,
-                                      args.plot))
+        written.append(checks.written(lambda: plot_calibration(args.plot, runs, result, noise), args.plot, args.plot))
     if args.json:
         print_json({"model": model, "fit": section, "written": written})
     else:
         print("\n".join(f"wrote {w}" for w in written))
     return 0
-
 
 
 def _check_one_microphone(runs) -> None:
@@ -189,9 +243,11 @@ def _check_one_microphone(runs) -> None:
             seen.setdefault(mic, run.path)
     if len(seen) > 1:
         (a, pa), (b, pb) = list(seen.items())[:2]
-        raise CalibrationError(f"the walk-ins were recorded with different microphones, so their levels are on "
-                               f"different scales: {pa} with {a!r}, {pb} with {b!r}; fit each microphone's "
-                               "runs on their own")
+        raise CalibrationError(
+            f"the walk-ins were recorded with different microphones, so their levels are on "
+            f"different scales: {pa} with {a!r}, {pb} with {b!r}; fit each microphone's "
+            "runs on their own"
+        )
 
 
 def _check_figure_format(path) -> None:
@@ -201,23 +257,32 @@ def _check_figure_format(path) -> None:
     formats = FigureCanvasBase.get_supported_filetypes()
     suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in formats:
-        raise ConfigError(f"{str(path)!r} does not end in an image format matplotlib writes "
-                          f"({', '.join('.' + f for f in sorted(formats))})", key="--plot")
+        raise ConfigError(
+            f"{str(path)!r} does not end in an image format matplotlib writes "
+            f"({', '.join('.' + f for f in sorted(formats))})",
+            key="--plot",
+        )
 
 
 def format_fit(result, noise, n_runs: int) -> str:
     pct = int(round(100 * result.confidence))
-    lines = [f"fitted {n_runs} run(s), {result.n_samples} samples, {result.distance_min_m:.2f} to "
-             f"{result.distance_max_m:.2f} m (weighting {result.weighting}, loss {result.loss})",
-             f"  {'parameter':<12} {'value':>12} {'std error':>11}   {pct} % interval"]
+    lines = [
+        f"fitted {n_runs} run(s), {result.n_samples} samples, {result.distance_min_m:.2f} to "
+        f"{result.distance_max_m:.2f} m (weighting {result.weighting}, loss {result.loss})",
+        f"  {'parameter':<12} {'value':>12} {'std error':>11}   {pct} % interval",
+    ]
     for e in result.estimates:
         lines.append(f"  {e.name:<12} {e.value:>12.6g} {e.stderr:>11.3g}   [{e.ci_low:.6g}, {e.ci_high:.6g}]")
-    lines.append(f"  R^2 {result.r_squared:.4f}, residual RMS {result.residual_rms:.4g} "
-                 f"({100 * result.relative_rms:.1f} % of the level)")
+    lines.append(
+        f"  R^2 {result.r_squared:.4f}, residual RMS {result.residual_rms:.4g} "
+        f"({100 * result.relative_rms:.1f} % of the level)"
+    )
     if noise is not None:
-        lines.append(f"noise: sigma = {noise.sigma:.4g} from {len(noise.segments)} segments of "
-                     f"{noise.segment_m:g} m (mean of segments {noise.sigma_mean:.4g}, {pct} % interval "
-                     f"[{noise.sigma_ci_low:.4g}, {noise.sigma_ci_high:.4g}])")
+        lines.append(
+            f"noise: sigma = {noise.sigma:.4g} from {len(noise.segments)} segments of "
+            f"{noise.segment_m:g} m (mean of segments {noise.sigma_mean:.4g}, {pct} % interval "
+            f"[{noise.sigma_ci_low:.4g}, {noise.sigma_ci_high:.4g}])"
+        )
         lines.append(f"  ratio constant with distance: {noise.verdict()}")
     return "\n".join(lines)
 
@@ -231,10 +296,13 @@ def _threshold(args) -> int:
         if dc <= 0:
             raise CalibrationError(
                 f"--dw {args.dw:g} m is too small for the rule d_c = d_w - {DW_MARGIN_M:g} "
-                f"(d_c would be {dc:g} m): give d_w above {DW_MARGIN_M:g} m or choose --dc directly")
-        rule = (f"d_c = d_w - {DW_MARGIN_M:g} = {dc:g} m (the paper's rule keeps 95 % of the swarm "
-                f"within d_w = {args.dw:g} m; it holds for a stationary nest only, a moving nest has "
-                "no such rule)")
+                f"(d_c would be {dc:g} m): give d_w above {DW_MARGIN_M:g} m or choose --dc directly"
+            )
+        rule = (
+            f"d_c = d_w - {DW_MARGIN_M:g} = {dc:g} m (the paper's rule keeps 95 % of the swarm "
+            f"within d_w = {args.dw:g} m; it holds for a stationary nest only, a moving nest has "
+            "no such rule)"
+        )
     else:
         dc = args.dc
         if not dc > 0:
@@ -245,16 +313,28 @@ def _threshold(args) -> int:
     spread = model.sigma * level
     weak = excess < spread
     if weak:
-        log.warning("at %g m the nest is only %.3g above ambient while one sample scatters by %.3g "
-                    "(sigma x level): the gradient there is weak, consider a smaller d_c or a louder "
-                    "speaker", dc, excess, spread)
+        log.warning(
+            "at %g m the nest is only %.3g above ambient while one sample scatters by %.3g "
+            "(sigma x level): the gradient there is weak, consider a smaller d_c or a louder "
+            "speaker",
+            dc,
+            excess,
+            spread,
+        )
     if args.json:
-        print_json({"dc_m": dc, "dw_m": args.dw, "rule": rule, "threshold_level": level, "key": THRESHOLD_KEY,
-                    "weak_gradient": weak})
+        print_json(
+            {
+                "dc_m": dc,
+                "dw_m": args.dw,
+                "rule": rule,
+                "threshold_level": level,
+                "key": THRESHOLD_KEY,
+                "weak_gradient": weak,
+            }
+        )
         return 0
     print(rule)
-    print(f"A_th = A({dc:g} m) = {model.A0:.6g} exp(-{model.alpha_per_m:.6g} x {dc:g}) + {model.Ae:.6g} "
-          f"= {level:.6g}")
+    print(f"A_th = A({dc:g} m) = {model.A0:.6g} exp(-{model.alpha_per_m:.6g} x {dc:g}) + {model.Ae:.6g} = {level:.6g}")
     print(f"put this in the robot's config: {THRESHOLD_KEY}: {level:.6g}")
     return 0
 
@@ -277,16 +357,17 @@ def _describe_backend(choice) -> str:
 
 def _ask_operator(k: int, runs: int, settings, as_json: bool = False) -> bool | None:
     """True: go on; False: the operator stopped; None: no operator (stdin closed)."""
-    prompt = (f"put the robot back {settings.start_distance_m:g} m from the speaker, facing it, then "
-              f"press Enter for run {k + 1} of {runs} (q then Enter stops): ")
+    prompt = (
+        f"put the robot back {settings.start_distance_m:g} m from the speaker, facing it, then "
+        f"press Enter for run {k + 1} of {runs} (q then Enter stops): "
+    )
     try:
         if as_json:  # stdout holds the JSON document only
             print(prompt, end="", file=sys.stderr, flush=True)
             prompt = ""
         answer = input(prompt)
     except EOFError:
-        print("\nno operator input (stdin closed): stopping; use --yes to continue unattended",
-              file=sys.stderr)
+        print("\nno operator input (stdin closed): stopping; use --yes to continue unattended", file=sys.stderr)
         return None
     return answer.strip().lower() not in ("q", "quit", "n", "no", "stop")
 
@@ -304,8 +385,10 @@ def record_command(args) -> int:
     checks.output_dir(out, "--out")  # before any device is opened
     existing = sorted(out.glob("walkin_*.csv")) if out.is_dir() else []
     if existing:
-        raise CalibrationError(f"{out} already holds walk-in files ({existing[0].name}, ...): give a new "
-                               "--out directory or move them away, so sessions do not mix")
+        raise CalibrationError(
+            f"{out} already holds walk-in files ({existing[0].name}, ...): give a new "
+            "--out directory or move them away, so sessions do not mix"
+        )
     overrides = list(args.overrides)
     if args.seed is not None:
         overrides.append(f"run.seed={args.seed}")
@@ -317,9 +400,13 @@ def record_command(args) -> int:
     # A simulated world puts the explorer on the +x side of the nest, facing it. Real backends
     # never read world settings, so this changes nothing on hardware.
     cfg = replace(cfg, world=replace(cfg.world, start_pose=(nx + args.start_distance, ny, 180.0)))
-    settings = WalkinSettings(start_distance_m=args.start_distance, min_distance_m=args.min_distance,
-                              speed_m_s=args.speed, dt_s=cfg.control.dt_s,
-                              stale_sample_s=cfg.control.stale_sample_s)
+    settings = WalkinSettings(
+        start_distance_m=args.start_distance,
+        min_distance_m=args.min_distance,
+        speed_m_s=args.speed,
+        dt_s=cfg.control.dt_s,
+        stale_sample_s=cfg.control.stale_sample_s,
+    )
     settings.validate()
     # How the file was made, in the file itself (a CSV travels without a sidecar): the facts of the
     # one provenance record every output carries, one header line each.
@@ -328,7 +415,7 @@ def record_command(args) -> int:
     header = {
         "date": made["started_utc"],
         "software": f"{made['package']} {made['version']}"
-                    + (f" (git {commit['commit'][:12]}{', dirty' if commit.get('dirty') else ''})" if commit else ""),
+        + (f" (git {commit['commit'][:12]}{', dirty' if commit.get('dirty') else ''})" if commit else ""),
         "command": shlex.join(made["command"]),
         "config": provenance.portable_source(cfg.source),  # never this machine's paths
         "base": _describe_backend(cfg.backends.base),
@@ -341,22 +428,35 @@ def record_command(args) -> int:
     }
     if cfg.backends.microphone.name == "sim":
         m = cfg.sound_model
-        header["simulated_sound_model"] = (f"A0={m.A0}, alpha_per_m={m.alpha_per_m}, Ae={m.Ae}, "
-                                           f"sigma={m.sigma}")
+        header["simulated_sound_model"] = f"A0={m.A0}, alpha_per_m={m.alpha_per_m}, Ae={m.Ae}, sigma={m.sigma}"
     outcomes: list = []  # (path, RunOutcome) per finished run
     # Outside the loops nothing moves, so a stop signal there (at the prompt, while the devices
     # open) ends the session at once; inside a loop the loop's own handling takes over.
     with StopSignals(), open_robot(cfg, ("base", "microphone")) as robot:
         base = opened(robot.base, "base")
         if settings.speed_m_s > base.limits.max_speed_m_s:
-            raise CalibrationError(f"--speed {settings.speed_m_s:g} m/s is above the base's limit of "
-                                   f"{base.limits.max_speed_m_s:g} m/s")
+            raise CalibrationError(
+                f"--speed {settings.speed_m_s:g} m/s is above the base's limit of {base.limits.max_speed_m_s:g} m/s"
+            )
         recorder = WalkinRecorder(base, opened(robot.microphone, "microphone"), robot.clock, settings)
         status = _record_session(args, recorder, settings, header, out, outcomes)
     if args.json:
-        print_json({"status": status, "runs": [{"path": path, "rows": o.rows, "duration_s": o.duration_s,
-                                                "final_distance_m": o.final_distance_m, "stopped": o.reason,
-                                                "fault": o.fault} for path, o in outcomes]})
+        print_json(
+            {
+                "status": status,
+                "runs": [
+                    {
+                        "path": path,
+                        "rows": o.rows,
+                        "duration_s": o.duration_s,
+                        "final_distance_m": o.final_distance_m,
+                        "stopped": o.reason,
+                        "fault": o.fault,
+                    }
+                    for path, o in outcomes
+                ],
+            }
+        )
     elif outcomes:
         print(f"next: robot-runtime calibrate fit {out}/*.csv --out sound_model.yaml --plot fit.png")
     return status
@@ -393,9 +493,12 @@ def _record_session(args, recorder, settings, header: dict, out: Path, outcomes:
                 raise
             writer.close(stopped=outcome.reason, final_distance_m=f"{outcome.final_distance_m:.4f}")
         outcomes.append((path, outcome))
-        print(f"run {k + 1}: {outcome.rows} rows, {settings.start_distance_m:g} -> "
-              f"{outcome.final_distance_m:.2f} m in {outcome.duration_s:.1f} s, stopped: "
-              f"{outcome.reason} -> {path}", file=sys.stderr if args.json else sys.stdout)
+        print(
+            f"run {k + 1}: {outcome.rows} rows, {settings.start_distance_m:g} -> "
+            f"{outcome.final_distance_m:.2f} m in {outcome.duration_s:.1f} s, stopped: "
+            f"{outcome.reason} -> {path}",
+            file=sys.stderr if args.json else sys.stdout,
+        )
         if outcome.reason == INTERRUPTED:
             return EXIT_INTERRUPTED
         if outcome.fault:

@@ -55,6 +55,7 @@ def _bounds_text(lo, hi, lo_open: bool) -> str:
 
 def integer(lo: int | None = None, hi: int | None = None):
     """An argparse ``type``: a whole number (``1e3`` and ``30.0`` are accepted) within [lo, hi]."""
+
     def convert(text: str) -> int:
         try:
             value = float(text) if any(c in text for c in ".eE") else int(text, 0)
@@ -65,15 +66,18 @@ def integer(lo: int | None = None, hi: int | None = None):
                 raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
             value = int(value)
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"{text} is out of range: give a whole number "
-                                             f"{_bounds_text(lo, hi, False)}")
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range: give a whole number {_bounds_text(lo, hi, False)}"
+            )
         return value
+
     convert.__name__ = "integer"  # argparse names the type in some messages
     return convert
 
 
 def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False):
     """An argparse ``type``: a finite number within [lo, hi] (or (lo, hi] with ``lo_open``)."""
+
     def convert(text: str) -> float:
         try:
             value = float(text)
@@ -84,6 +88,7 @@ def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = 
         if (lo is not None and (value < lo or (lo_open and value == lo))) or (hi is not None and value > hi):
             raise argparse.ArgumentTypeError(f"{text} is out of range: give a number {_bounds_text(lo, hi, lo_open)}")
         return value
+
     convert.__name__ = "number"
     return convert
 
@@ -162,8 +167,10 @@ def scheduler(address: str | None, workers: int) -> None:
             pass
     except OSError as err:
         why = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
-        raise ConfigError(f"no Dask scheduler at {address} ({why}); start one with: dask scheduler, "
-                          "or drop --scheduler to run here", key="--scheduler") from None
+        raise ConfigError(
+            f"no Dask scheduler at {address} ({why}); start one with: dask scheduler, or drop --scheduler to run here",
+            key="--scheduler",
+        ) from None
 
 
 def numba_threads() -> None:
@@ -174,8 +181,10 @@ def numba_threads() -> None:
         return
     text = value.strip()
     if not text.isdigit() or int(text) < 1:
-        raise ConfigError(f"the environment sets NUMBA_NUM_THREADS={value!r}: give a whole number of threads from 1 "
-                          "(at most this machine's cores), or unset it")
+        raise ConfigError(
+            f"the environment sets NUMBA_NUM_THREADS={value!r}: give a whole number of threads from 1 "
+            "(at most this machine's cores), or unset it"
+        )
 
 
 def available_memory_bytes() -> int | None:
@@ -189,8 +198,10 @@ def available_memory_bytes() -> int | None:
                     break
     except OSError:
         pass
-    for path, used in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
-                       ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+    for path, used in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ):
         try:
             with open(path, encoding="ascii") as fh:
                 limit = fh.read().strip()
@@ -220,8 +231,9 @@ def memory(estimate_bytes: float, what: str, hint: str) -> None:
     available = available_memory_bytes()
     if available is None or estimate_bytes <= available:
         return
-    raise ConfigError(f"{what} needs about {_gb(estimate_bytes)} of memory, but only {_gb(available)} is "
-                      f"available here; {hint}")
+    raise ConfigError(
+        f"{what} needs about {_gb(estimate_bytes)} of memory, but only {_gb(available)} is available here; {hint}"
+    )
 
 
 def written(write, what: str, path=None):

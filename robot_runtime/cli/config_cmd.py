@@ -35,16 +35,28 @@ examples:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("config", help="write editable copies of the shipped configs; list every key",
-                       description="The shipped configuration files and the keys they take.")
+    p = sub.add_parser(
+        "config",
+        help="write editable copies of the shipped configs; list every key",
+        description="The shipped configuration files and the keys they take.",
+    )
     cfg = p.add_subparsers(dest="config_command", metavar="STEP")
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
-    init = cfg.add_parser("init", help="copy a shipped config, the udev rule or the experiments here to edit",
-                          description="Write editable copies of the files the package ships.",
-                          epilog=INIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    init.add_argument("name", nargs="?", default="sim", choices=INIT_CHOICES,
-                      help="what to copy (default sim): " + ", ".join(INIT_CHOICES))
+    init = cfg.add_parser(
+        "init",
+        help="copy a shipped config, the udev rule or the experiments here to edit",
+        description="Write editable copies of the files the package ships.",
+        epilog=INIT_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    init.add_argument(
+        "name",
+        nargs="?",
+        default="sim",
+        choices=INIT_CHOICES,
+        help="what to copy (default sim): " + ", ".join(INIT_CHOICES),
+    )
     init.add_argument("dir", nargs="?", default=".", metavar="DIR", help="where to write (default: here)")
     init.add_argument("--force", action="store_true", help="overwrite files that exist")
     add_json(init, "the files written")
@@ -60,8 +72,10 @@ def init_files(name: str) -> list[tuple[Path, Path]]:
     """(shipped file, path relative to DIR) pairs that ``config init NAME`` writes."""
     configs = [(resources.shipped_file(f"{n}.yaml"), Path(f"{n}.yaml")) for n in resources.CONFIG_NAMES]
     udev = [(resources.shipped_file(resources.UDEV_RULE), Path(resources.UDEV_RULE))]
-    experiments = [(resources.shipped_file("experiments", f"{n}.yaml"), Path("experiments", f"{n}.yaml"))
-                   for n in resources.EXPERIMENT_NAMES]
+    experiments = [
+        (resources.shipped_file("experiments", f"{n}.yaml"), Path("experiments", f"{n}.yaml"))
+        for n in resources.EXPERIMENT_NAMES
+    ]
     examples = [(resources.shipped_example(n), Path("examples", n)) for n in resources.EXAMPLE_FILES]
     if name == "all":
         return configs + udev + experiments + examples
@@ -82,8 +96,10 @@ def cmd_init(args) -> int:
     in_the_way = [dst for _, dst in files if dst.exists()]
     if in_the_way and not args.force:
         verb = "exists" if len(in_the_way) == 1 else "exist"
-        raise InputError(f"config init: {', '.join(map(str, in_the_way))} already {verb}; "
-                         "edit it, remove it, or give --force to overwrite")
+        raise InputError(
+            f"config init: {', '.join(map(str, in_the_way))} already {verb}; "
+            "edit it, remove it, or give --force to overwrite"
+        )
     written = []
     try:
         for src, dst in files:
@@ -116,13 +132,23 @@ def all_keys() -> list[dict]:
         rows.extend({"key": i.key, "default": i.default, "doc": i.doc, **extra} for i in infos)
 
     add(describe(RobotSections()))
-    rows.insert(next(i for i, r in enumerate(rows) if r["key"].startswith("nest.")),
-                {"key": "sound_model.include", "default": None,
-                 "doc": "a fitted sound-model file (from calibrate fit), relative to the config file; "
-                        "keys given beside it override the file's"})
+    rows.insert(
+        next(i for i, r in enumerate(rows) if r["key"].startswith("nest.")),
+        {
+            "key": "sound_model.include",
+            "default": None,
+            "doc": "a fitted sound-model file (from calibrate fit), relative to the config file; "
+            "keys given beside it override the file's",
+        },
+    )
     for role, backends in registry.BACKENDS.items():
-        rows.append({"key": f"backends.{role}.backend", "default": "sim",
-                     "doc": "; ".join(f"{name}: {e.summary}" for name, e in backends.items())})
+        rows.append(
+            {
+                "key": f"backends.{role}.backend",
+                "default": "sim",
+                "doc": "; ".join(f"{name}: {e.summary}" for name, e in backends.items()),
+            }
+        )
         for name in backends:
             cls = registry.config_class(role, name)
             if cls is not None:

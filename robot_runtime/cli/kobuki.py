@@ -31,8 +31,11 @@ from robot_runtime.core.provenance import json_safe
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("kobuki", help="Kobuki base tools: decode, encode, monitor, emulate",
-                            description="Tools for the TurtleBot2 Kobuki base and its serial protocol.")
+    parser = sub.add_parser(
+        "kobuki",
+        help="Kobuki base tools: decode, encode, monitor, emulate",
+        description="Tools for the TurtleBot2 Kobuki base and its serial protocol.",
+    )
     kob = parser.add_subparsers(dest="kobuki_command", metavar="SUBCOMMAND", required=True)
 
     p = kob.add_parser("decode", help="decode frames from hex or a capture file, as JSON")
@@ -67,20 +70,33 @@ def register(sub) -> None:
 
     p = kob.add_parser("monitor", help="show live sensors and link statistics of a base")
     p.add_argument("port", help="device or pyserial URL, e.g. /dev/kobuki")
-    p.add_argument("--interval", type=checks.number(0.0, 3600.0, lo_open=True), default=0.5,
-                   help="seconds between refreshes (default 0.5)")
-    p.add_argument("--count", type=checks.integer(0), default=0,
-                   help="stop after this many refreshes (0: until Ctrl-C, SIGTERM or SIGHUP, status 0)")
+    p.add_argument(
+        "--interval",
+        type=checks.number(0.0, 3600.0, lo_open=True),
+        default=0.5,
+        help="seconds between refreshes (default 0.5)",
+    )
+    p.add_argument(
+        "--count",
+        type=checks.integer(0),
+        default=0,
+        help="stop after this many refreshes (0: until Ctrl-C, SIGTERM or SIGHUP, status 0)",
+    )
     p.set_defaults(func=_monitor)
 
     p = kob.add_parser("emulate", help="run the firmware emulator on a pseudo-terminal")
     p.add_argument("--link", help="also make this symlink to the pty (what a udev rule does for a real base)")
     p.add_argument("--firmware", default="1.2.0", help="firmware version to report (default 1.2.0)")
-    p.add_argument("--fault-rate", type=checks.number(0.0, 1.0), default=0.0,
-                   help="fraction of frames given a random fault")
+    p.add_argument(
+        "--fault-rate", type=checks.number(0.0, 1.0), default=0.0, help="fraction of frames given a random fault"
+    )
     p.add_argument("--seed", type=checks.seed, default=0)
-    p.add_argument("--duration", type=checks.number(0.0, MAX_DURATION_S), default=0.0,
-                   help="stop after this many seconds (0: never)")
+    p.add_argument(
+        "--duration",
+        type=checks.number(0.0, MAX_DURATION_S),
+        default=0.0,
+        help="stop after this many seconds (0: never)",
+    )
     p.set_defaults(func=_emulate)
 
 
@@ -148,8 +164,10 @@ def _decode(args) -> int:
     if args.file:
         problem = input_problem(args.file, "capture file")
         if problem:  # a device such as /dev/zero never ends: a live base is watched with kobuki monitor
-            raise InputError(problem + ("; to watch a live base use: robot-runtime kobuki monitor PORT"
-                                    if "device" in problem else ""))
+            raise InputError(
+                problem
+                + ("; to watch a live base use: robot-runtime kobuki monitor PORT" if "device" in problem else "")
+            )
         chunks = _chunks(args.file)
     elif args.hex:
         try:
@@ -169,8 +187,13 @@ def _decode(args) -> int:
         error = f"cannot read {args.file}: {err.strerror or err}"
     for frame in decoder.flush():  # the input is complete: nothing to wait for
         out.frame(_frame_entry(frame, args.commands))
-    tail = {"frame_count": out.count, "rejected": dict(decoder.rejected), "bytes_in": decoder.bytes_in,
-            "bytes_skipped": decoder.bytes_skipped, "incomplete_bytes": decoder.pending}
+    tail = {
+        "frame_count": out.count,
+        "rejected": dict(decoder.rejected),
+        "bytes_in": decoder.bytes_in,
+        "bytes_skipped": decoder.bytes_skipped,
+        "incomplete_bytes": decoder.pending,
+    }
     if error:
         tail["error"] = error
     out.finish(tail)
@@ -208,16 +231,22 @@ def _encode(args) -> int:
         elif kind == "get-gain":
             sub = codec.get_controller_gain()
         else:  # set-gain
-            sub = codec.set_controller_gain(_int(args.type, "TYPE"), _int(args.p, "P"), _int(args.i, "I"),
-                                            _int(args.d, "D"))
+            sub = codec.set_controller_gain(
+                _int(args.type, "TYPE"), _int(args.p, "P"), _int(args.i, "I"), _int(args.d, "D")
+            )
     except ValueError as err:
         raise InputError(f"encode {args.kind}: {err}") from None
     print(codec.hex_string(codec.frame(sub)))
     return 0
 
 
-_CHARGER = {0: "discharging", 2: "docked, charged", 6: "docked, charging", 0x12: "adapter, charged",
-            0x16: "adapter, charging"}
+_CHARGER = {
+    0: "discharging",
+    2: "docked, charged",
+    6: "docked, charging",
+    0x12: "adapter, charged",
+    0x16: "adapter, charging",
+}
 
 
 def _monitor_line(base, t0: float) -> str:
@@ -225,16 +254,24 @@ def _monitor_line(base, t0: float) -> str:
     fb = base.latest()
     state = base.state()
     pose = state.pose
-    parts = [f"{time.monotonic() - t0:6.1f}s", "link UP" if s["link_up"] else "link DOWN",
-             f"{s['frames_per_s']:4.0f} fr/s", f"frames {s['frames']}",
-             "rejected " + " ".join(f"{k[9:]}={s[k]}" for k in sorted(s) if k.startswith("rejected_")
-                                     and k != "rejected_total"),
-             f"reconnects {s['reconnects']}"]
+    parts = [
+        f"{time.monotonic() - t0:6.1f}s",
+        "link UP" if s["link_up"] else "link DOWN",
+        f"{s['frames_per_s']:4.0f} fr/s",
+        f"frames {s['frames']}",
+        "rejected "
+        + " ".join(f"{k[9:]}={s[k]}" for k in sorted(s) if k.startswith("rejected_") and k != "rejected_total"),
+        f"reconnects {s['reconnects']}",
+    ]
     if fb.basic is not None:
         b = fb.basic
-        parts += [f"battery {b.battery_v:.1f} V", _CHARGER.get(b.charger, f"charger 0x{b.charger:02X}"),
-                  f"bumper {b.bumper:03b} cliff {b.cliff:03b} drop {b.wheel_drop:02b}",
-                  f"buttons {b.buttons:03b}", f"enc {b.left_encoder}/{b.right_encoder}"]
+        parts += [
+            f"battery {b.battery_v:.1f} V",
+            _CHARGER.get(b.charger, f"charger 0x{b.charger:02X}"),
+            f"bumper {b.bumper:03b} cliff {b.cliff:03b} drop {b.wheel_drop:02b}",
+            f"buttons {b.buttons:03b}",
+            f"enc {b.left_encoder}/{b.right_encoder}",
+        ]
     if fb.inertial is not None:
         parts.append(f"gyro {fb.inertial.angle_cdeg / 100:.2f} deg")
     parts.append(f"pose {pose.x_m:+.3f} {pose.y_m:+.3f} m {math.degrees(pose.heading_rad):+.1f} deg")
@@ -256,8 +293,10 @@ def _monitor(args) -> int:
     t0 = time.monotonic()
     try:
         hw, fw = base.hw_version, base.fw_version
-        print(f"Kobuki on {args.port}: hardware {hw}, firmware {fw}, udid {base.udid}, "
-              f"gains {base.controller_info}", flush=True)
+        print(
+            f"Kobuki on {args.port}: hardware {hw}, firmware {fw}, udid {base.udid}, gains {base.controller_info}",
+            flush=True,
+        )
         n = 0
         while args.count <= 0 or n < args.count:
             time.sleep(args.interval)
@@ -285,8 +324,11 @@ def _check_link(link: str) -> None:
     # anything else is most likely a real base's udev link (/dev/kobuki -> ttyUSB0): never touch it.
     target = os.path.realpath(path)
     if path.is_symlink() and path.exists() and not target.startswith("/dev/pts/"):
-        raise ConfigError(f"{link} links to {target}, which is not an emulator's pseudo-terminal (a real base's "
-                          "udev link?): not replacing it, give a new name", key="--link")
+        raise ConfigError(
+            f"{link} links to {target}, which is not an emulator's pseudo-terminal (a real base's "
+            "udev link?): not replacing it, give a new name",
+            key="--link",
+        )
     problem = writable_dir_problem(path.parent)
     if problem:
         raise ConfigError(problem, key="--link")
@@ -322,8 +364,12 @@ def _serve_emulator(emu, args) -> None:
         emu.start()
         emu.set_fault_rate(args.fault_rate)
         print(emu.port, flush=True)
-        print(f"Kobuki emulator (firmware {args.firmware}) on {emu.pty_path}; "
-              f"try: robot-runtime kobuki monitor {emu.port}   (Ctrl-C stops)", file=sys.stderr, flush=True)
+        print(
+            f"Kobuki emulator (firmware {args.firmware}) on {emu.pty_path}; "
+            f"try: robot-runtime kobuki monitor {emu.port}   (Ctrl-C stops)",
+            file=sys.stderr,
+            flush=True,
+        )
         deadline = time.monotonic() + args.duration if args.duration > 0 else math.inf
         while time.monotonic() < deadline:
             time.sleep(min(0.2, max(0.0, deadline - time.monotonic())))

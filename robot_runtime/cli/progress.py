@@ -75,8 +75,9 @@ class _CountLines:
         if not self.lines.due():
             return
         if self.total:
-            log.info("%s: %d of %d %ss done (%.0f%%)", self.desc, self.n, self.total, self.unit,
-                     100 * self.n / self.total)
+            log.info(
+                "%s: %d of %d %ss done (%.0f%%)", self.desc, self.n, self.total, self.unit, 100 * self.n / self.total
+            )
         else:  # a search whose length depends on its results
             log.info("%s: %d %ss done", self.desc, self.n, self.unit)
 
@@ -91,8 +92,15 @@ class _CountLines:
         pass
 
 
-def bar(total: int | None, desc: str, unit: str = "run", initial: int = 0, *, terminal: bool | None = None,
-        line_every_s: float = LINE_EVERY_S):
+def bar(
+    total: int | None,
+    desc: str,
+    unit: str = "run",
+    initial: int = 0,
+    *,
+    terminal: bool | None = None,
+    line_every_s: float = LINE_EVERY_S,
+):
     """Progress of counted work: a tqdm bar on a terminal, else a line every ``line_every_s`` (see the module doc)."""
     terminal = on_terminal() if terminal is None else terminal
     if not terminal:
@@ -109,8 +117,15 @@ class RunProgress(RunObserver):
     line every ``line_every_s`` of wall time, so a 600 s run in a log says how far it is ten times.
     """
 
-    def __init__(self, duration_s: float, clock: str, *, terminal: bool | None = None,
-                 line_every_s: float = LINE_EVERY_S, check_every_steps: int = 40) -> None:
+    def __init__(
+        self,
+        duration_s: float,
+        clock: str,
+        *,
+        terminal: bool | None = None,
+        line_every_s: float = LINE_EVERY_S,
+        check_every_steps: int = 40,
+    ) -> None:
         self.duration_s = duration_s
         self.terminal = on_terminal() if terminal is None else terminal
         self.use_bar = self.terminal and duration_s >= BAR_FROM_S.get(clock, 0.0)
@@ -144,8 +159,14 @@ class RunProgress(RunObserver):
             self._shown = record.time_s
         if self._lines.due():
             share = record.time_s / self.duration_s if self.duration_s > 0 else 0.0
-            log.info("%s: %.0f s of %.0f s (%.0f%%), %d loop overruns so far", self._name, record.time_s,
-                     self.duration_s, 100 * share, record.overruns)
+            log.info(
+                "%s: %.0f s of %.0f s (%.0f%%), %d loop overruns so far",
+                self._name,
+                record.time_s,
+                self.duration_s,
+                100 * share,
+                record.overruns,
+            )
 
     def close(self) -> None:
         if self._bar is not None:

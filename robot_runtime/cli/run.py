@@ -53,10 +53,17 @@ exit status: 0 done, 1 device failure (the Kobuki or its guardian gone: the summ
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE|NAME", help="configuration file, or a shipped one by name: "
-                   "sim (default), turtlebot2, nest, kobuki-emulator")
-    p.add_argument("--duration", type=checks.number(0, config_mod.MAX_DURATION_S, lo_open=True), metavar="SECONDS",
-                   help="run length (default: run.duration_s)")
+    p.add_argument(
+        "--config",
+        metavar="FILE|NAME",
+        help="configuration file, or a shipped one by name: sim (default), turtlebot2, nest, kobuki-emulator",
+    )
+    p.add_argument(
+        "--duration",
+        type=checks.number(0, config_mod.MAX_DURATION_S, lo_open=True),
+        metavar="SECONDS",
+        help="run length (default: run.duration_s)",
+    )
     p.add_argument("--seed", type=checks.seed, metavar="N", help="seed of every random stream (default: run.seed)")
     add_overrides(p)
     p.add_argument("--clock", choices=("sim", "wall"), help="sim: as fast as possible; wall: real time")
@@ -85,10 +92,14 @@ def _require_telemetry(args) -> None:
 
 
 def add_start_pose(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--start-pose", type=checks.start_pose, metavar="X,Y,HEADING_DEG",
-                   help="where the operator put the explorer, measured from the nest (m, m, degrees "
-                        "from the nest frame's x axis): places the odometry in the world frame, so "
-                        "distances from a stationary nest are known (sets world.start_pose)")
+    p.add_argument(
+        "--start-pose",
+        type=checks.start_pose,
+        metavar="X,Y,HEADING_DEG",
+        help="where the operator put the explorer, measured from the nest (m, m, degrees "
+        "from the nest frame's x axis): places the odometry in the world frame, so "
+        "distances from a stationary nest are known (sets world.start_pose)",
+    )
 
 
 def start_pose_override(cfg_nest_xy: tuple[float, float], pose: tuple[float, float, float]) -> str:
@@ -118,17 +129,24 @@ def load_config(args) -> config_mod.RuntimeConfig:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="run one explorer robot (simulated by default)",
-                       description="Run one explorer with the configured backends: it keeps near the nest "
-                                   "by climbing the nest's sound gradient (chemotaxis).",
-                       epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "run",
+        help="run one explorer robot (simulated by default)",
+        description="Run one explorer with the configured backends: it keeps near the nest "
+        "by climbing the nest's sound gradient (chemotaxis).",
+        epilog=RUN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(p)
     add_start_pose(p)
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("nest", help="run the nest robot (speaker on, motion per its config)",
-                       description="Run the nest robot: play white noise and move along the configured "
-                                   "path (stationary, line or sweep), pausing while its front is blocked.")
+    p = sub.add_parser(
+        "nest",
+        help="run the nest robot (speaker on, motion per its config)",
+        description="Run the nest robot: play white noise and move along the configured "
+        "path (stationary, line or sweep), pausing while its front is blocked.",
+    )
     _common(p)
     p.set_defaults(func=cmd_nest)
 
@@ -140,17 +158,22 @@ def _print_summary(title: str, summary: dict, as_json: bool, clock: str) -> None
     print(title)
     # On the wall clock the loop's time is the run's own length, not a simulation's.
     loop_time = "run time" if clock == "wall" else "simulated time"
-    labels = [("sim_time_s", loop_time, "{:.1f} s"), ("wall_time_s", "wall time", "{:.2f} s"),
-              ("share_inside_dc", "time inside d_c", "{:.1%}"),
-              ("share_within_dc_plus_4", "time within d_c + 4 m", "{:.1%}"),
-              ("mean_distance_m", "mean distance from nest", "{:.2f} m"),
-              ("max_distance_m", "max distance from nest", "{:.2f} m"),
-              ("turns", "turns", "{}"), ("bumps", "bumper contacts", "{}"),
-              ("overruns", "loop overruns", "{}"), ("stale_steps", "steps with a stale microphone", "{}"),
-              ("invalid_samples", "impossible microphone levels", "{}"),
-              ("stale_feedback_steps", "steps with stale base feedback", "{}"),
-              ("nest_travelled_m", "nest travelled", "{:.1f} m"),
-              ("nest_paused_s", "nest paused", "{:.1f} s")]
+    labels = [
+        ("sim_time_s", loop_time, "{:.1f} s"),
+        ("wall_time_s", "wall time", "{:.2f} s"),
+        ("share_inside_dc", "time inside d_c", "{:.1%}"),
+        ("share_within_dc_plus_4", "time within d_c + 4 m", "{:.1%}"),
+        ("mean_distance_m", "mean distance from nest", "{:.2f} m"),
+        ("max_distance_m", "max distance from nest", "{:.2f} m"),
+        ("turns", "turns", "{}"),
+        ("bumps", "bumper contacts", "{}"),
+        ("overruns", "loop overruns", "{}"),
+        ("stale_steps", "steps with a stale microphone", "{}"),
+        ("invalid_samples", "impossible microphone levels", "{}"),
+        ("stale_feedback_steps", "steps with stale base feedback", "{}"),
+        ("nest_travelled_m", "nest travelled", "{:.1f} m"),
+        ("nest_paused_s", "nest paused", "{:.1f} s"),
+    ]
     if "frame" in summary:
         print(f"  {'poses in the frame':<32} {summary['frame']}")
     for key, label, fmt in labels:
@@ -218,8 +241,11 @@ def _check_outputs(args, cfg, log=None) -> None:
     """The log, its sidecar and the recording: writable, none an input or another, each locked."""
     from robot_runtime.core.provenance import sidecar_path
 
-    files = {"--log": log, "--log's sidecar": sidecar_path(log) if log else None,
-             "--record": getattr(args, "record", None)}
+    files = {
+        "--log": log,
+        "--log's sidecar": sidecar_path(log) if log else None,
+        "--record": getattr(args, "record", None),
+    }
     inputs = {"the configuration file": cfg.source if cfg.source and os.path.isfile(cfg.source) else None}
     checks.outputs(files, force=args.force, inputs=inputs)
 
@@ -243,9 +269,11 @@ def cmd_run(args) -> int:
     summary, failure = _run_loop(lambda: run_explorer(cfg, observers))
     if log is not None:
         summary["log_rows"] = log.rows  # what the file holds, not what was attempted
-    title = (f"explorer {cfg.robot.name!r}: d_c = {cfg.work_area_radius_m:.2f} m "
-             f"(A_th = {cfg.threshold_level:.2f}), M = {cfg.control.multiplier_M:g}, "
-             f"D = {cfg.control.divisor_D:g}, seed {cfg.run.seed}")
+    title = (
+        f"explorer {cfg.robot.name!r}: d_c = {cfg.work_area_radius_m:.2f} m "
+        f"(A_th = {cfg.threshold_level:.2f}), M = {cfg.control.multiplier_M:g}, "
+        f"D = {cfg.control.divisor_D:g}, seed {cfg.run.seed}"
+    )
     _print_summary(title, summary, args.json, cfg.run.clock)
     if log is not None and not args.json:
         print(f"  log: {args.log} ({log.rows} rows)")
@@ -273,7 +301,11 @@ def cmd_nest(args) -> int:
     summary, failure = _run_loop(lambda: run_nest(cfg, observers))
     if log is not None:
         summary["log_rows"] = log.rows
-    _print_summary(f"nest {cfg.robot.name!r}: {cfg.nest.motion}, v_n = {cfg.nest.speed_fraction:g}",
-                   summary, args.json, cfg.run.clock)
+    _print_summary(
+        f"nest {cfg.robot.name!r}: {cfg.nest.motion}, v_n = {cfg.nest.speed_fraction:g}",
+        summary,
+        args.json,
+        cfg.run.clock,
+    )
     status = exit_status(summary, _losses(log, tel))
     return _report_failure(failure) or status

@@ -22,14 +22,20 @@ REMOVED_IN = "0.2"
 
 
 def add_json(parser: argparse.ArgumentParser, what: str = "the summary") -> None:
-    parser.add_argument("--json", action="store_true",
-                        help=f"print {what} as JSON on stdout (other messages go to stderr)")
+    parser.add_argument(
+        "--json", action="store_true", help=f"print {what} as JSON on stdout (other messages go to stderr)"
+    )
 
 
 def add_overrides(parser: argparse.ArgumentParser, example: str = "control.multiplier_M=6") -> None:
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                        help=f"override one setting, e.g. --set {example} (repeatable; "
-                             "robot-runtime config-keys lists the keys)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="overrides",
+        help=f"override one setting, e.g. --set {example} (repeatable; robot-runtime config-keys lists the keys)",
+    )
 
 
 class _Deprecated(argparse.Action):
@@ -39,8 +45,10 @@ class _Deprecated(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         # Noted now, logged by main() once logging is set up (so -q silences it too).
-        notes = [*getattr(namespace, "deprecation_notes", []),
-                 f"{option_string} is deprecated and goes in release {REMOVED_IN}: use {self.new}"]
+        notes = [
+            *getattr(namespace, "deprecation_notes", []),
+            f"{option_string} is deprecated and goes in release {REMOVED_IN}: use {self.new}",
+        ]
         namespace.deprecation_notes = notes
         setattr(namespace, self.dest, values)
 
@@ -53,8 +61,9 @@ def add_deprecated(parser, old: str, new: str, **kwargs) -> None:
             dest = action.dest
             kwargs.setdefault("type", action.type)
             kwargs.setdefault("metavar", action.metavar)
-    parser.add_argument(old, dest=dest, action=_Deprecated, new=new, help=argparse.SUPPRESS,
-                        default=argparse.SUPPRESS, **kwargs)
+    parser.add_argument(
+        old, dest=dest, action=_Deprecated, new=new, help=argparse.SUPPRESS, default=argparse.SUPPRESS, **kwargs
+    )
 
 
 def print_json(data: Any) -> None:

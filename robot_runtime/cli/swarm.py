@@ -63,8 +63,12 @@ examples:
 
 def _add_scale_out(p: argparse.ArgumentParser, seed_help: str = "master seed (default 1)") -> None:
     p.add_argument("--seed", type=checks.seed, default=None, help=seed_help)
-    p.add_argument("--workers", type=checks.integer(0, checks.MAX_WORKERS), default=0,
-                   help="run on a local Dask cluster of N worker processes")
+    p.add_argument(
+        "--workers",
+        type=checks.integer(0, checks.MAX_WORKERS),
+        default=0,
+        help="run on a local Dask cluster of N worker processes",
+    )
     p.add_argument("--scheduler", default=None, help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     p.add_argument("--chunk-reps", type=checks.integer(1), default=30, help="repetitions per Dask task (default 30)")
     add_json(p)
@@ -85,63 +89,120 @@ def _require(args) -> None:
 
 def _add_output(p: argparse.ArgumentParser, figures: bool = False) -> None:
     p.add_argument("--force", action="store_true", help="replace results already in the output folder")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the interrupted study in the output folder (running the same command "
-                        "again does too; --resume refuses a folder with nothing to resume)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted study in the output folder (running the same command "
+        "again does too; --resume refuses a folder with nothing to resume)",
+    )
     if figures:
-        p.add_argument("--format", default="png", choices=("png", "pdf", "svg"), dest="fig_format",
-                       help="figure file format (default png)")
-        p.add_argument("--dpi", type=checks.integer(10, 2400), default=200,
-                       help="figure resolution in dots per inch (default 200)")
+        p.add_argument(
+            "--format",
+            default="png",
+            choices=("png", "pdf", "svg"),
+            dest="fig_format",
+            help="figure file format (default png)",
+        )
+        p.add_argument(
+            "--dpi", type=checks.integer(10, 2400), default=200, help="figure resolution in dots per inch (default 200)"
+        )
 
 
 def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="run the paper's simulation experiments and write reports",
-                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("name", help="containment, heatmap, search-stationary, search-moving, hardware-arena, "
-                                "all, or the path of an experiment file")
-    p.add_argument("--reps", type=checks.integer(2), default=None,
-                   help="repetitions per configuration (default: the file's, 30; at least 2 for an interval)")
-    p.add_argument("--out", default="results",
-                   help="output directory (default results/); each experiment writes into OUT/NAME/seed-S/")
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's simulation experiments and write reports",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "name",
+        help="containment, heatmap, search-stationary, search-moving, hardware-arena, "
+        "all, or the path of an experiment file",
+    )
+    p.add_argument(
+        "--reps",
+        type=checks.integer(2),
+        default=None,
+        help="repetitions per configuration (default: the file's, 30; at least 2 for an interval)",
+    )
+    p.add_argument(
+        "--out",
+        default="results",
+        help="output directory (default results/); each experiment writes into OUT/NAME/seed-S/",
+    )
     _add_output(p, figures=True)
     _add_scale_out(p)
     p.set_defaults(func=_interruptible(cmd_reproduce))
 
-    p = sub.add_parser("swarm", help="simulate one swarm configuration", epilog=EXAMPLES,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", default=None, metavar="FILE|NAME",
-                   help="swarm or robot runtime configuration YAML, or a shipped config by name (sim, ...) "
-                        "(default: built-in defaults, 1500 s)")
+    p = sub.add_parser(
+        "swarm",
+        help="simulate one swarm configuration",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE|NAME",
+        help="swarm or robot runtime configuration YAML, or a shipped config by name (sim, ...) "
+        "(default: built-in defaults, 1500 s)",
+    )
     add_overrides(p, "swarm.robots=20")
     p.add_argument("--reps", type=checks.integer(1), default=30, help="repetitions (default 30)")
     p.add_argument("--out", default=None, help="also write swarm.json and the tidy tables into this folder")
     _add_output(p)
-    p.add_argument("--record", default=None, metavar="FILE.rrd",
-                   help="replay one run and save its trajectory as a rerun recording (as run --record)")
-    p.add_argument("--record-run", type=checks.integer(0), default=0, metavar="I",
-                   help="which repetition --record replays (default 0)")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.rrd",
+        help="replay one run and save its trajectory as a rerun recording (as run --record)",
+    )
+    p.add_argument(
+        "--record-run",
+        type=checks.integer(0),
+        default=0,
+        metavar="I",
+        help="which repetition --record replays (default 0)",
+    )
     add_deprecated(p, "--telemetry-record", "--record")
     add_deprecated(p, "--telemetry-run", "--record-run")
     _add_scale_out(p, "master seed (default: the file's run.seed, else 1)")
     p.set_defaults(func=_interruptible(cmd_swarm))
 
-    p = sub.add_parser("design", help="recommend d_c, M and D for a wanted containment radius d_w",
-                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", default=None, metavar="FILE|NAME",
-                   help="design for this robot: a runtime or swarm configuration (its sound model, speed, "
-                        "turn mode, motion noise, robots); default: the paper's robot")
+    p = sub.add_parser(
+        "design",
+        help="recommend d_c, M and D for a wanted containment radius d_w",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE|NAME",
+        help="design for this robot: a runtime or swarm configuration (its sound model, speed, "
+        "turn mode, motion noise, robots); default: the paper's robot",
+    )
     add_overrides(p, "robot.speed_m_s=0.3")
-    p.add_argument("--dw", type=checks.number(1.0, 1000.0, lo_open=True), required=True,
-                   help="radius (m) that must hold >= 95 %% of the robots")
-    p.add_argument("--vn", type=checks.number(0.0, 1.0), default=0.0,
-                   help="nest speed as a fraction of v_r (default 0)")
-    p.add_argument("--reps", type=checks.integer(2, 100_000), default=10,
-                   help="repetitions per candidate (default 10)")
-    p.add_argument("--duration", type=checks.number(0.0, MAX_DURATION_S, lo_open=True), default=1500.0,
-                   help="run length for a stationary nest (s)")
-    p.add_argument("--fraction", type=checks.number(0.0, 1.0), default=0.95,
-                   help="wanted fraction within d_w (default 0.95)")
+    p.add_argument(
+        "--dw",
+        type=checks.number(1.0, 1000.0, lo_open=True),
+        required=True,
+        help="radius (m) that must hold >= 95 %% of the robots",
+    )
+    p.add_argument(
+        "--vn", type=checks.number(0.0, 1.0), default=0.0, help="nest speed as a fraction of v_r (default 0)"
+    )
+    p.add_argument("--reps", type=checks.integer(2, 100_000), default=10, help="repetitions per candidate (default 10)")
+    p.add_argument(
+        "--duration",
+        type=checks.number(0.0, MAX_DURATION_S, lo_open=True),
+        default=1500.0,
+        help="run length for a stationary nest (s)",
+    )
+    p.add_argument(
+        "--fraction", type=checks.number(0.0, 1.0), default=0.95, help="wanted fraction within d_w (default 0.95)"
+    )
     p.add_argument("--out", default=None, help="also write design.json (every candidate, provenance) here")
     _add_output(p)
     _add_scale_out(p)
@@ -171,23 +232,29 @@ def _interruptible(handler):
             except SignalAbort as err:
                 print(interruption_line(err.signal_name, args.stores, args.command), file=sys.stderr, flush=True)
                 return 128 + signal.Signals[err.signal_name].value
+
     return run
 
 
 def interruption_line(signal_name: str, stores: list, command: str) -> str:
     """``stopped by SIGTERM: 12 of 40 runs done, kept in DIR; ...`` (one line)."""
     if not stores:
-        return (f"robot-runtime: {command} stopped by {signal_name} before any run was kept"
-                + ("" if command == "reproduce" else " (pass --out DIR to keep finished runs)"))
+        return f"robot-runtime: {command} stopped by {signal_name} before any run was kept" + (
+            "" if command == "reproduce" else " (pass --out DIR to keep finished runs)"
+        )
     done = sum(s.done_runs for s in stores)
     total = sum(s.total_runs for s in stores)
     folders = ", ".join(str(s.folder.parent) for s in stores if s.done_runs)
     share = f"{done} of {total}" if total else f"{done}"
     if not folders:
-        return (f"robot-runtime: {command} stopped by {signal_name} before any run finished (0 of {total}); "
-                "run the same command again to start")
-    return (f"robot-runtime: {command} stopped by {signal_name}: {share} runs done, kept in {folders}; "
-            "run the same command again (or add --resume) to continue")
+        return (
+            f"robot-runtime: {command} stopped by {signal_name} before any run finished (0 of {total}); "
+            "run the same command again to start"
+        )
+    return (
+        f"robot-runtime: {command} stopped by {signal_name}: {share} runs done, kept in {folders}; "
+        "run the same command again (or add --resume) to continue"
+    )
 
 
 def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) -> None:
@@ -196,8 +263,11 @@ def _check_memory(cfg, reps: int, args, *, what: str, record_every: int = 40) ->
 
     parallel = args.workers if args.workers and not args.scheduler else 1
     need = memory_estimate_bytes(cfg, reps, args.chunk_reps, parallel_chunks=parallel, record_every=record_every)
-    checks.memory(need, f"{what}: {reps} runs of {cfg.swarm.robots} robots for {cfg.n_steps} steps",
-                  "use fewer robots, repetitions or steps (or a smaller --chunk-reps)")
+    checks.memory(
+        need,
+        f"{what}: {reps} runs of {cfg.swarm.robots} robots for {cfg.n_steps} steps",
+        "use fewer robots, repetitions or steps (or a smaller --chunk-reps)",
+    )
 
 
 def cmd_reproduce(args) -> int:
@@ -210,8 +280,7 @@ def cmd_reproduce(args) -> int:
     args.stores.extend(stores)
     for store in stores:
         if store.done_runs:
-            log.info("%s: resuming, %d of %d runs already done", store.folder.parent, store.done_runs,
-                     store.total_runs)
+            log.info("%s: resuming, %d of %d runs already done", store.folder.parent, store.done_runs, store.total_runs)
     start_all = time.perf_counter()
     done, failures = _run_plans(plans, stores, args)
     total_s = time.perf_counter() - start_all
@@ -253,11 +322,23 @@ def _claim_result_folders(plans, args) -> list:
     several = len(plans) > 1
     for exp, cl, reps, folder in plans:
         ident = study.identity(exp, cl, args.seed, reps, args.chunk_reps)
-        stores.append(study.claim(folder, exp.name, ident, len(cl) * reps, force=args.force,
-                                  resume=args.resume and not several, finished_ok=several))
+        stores.append(
+            study.claim(
+                folder,
+                exp.name,
+                ident,
+                len(cl) * reps,
+                force=args.force,
+                resume=args.resume and not several,
+                finished_ok=several,
+            )
+        )
     if several and all(s.finished for s in stores):
-        raise ConfigError(f"{args.out} already holds the finished results of every experiment of seed {args.seed}; "
-                          "pass --force to replace them, or choose another --out or --seed", key="--out")
+        raise ConfigError(
+            f"{args.out} already holds the finished results of every experiment of seed {args.seed}; "
+            "pass --force to replace them, or choose another --out or --seed",
+            key="--out",
+        )
     if args.resume and several and not any(s.done_runs and not s.finished for s in stores):
         raise ConfigError(f"nothing to resume under {args.out}: no interrupted study of seed {args.seed}")
     return stores
@@ -296,13 +377,29 @@ def _reproduce_one(exp, cl, reps, folder, args, runner, bar, store) -> tuple[dic
     from robot_runtime.swarm.reporting import ReportError
 
     bar.set_description(exp.name)
-    result = study.simulate(exp, cl, args.seed, reps, runner=runner, chunk_reps=args.chunk_reps,
-                            progress=bar.update, store=store, figure_format=args.fig_format, dpi=args.dpi)
-    entry = {"experiment": exp.name, "configurations": len(cl), "reps": reps, "elapsed_s": result.wall_time_s,
-             "folder": str(folder)}
+    result = study.simulate(
+        exp,
+        cl,
+        args.seed,
+        reps,
+        runner=runner,
+        chunk_reps=args.chunk_reps,
+        progress=bar.update,
+        store=store,
+        figure_format=args.fig_format,
+        dpi=args.dpi,
+    )
+    entry = {
+        "experiment": exp.name,
+        "configurations": len(cl),
+        "reps": reps,
+        "elapsed_s": result.wall_time_s,
+        "folder": str(folder),
+    }
     try:
-        paths = checks.written(lambda: result.write(folder, fmt=args.fig_format, dpi=args.dpi),
-                               f"the {exp.name} report into {folder}")
+        paths = checks.written(
+            lambda: result.write(folder, fmt=args.fig_format, dpi=args.dpi), f"the {exp.name} report into {folder}"
+        )
     except ReportError as err:
         return entry, str(err)
     entry["files"] = [str(p) for p in paths]
@@ -310,9 +407,11 @@ def _reproduce_one(exp, cl, reps, folder, args, runner, bar, store) -> tuple[dic
     summary = json.loads((folder / f"{exp.name}.json").read_text(encoding="utf-8"))
     entry["max_abs_difference_from_paper"] = summary.get("max_abs_difference_from_paper")
     entry["difference_from_paper"] = summary.get("difference_from_paper")
-    lines = [f"{exp.name}: {len(cl)} configurations x {reps} runs in {result.wall_time_s:.1f} s -> {folder}/ "
-             f"({', '.join(p.name for p in paths if p.suffix in ('.json', '.md', '.csv'))})",
-             *("  " + line for line in headline(summary))]
+    lines = [
+        f"{exp.name}: {len(cl)} configurations x {reps} runs in {result.wall_time_s:.1f} s -> {folder}/ "
+        f"({', '.join(p.name for p in paths if p.suffix in ('.json', '.md', '.csv'))})",
+        *("  " + line for line in headline(summary)),
+    ]
     for line in lines:
         if args.json:  # stdout holds the JSON document only
             log.info("%s", line)
@@ -361,22 +460,39 @@ def cmd_swarm(args) -> int:
     out = store = None
     if args.out:
         out = Path(args.out)
-        store = study.claim(out, study.SINGLE_NAME, study.identity(exp, cells, args.seed, args.reps, args.chunk_reps),
-                            args.reps, force=args.force, resume=args.resume)
+        store = study.claim(
+            out,
+            study.SINGLE_NAME,
+            study.identity(exp, cells, args.seed, args.reps, args.chunk_reps),
+            args.reps,
+            force=args.force,
+            resume=args.resume,
+        )
         args.stores.append(store)
     elif args.resume:
         raise ConfigError("--resume needs --out (the folder of the interrupted study)")
     bar = progress.bar(args.reps, "swarm", initial=store.done_runs if store else 0)
     try:
-        result = study.simulate(exp, cells, args.seed, args.reps, workers=args.workers, scheduler=args.scheduler,
-                                chunk_reps=args.chunk_reps, progress=bar.update, store=store)
+        result = study.simulate(
+            exp,
+            cells,
+            args.seed,
+            args.reps,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            chunk_reps=args.chunk_reps,
+            progress=bar.update,
+            store=store,
+        )
     finally:
         bar.close()
     elapsed = result.wall_time_s
     stats = study.single_statistics(cfg, result.run_results[0])  # the numbers of swarm.json, unrounded for the text
     mean, ci = stats["within"]
-    text = [f"{args.reps} runs of {cfg.swarm.robots} robots, {stats['duration_s']:g} s, in {elapsed:.2f} s",
-            "robots within d_r of the nest (time average):"]
+    text = [
+        f"{args.reps} runs of {cfg.swarm.robots} robots, {stats['duration_s']:g} s, in {elapsed:.2f} s",
+        "robots within d_r of the nest (time average):",
+    ]
     text += [f"  d_r = {dr:6.2f} m: {m:6.2f} ± {h:.2f}" for dr, m, h in zip(stats["dr"], mean, ci, strict=True)]
     if "found" in stats:
         text.append("targets found:")
@@ -395,14 +511,23 @@ def cmd_swarm(args) -> int:
 
         # The replay is that very run of the batch (same seeds); every 4th step is 10 frames/s.
         rec = engine.record_run(cfg, args.seed, 0, args.record_run, every_n_steps=4)
-        log_swarm_run(telemetry, **rec.as_kwargs(),
-                      provenance={**result.provenance, "replayed_rep": args.record_run})
+        log_swarm_run(telemetry, **rec.as_kwargs(), provenance={**result.provenance, "replayed_rep": args.record_run})
         if not args.json:
             print(f"run {args.record_run} recorded to {args.record}")
     if args.json:
         summary = {k: v for k, v in result.summary().items() if k in ("within", "found")}  # swarm.json's
-        print_json({**summary, "runs": args.reps, "robots": cfg.swarm.robots, "simulated_s": stats["duration_s"],
-                    "seed": args.seed, "elapsed_s": elapsed, "recording": args.record, "written": written})
+        print_json(
+            {
+                **summary,
+                "runs": args.reps,
+                "robots": cfg.swarm.robots,
+                "simulated_s": stats["duration_s"],
+                "seed": args.seed,
+                "elapsed_s": elapsed,
+                "recording": args.record,
+                "written": written,
+            }
+        )
     return 0
 
 
@@ -435,23 +560,33 @@ def cmd_design(args) -> int:
     # The largest candidate (d_c just below d_w), times the candidates evaluated together; a bad
     # key or value of FILE or --set is found here, before any run.
     try:
-        cfg = design.design_config(args.dw, args.vn, args.duration, args.dw - 0.5, 10.0, 1000.0, base=base,
-                                   source=source or "design", base_dir=base_dir)
+        cfg = design.design_config(
+            args.dw,
+            args.vn,
+            args.duration,
+            args.dw - 0.5,
+            10.0,
+            1000.0,
+            base=base,
+            source=source or "design",
+            base_dir=base_dir,
+        )
     except ConfigError as err:
         from robot_runtime.app.config import blame_overrides
 
         raise blame_overrides(err, args.overrides) from None
-    _check_memory(cfg, args.reps * len(design.DESIGN_CANDIDATES[args.vn > 0]), args, what="design",
-                  record_every=0)
-    goal = design.goal(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
-                       fraction=args.fraction)
+    _check_memory(cfg, args.reps * len(design.DESIGN_CANDIDATES[args.vn > 0]), args, what="design", record_every=0)
+    goal = design.goal(
+        args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration, fraction=args.fraction
+    )
     out = store = None
     if args.out:
         from robot_runtime.swarm import checkpoint, study
 
         out = Path(args.out)
-        ident = checkpoint.identity("design", {"goal": goal, "robot": to_dict(cfg)}, seed=args.seed, reps=args.reps,
-                                    chunk_reps=args.chunk_reps)
+        ident = checkpoint.identity(
+            "design", {"goal": goal, "robot": to_dict(cfg)}, seed=args.seed, reps=args.reps, chunk_reps=args.chunk_reps
+        )
         # The scan's length depends on its results: no total is known beforehand (0).
         store = study.claim(out, "design", ident, 0, force=args.force, resume=args.resume)
         args.stores.append(store)
@@ -460,16 +595,32 @@ def cmd_design(args) -> int:
     started = provenance.now_utc()
     bar = progress.bar(None, "design", initial=store.done_runs if store else 0)  # the scan's length is not known
     try:
-        found = design.recommend_study(args.dw, args.vn, reps=args.reps, seed=args.seed, duration_s=args.duration,
-                                       fraction=args.fraction, workers=args.workers, scheduler=args.scheduler,
-                                       chunk_reps=args.chunk_reps, store=store, progress=bar.update, base=base,
-                                       source=source, base_dir=base_dir)
+        found = design.recommend_study(
+            args.dw,
+            args.vn,
+            reps=args.reps,
+            seed=args.seed,
+            duration_s=args.duration,
+            fraction=args.fraction,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            chunk_reps=args.chunk_reps,
+            store=store,
+            progress=bar.update,
+            base=base,
+            source=source,
+            base_dir=base_dir,
+        )
     finally:
         bar.close()
     path = None
     if out is not None and store is not None:  # (claimed together)
-        record = provenance.collect(seed=args.seed, reps=args.reps, started=started,
-                                    config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)})
+        record = provenance.collect(
+            seed=args.seed,
+            reps=args.reps,
+            started=started,
+            config=found["goal"] | {"grid": found["grid"], "robot": to_dict(cfg)},
+        )
         path = out / "design.json"
         checks.written(lambda: provenance.write_json(path, found, record), str(path))
         store.mark_finished()
@@ -481,4 +632,3 @@ def cmd_design(args) -> int:
         if path is not None:
             print(f"wrote {path}")
     return 0
-

@@ -17,22 +17,41 @@ from robot_runtime.telemetry.rerun_sink import observer_for
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the telemetry options to a subcommand's parser (as their own help group)."""
     group = parser.add_argument_group(
-        "telemetry (rerun viewer)",
-        "watch the run live in the rerun viewer and/or save it for scrubbing through later")
-    group.add_argument("--telemetry", choices=MODES, default="none",
-                       help="none (default); spawn: start a viewer on this machine; connect: stream to "
-                            "the viewer at --telemetry-url (e.g. on the operator's laptop)")
-    group.add_argument("--telemetry-url", default=DEFAULT_URL, metavar="URL",
-                       help=f"viewer address for --telemetry connect (default {DEFAULT_URL}); "
-                            "on the viewer machine run: rerun --bind 0.0.0.0")
-    group.add_argument("--record", default=None, metavar="FILE.rrd",
-                       help="also save the telemetry to FILE.rrd (works with any --telemetry mode); "
-                            "open it later with: rerun FILE.rrd")
-    group.add_argument("--recording-id", default=None, metavar="ID",
-                       help="recording id shared by several robots so they appear in one recording "
-                            "(default: a fresh id per run)")
-    group.add_argument("--robot-name", default=None, metavar="NAME",
-                       help="entity prefix robots/NAME in the viewer (default: robot.name of the config)")
+        "telemetry (rerun viewer)", "watch the run live in the rerun viewer and/or save it for scrubbing through later"
+    )
+    group.add_argument(
+        "--telemetry",
+        choices=MODES,
+        default="none",
+        help="none (default); spawn: start a viewer on this machine; connect: stream to "
+        "the viewer at --telemetry-url (e.g. on the operator's laptop)",
+    )
+    group.add_argument(
+        "--telemetry-url",
+        default=DEFAULT_URL,
+        metavar="URL",
+        help=f"viewer address for --telemetry connect (default {DEFAULT_URL}); "
+        "on the viewer machine run: rerun --bind 0.0.0.0",
+    )
+    group.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.rrd",
+        help="also save the telemetry to FILE.rrd (works with any --telemetry mode); "
+        "open it later with: rerun FILE.rrd",
+    )
+    group.add_argument(
+        "--recording-id",
+        default=None,
+        metavar="ID",
+        help="recording id shared by several robots so they appear in one recording (default: a fresh id per run)",
+    )
+    group.add_argument(
+        "--robot-name",
+        default=None,
+        metavar="NAME",
+        help="entity prefix robots/NAME in the viewer (default: robot.name of the config)",
+    )
 
 
 def require_telemetry(args: argparse.Namespace, command: str) -> None:
@@ -46,12 +65,14 @@ def require_telemetry(args: argparse.Namespace, command: str) -> None:
 
 
 def options_from_args(args: argparse.Namespace) -> TelemetryOptions:
-    return make_options(mode=getattr(args, "telemetry", "none") or "none",
-                        url=getattr(args, "telemetry_url", DEFAULT_URL) or DEFAULT_URL,
-                        record_path=getattr(args, "record", None),
-                        recording_id=getattr(args, "recording_id", None),
-                        robot_name=getattr(args, "robot_name", None),
-                        overwrite=bool(getattr(args, "force", False)))
+    return make_options(
+        mode=getattr(args, "telemetry", "none") or "none",
+        url=getattr(args, "telemetry_url", DEFAULT_URL) or DEFAULT_URL,
+        record_path=getattr(args, "record", None),
+        recording_id=getattr(args, "recording_id", None),
+        robot_name=getattr(args, "robot_name", None),
+        overwrite=bool(getattr(args, "force", False)),
+    )
 
 
 def observer_from_args(args: argparse.Namespace):

@@ -45,34 +45,65 @@ exit status: 0 every trial done, 1 a device failed or a log misses data, or the 
 
 
 def register(sub) -> None:
-    p = sub.add_parser("trials", help="hardware trials: run a series, import a tracker, analyse",
-                       description="Run the paper's robot experiment as a trial series on the robot (or "
-                                   "the emulator, or the simulator), add an external tracker's truth, and "
-                                   "analyse it beside the same set-up simulated.")
+    p = sub.add_parser(
+        "trials",
+        help="hardware trials: run a series, import a tracker, analyse",
+        description="Run the paper's robot experiment as a trial series on the robot (or "
+        "the emulator, or the simulator), add an external tracker's truth, and "
+        "analyse it beside the same set-up simulated.",
+    )
     tsub = p.add_subparsers(dest="trials_command", metavar="ACTION")
-    r = tsub.add_parser("run", help="run a trial plan (the default action)", epilog=RUN_EPILOG,
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                        description="Run repetitions of each condition on the configured robot, asking "
-                                    "the operator to put it back between trials.")
+    r = tsub.add_parser(
+        "run",
+        help="run a trial plan (the default action)",
+        epilog=RUN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run repetitions of each condition on the configured robot, asking "
+        "the operator to put it back between trials.",
+    )
     r.add_argument("--config", metavar="FILE|NAME", help="the robot's configuration (default the shipped sim)")
     add_overrides(r)
     r.add_argument("--out", required=True, metavar="DIR", help="the series folder (the robot's own subfolder)")
-    r.add_argument("--reps", type=checks.integer(1, 1000), metavar="N",
-                   help="repetitions of each condition (default: the plan file's, else 5)")
-    r.add_argument("--condition", action="append", default=[], metavar="NAME",
-                   help="a condition to run (repeatable; default: the plan file's, else chemotaxis and random-walk)")
-    r.add_argument("--plan", metavar="FILE.yaml", help="a plan file: conditions (name: {key: value}), "
-                   "and optionally reps, order, duration_s")
+    r.add_argument(
+        "--reps",
+        type=checks.integer(1, 1000),
+        metavar="N",
+        help="repetitions of each condition (default: the plan file's, else 5)",
+    )
+    r.add_argument(
+        "--condition",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a condition to run (repeatable; default: the plan file's, else chemotaxis and random-walk)",
+    )
+    r.add_argument(
+        "--plan",
+        metavar="FILE.yaml",
+        help="a plan file: conditions (name: {key: value}), and optionally reps, order, duration_s",
+    )
     r.add_argument("--order", choices=("random", "fixed"), help="trial order (default random, by the seed)")
-    r.add_argument("--duration", type=checks.number(0, config_mod.MAX_DURATION_S, lo_open=True),
-                   metavar="SECONDS", help="each trial's length (default run.duration_s)")
-    r.add_argument("--seed", type=checks.seed, metavar="N",
-                   help="the series' seed: trial k runs with seed N + k (default run.seed)")
+    r.add_argument(
+        "--duration",
+        type=checks.number(0, config_mod.MAX_DURATION_S, lo_open=True),
+        metavar="SECONDS",
+        help="each trial's length (default run.duration_s)",
+    )
+    r.add_argument(
+        "--seed",
+        type=checks.seed,
+        metavar="N",
+        help="the series' seed: trial k runs with seed N + k (default run.seed)",
+    )
     r.add_argument("--clock", choices=("sim", "wall"), help="sim: as fast as possible; wall: real time")
     add_start_pose(r)
     r.add_argument("--yes", action="store_true", help="no prompt between trials: go on after --pause")
-    r.add_argument("--pause", type=checks.number(0, 3600), metavar="SECONDS",
-                   help="with --yes, the wait before each trial (default 10 s on the wall clock, 0 simulated)")
+    r.add_argument(
+        "--pause",
+        type=checks.number(0, 3600),
+        metavar="SECONDS",
+        help="with --yes, the wait before each trial (default 10 s on the wall clock, 0 simulated)",
+    )
     add_json(r, "the series' manifest")
     r.set_defaults(func=cmd_run)
     from robot_runtime.cli import trials_analyze, trials_track
@@ -101,8 +132,9 @@ def _plan_file(path: str | None) -> dict:
         raise ConfigError("a plan file is a mapping (conditions, reps, order, duration_s)", source=str(path))
     unknown = set(data) - {"conditions", "reps", "order", "duration_s"}
     if unknown:
-        raise ConfigError(f"unknown plan key {sorted(unknown)[0]!r}: a plan has conditions, reps, order, "
-                          "duration_s", source=str(path))
+        raise ConfigError(
+            f"unknown plan key {sorted(unknown)[0]!r}: a plan has conditions, reps, order, duration_s", source=str(path)
+        )
     return data
 
 
@@ -113,8 +145,11 @@ def prepare(args):
     from robot_runtime.core import provenance
 
     if not args.yes and not sys.stdin.isatty():
-        raise ConfigError("trials asks the operator between trials, but stdin is not a terminal: "
-                          "run it in a terminal, or give --yes (and --pause) to go on unattended", key="--yes")
+        raise ConfigError(
+            "trials asks the operator between trials, but stdin is not a terminal: "
+            "run it in a terminal, or give --yes (and --pause) to go on unattended",
+            key="--yes",
+        )
     checks.output_dir(args.out, "--out")
     plan_data = _plan_file(args.plan)
     args.overrides = list(args.overrides)
@@ -125,8 +160,7 @@ def prepare(args):
     order = args.order or plan_data.get("order") or "random"
     if order not in tp.ORDERS:
         raise ConfigError(f"order must be one of {', '.join(tp.ORDERS)}", source=args.plan, key="order")
-    plan = tp.make_plan(base.robot.name, conditions, reps, order, base.run.seed, base.run.duration_s,
-                        args.start_pose)
+    plan = tp.make_plan(base.robot.name, conditions, reps, order, base.run.seed, base.run.duration_s, args.start_pose)
     configs = {}
     common = [*command_overrides(args), *_start_override(base, args)]
     logging.disable(logging.WARNING)  # loading the base configuration said it all once
@@ -184,9 +218,11 @@ def cmd_run(args) -> int:
     def say(text: str, **kw) -> None:
         print(text, file=kw.pop("file", out), **kw)
 
-    say(f"trial series of {plan.robot!r} in {series.folder}: {len(plan.conditions)} conditions "
-          f"({', '.join(plan.conditions)}) x {plan.reps} reps, {plan.order} order, {plan.duration_s:g} s each; "
-          f"{total - len(pending)} of {total} done")
+    say(
+        f"trial series of {plan.robot!r} in {series.folder}: {len(plan.conditions)} conditions "
+        f"({', '.join(plan.conditions)}) x {plan.reps} reps, {plan.order} order, {plan.duration_s:g} s each; "
+        f"{total - len(pending)} of {total} done"
+    )
     if not pending:
         say("the series is complete; nothing to run")
         if args.json:
@@ -196,16 +232,20 @@ def cmd_run(args) -> int:
 
     def before(trial, position: int) -> bool:
         cfg = configs[trial.index]
-        head = (f"trial {trial.index} of {total} ({trial.condition}, rep {trial.rep}, seed {trial.seed}, "
-                f"{plan.duration_s:g} s)")
+        head = (
+            f"trial {trial.index} of {total} ({trial.condition}, rep {trial.rep}, seed {trial.seed}, "
+            f"{plan.duration_s:g} s)"
+        )
         with StopSignals():  # nothing moves here: a stop signal ends the command at once
             if args.yes:
                 say(f"{head}: robot {where_text(plan, cfg)}; starting in {pause:g} s", flush=True)
                 if pause > 0:
                     time.sleep(pause)
                 return True
-            question = (f"{head}: put the robot back {where_text(plan, cfg)}, then press Enter "
-                        "(q then Enter stops the series): ")
+            question = (
+                f"{head}: put the robot back {where_text(plan, cfg)}, then press Enter "
+                "(q then Enter stops the series): "
+            )
             try:
                 if args.json:  # the question on stderr: stdout holds the JSON document only
                     say(question, end="", flush=True)
@@ -228,12 +268,18 @@ def cmd_run(args) -> int:
     if ended == "complete":
         return 0
     if last is not None and last["status"] == "stopped" and _signal(last["stop_reason"]):
-        print(f"trial {last['trial']} stopped by {last['stop_reason']}: the wheels were stopped; "
-              "run the same command to continue", file=sys.stderr)
+        print(
+            f"trial {last['trial']} stopped by {last['stop_reason']}: the wheels were stopped; "
+            "run the same command to continue",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     if ended == "fault" and last is not None:  # (a fault ends the series on its last trial)
-        print(f"robot-runtime: trial {last['trial']} ended on a fault ({last['stop_reason']}); it is marked "
-              "'fault' in the manifest and left out of the analysis", file=sys.stderr)
+        print(
+            f"robot-runtime: trial {last['trial']} ended on a fault ({last['stop_reason']}); it is marked "
+            "'fault' in the manifest and left out of the analysis",
+            file=sys.stderr,
+        )
         return 1
     print("the series was stopped before it was complete: run the same command to continue", file=sys.stderr)
     return 1
@@ -241,4 +287,3 @@ def cmd_run(args) -> int:
 
 def _signal(reason: str) -> bool:
     return reason.startswith("SIG")
-

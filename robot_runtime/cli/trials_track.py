@@ -28,31 +28,61 @@ from robot_runtime.core.errors import ConfigError
 #: A tracker export can be long (an hour of motion capture at 120 Hz is about 30 MB).
 MAX_TRACK_BYTES = 1 << 30
 
-TRACK_COLUMNS = ("time_s", "timeline_s", "track_x_m", "track_y_m", "track_heading_rad", "nest_x_m", "nest_y_m",
-                 "distance_m", "odom_in_track_x_m", "odom_in_track_y_m", "drift_m")
+TRACK_COLUMNS = (
+    "time_s",
+    "timeline_s",
+    "track_x_m",
+    "track_y_m",
+    "track_heading_rad",
+    "nest_x_m",
+    "nest_y_m",
+    "distance_m",
+    "odom_in_track_x_m",
+    "odom_in_track_y_m",
+    "drift_m",
+)
 
 
 def register(sub) -> None:
-    p = series_parser(sub, "import-track", "add an external tracker's poses to a trial series",
-                      "Align a tracker's CSV (overhead camera, motion capture) with the trials and add the tracked "
-                      "poses, the distance from the nest and the odometry's drift.")
+    p = series_parser(
+        sub,
+        "import-track",
+        "add an external tracker's poses to a trial series",
+        "Align a tracker's CSV (overhead camera, motion capture) with the trials and add the tracked "
+        "poses, the distance from the nest and the odometry's drift.",
+    )
     p.add_argument("file", metavar="FILE", help="the tracker's CSV export")
     p.add_argument("--robot", metavar="NAME", help="the explorer's folder in FOLDER (default: the only one)")
     p.add_argument("--robot-id", required=True, metavar="ID", help="the explorer's id in the tracker file")
     p.add_argument("--nest-id", metavar="ID", help="the nest's id in the tracker file (a tracked nest)")
-    p.add_argument("--nest", type=_xy, metavar="X,Y", help="the stationary nest's position in the tracker's "
-                   "frame, in the file's length unit")
-    p.add_argument("--preset", choices=("plain", "mocap-mm", "camera-m"), default="plain",
-                   help="a common layout (docs/trials.md); the options below override it")
-    p.add_argument("--layout", metavar="FILE.yaml", help="a mapping file: time, robot_id, x, y, heading, "
-                   "length_unit, time_unit, heading_unit")
+    p.add_argument(
+        "--nest",
+        type=_xy,
+        metavar="X,Y",
+        help="the stationary nest's position in the tracker's frame, in the file's length unit",
+    )
+    p.add_argument(
+        "--preset",
+        choices=("plain", "mocap-mm", "camera-m"),
+        default="plain",
+        help="a common layout (docs/trials.md); the options below override it",
+    )
+    p.add_argument(
+        "--layout",
+        metavar="FILE.yaml",
+        help="a mapping file: time, robot_id, x, y, heading, length_unit, time_unit, heading_unit",
+    )
     for key in ("time", "id", "x", "y", "heading"):
         p.add_argument(f"--{key}-col", metavar="NAME", help=f"the {key} column")
     p.add_argument("--length-unit", choices=("m", "cm", "mm"))
     p.add_argument("--time-unit", choices=("s", "ms", "us", "ns"))
     p.add_argument("--heading-unit", choices=("rad", "deg"))
-    p.add_argument("--offset", type=checks.number(), metavar="SECONDS",
-                   help="series timeline - tracker time (default: estimated from the start of motion)")
+    p.add_argument(
+        "--offset",
+        type=checks.number(),
+        metavar="SECONDS",
+        help="series timeline - tracker time (default: estimated from the start of motion)",
+    )
     p.add_argument("--force", action="store_true", help="replace earlier track files")
     add_json(p, "the alignment report (tracking.json)")
     p.set_defaults(func=cmd_import)
@@ -81,12 +111,20 @@ def layout_from(args):
         fields = set(TrackLayout.__dataclass_fields__)
         if not isinstance(data, dict) or set(data) - fields:
             bad = sorted(set(data) - fields)[0] if isinstance(data, dict) else "(not a mapping)"
-            raise ConfigError(f"unknown layout key {bad!r}: the keys are {', '.join(sorted(fields))}",
-                              source=args.layout)
+            raise ConfigError(
+                f"unknown layout key {bad!r}: the keys are {', '.join(sorted(fields))}", source=args.layout
+            )
         layout = replace(layout, **{k: str(v) for k, v in data.items()})
-    given = {"time": args.time_col, "robot_id": args.id_col, "x": args.x_col, "y": args.y_col,
-             "heading": args.heading_col, "length_unit": args.length_unit, "time_unit": args.time_unit,
-             "heading_unit": args.heading_unit}
+    given = {
+        "time": args.time_col,
+        "robot_id": args.id_col,
+        "x": args.x_col,
+        "y": args.y_col,
+        "heading": args.heading_col,
+        "length_unit": args.length_unit,
+        "time_unit": args.time_unit,
+        "heading_unit": args.heading_unit,
+    }
     return replace(layout, **{k: v for k, v in given.items() if v is not None})
 
 
@@ -102,8 +140,16 @@ def _trials(sub: Path) -> list[dict]:
             continue
         cols = read_columns(sub / row["log"], ("time_s", "utc_s", "odom_x_m", "odom_y_m", "odom_heading_rad"))
         timeline = cols["utc_s"] if np.isfinite(cols["utc_s"]).all() else row["timeline_start_s"] + cols["time_s"]
-        out.append({"row": row, "time_s": cols["time_s"], "timeline": timeline, "ox": cols["odom_x_m"],
-                    "oy": cols["odom_y_m"], "oh": cols["odom_heading_rad"]})
+        out.append(
+            {
+                "row": row,
+                "time_s": cols["time_s"],
+                "timeline": timeline,
+                "ox": cols["odom_x_m"],
+                "oy": cols["odom_y_m"],
+                "oh": cols["odom_heading_rad"],
+            }
+        )
     return out
 
 
@@ -127,20 +173,37 @@ def cmd_import(args) -> int:
     aligned = _aligned_trials(track, trials, offset, robot)
     existing = [tr["row"]["log"] for tr, _ in aligned if _track_path(sub, tr["row"]).exists()]
     if existing and not args.force:
-        raise ConfigError(f"{sub} already holds tracks ({existing[0]}, ...): give --force to replace them",
-                          key="--force")
+        raise ConfigError(
+            f"{sub} already holds tracks ({existing[0]}, ...): give --force to replace them", key="--force"
+        )
     nest = tracks[str(args.nest_id)] if args.nest_id is not None else None
-    prov = provenance.collect(config={"layout": layout.__dict__, "file": Path(args.file).name, "robot": robot,
-                                      "robot_id": args.robot_id, "offset_s": offset})
-    per_trial = [_write_track(sub, tr, got, nest, offset, tracking.LENGTH_UNITS[layout.length_unit], args, prov)
-                 for tr, got in aligned]
+    prov = provenance.collect(
+        config={
+            "layout": layout.__dict__,
+            "file": Path(args.file).name,
+            "robot": robot,
+            "robot_id": args.robot_id,
+            "offset_s": offset,
+        }
+    )
+    per_trial = [
+        _write_track(sub, tr, got, nest, offset, tracking.LENGTH_UNITS[layout.length_unit], args, prov)
+        for tr, got in aligned
+    ]
     # The typical disagreement of the trials' estimates (a median: one trial that starts with a turn
     # in place gives a late onset and must not make the whole series look misaligned).
     residual = float(np.median(np.abs(np.array(estimates) - offset))) if estimates else None
-    report = {"file": Path(args.file).name, "robot": robot, "robot_id": args.robot_id,
-              "offset_s": offset, "offset_source": "stated" if args.offset is not None else "start of motion",
-              "offset_estimates_s": estimates, "offset_residual_mad_s": residual, "trials": per_trial,
-              "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)]}
+    report = {
+        "file": Path(args.file).name,
+        "robot": robot,
+        "robot_id": args.robot_id,
+        "offset_s": offset,
+        "offset_source": "stated" if args.offset is not None else "start of motion",
+        "offset_estimates_s": estimates,
+        "offset_residual_mad_s": residual,
+        "trials": per_trial,
+        "left_out": [tr["row"]["trial"] for tr in trials if all(tr is not a for a, _ in aligned)],
+    }
     provenance.write_json(sub / "tracking.json", report, prov)
     if args.json:
         print_json(report)
@@ -168,20 +231,27 @@ def _series_robot(args) -> tuple[str, Path]:
         raise ConfigError(f"{folder} holds no trial series (no ROBOT/plan.json)", key="FOLDER")
     robot = args.robot or (robots[0] if len(robots) == 1 else None)
     if robot not in robots:
-        raise ConfigError(f"give --robot, one of {', '.join(robots)}" if robot is None else
-                          f"no robot {robot!r} in {folder} (robots: {', '.join(robots)})", key="--robot")
+        raise ConfigError(
+            f"give --robot, one of {', '.join(robots)}"
+            if robot is None
+            else f"no robot {robot!r} in {folder} (robots: {', '.join(robots)})",
+            key="--robot",
+        )
     return robot, folder / robot
 
 
 def _check_ids(args, tracks) -> None:
     """Exactly one way to give the nest, and every id given is one of the tracker file's."""
     if (args.nest is None) == (args.nest_id is None):
-        raise ConfigError("give the nest's position in the tracker's frame: --nest X,Y (stationary) or "
-                          "--nest-id ID (tracked)", key="--nest")
+        raise ConfigError(
+            "give the nest's position in the tracker's frame: --nest X,Y (stationary) or --nest-id ID (tracked)",
+            key="--nest",
+        )
     for key, what in ((args.robot_id, "--robot-id"), (args.nest_id, "--nest-id")):
         if key is not None and str(key) not in tracks:
-            raise ConfigError(f"robot id {key} matches no row of {args.file} (ids: {', '.join(sorted(tracks)[:10])})",
-                              key=what)
+            raise ConfigError(
+                f"robot id {key} matches no row of {args.file} (ids: {', '.join(sorted(tracks)[:10])})", key=what
+            )
 
 
 def _aligned_trials(track, trials, offset, robot) -> list[tuple]:
@@ -194,8 +264,11 @@ def _aligned_trials(track, trials, offset, robot) -> list[tuple]:
         if got is not None and np.isfinite(got["x"]).mean() > 0.5:
             aligned.append((tr, got))
     if not aligned:
-        raise ConfigError(f"the tracker file has no time in common with the trials of {robot} (offset "
-                          f"{offset:.3f} s): check --offset or the file", key="FILE")
+        raise ConfigError(
+            f"the tracker file has no time in common with the trials of {robot} (offset "
+            f"{offset:.3f} s): check --offset or the file",
+            key="FILE",
+        )
     return aligned
 
 
@@ -220,15 +293,40 @@ def _write_track(sub, tr, got, nest, offset, length, args, prov) -> dict:
         w = csv.writer(f)
         w.writerow(TRACK_COLUMNS)
         for k in range(len(d)):
-            w.writerow([repr(float(v)) for v in (tr["time_s"][k], tr["timeline"][k], got["x"][k], got["y"][k],
-                                                 got["heading"][k], nx[k], ny[k], d[k], ox[k], oy[k], drift[k])])
-    provenance.write_sidecar(path, prov, description="tracked poses at the trial's steps (tracker frame, m)",
-                             columns=list(TRACK_COLUMNS), rows=len(d))
+            w.writerow(
+                [
+                    repr(float(v))
+                    for v in (
+                        tr["time_s"][k],
+                        tr["timeline"][k],
+                        got["x"][k],
+                        got["y"][k],
+                        got["heading"][k],
+                        nx[k],
+                        ny[k],
+                        d[k],
+                        ox[k],
+                        oy[k],
+                        drift[k],
+                    )
+                ]
+            )
+    provenance.write_sidecar(
+        path,
+        prov,
+        description="tracked poses at the trial's steps (tracker frame, m)",
+        columns=list(TRACK_COLUMNS),
+        rows=len(d),
+    )
     finite = drift[np.isfinite(drift)]
-    return {"trial": tr["row"]["trial"], "condition": tr["row"]["condition"], "track": path.name,
-            "coverage": float(np.isfinite(got["x"]).mean()),
-            "drift_final_m": float(finite[-1]) if finite.size else None,
-            "drift_max_m": float(finite.max()) if finite.size else None}
+    return {
+        "trial": tr["row"]["trial"],
+        "condition": tr["row"]["condition"],
+        "track": path.name,
+        "coverage": float(np.isfinite(got["x"]).mean()),
+        "drift_final_m": float(finite[-1]) if finite.size else None,
+        "drift_max_m": float(finite.max()) if finite.size else None,
+    }
 
 
 def _print_import(report, args, n_estimates) -> None:
@@ -237,8 +335,10 @@ def _print_import(report, args, n_estimates) -> None:
     spread = "" if residual is None else f", residual {residual:.3f} s (median absolute deviation)"
     print(f"clock offset {offset:+.3f} s ({how}{spread})")
     for t in report["trials"]:
-        print(f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, odometry drift "
-              f"{t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most -> {t['track']}")
+        print(
+            f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, odometry drift "
+            f"{t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most -> {t['track']}"
+        )
     for k in report["left_out"]:
         print(f"  trial {k}: no tracker data in its time: not tracked")
 

@@ -55,5 +55,6 @@ def require(extra: str, what: str, modules: Iterable[str] | None = None) -> None
     if absent:
         names = ", ".join(DISTRIBUTIONS.get(m, m) for m in absent)
         verb = "is" if len(absent) == 1 else "are"
-        raise MissingDependencyError(f"{what} needs the {extra!r} extra ({names} {verb} not installed): "
-                                     f"{install_command(extra)}")
+        raise MissingDependencyError(
+            f"{what} needs the {extra!r} extra ({names} {verb} not installed): {install_command(extra)}"
+        )

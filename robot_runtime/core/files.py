@@ -79,8 +79,10 @@ def read_limited(path: str | Path, what: str, max_bytes: int = MAX_TEXT_BYTES) -
             size = _size_text(os.stat(path).st_size)
         except OSError:
             size = "more"
-        raise InputError(f"the {what} {path} is {size}, more than the {_size_text(max_bytes)} {_a(what)} "
-                         "may have: is this the right file?")
+        raise InputError(
+            f"the {what} {path} is {size}, more than the {_size_text(max_bytes)} {_a(what)} "
+            "may have: is this the right file?"
+        )
     return data
 
 
@@ -106,8 +108,10 @@ def writable_dir_problem(folder: str | Path) -> str | None:
 def _special_problem(p: Path) -> str | None:
     """Why ``p`` (which may not exist) is no place for an output: a dangling link, a FIFO, a device."""
     if p.is_symlink() and not p.exists():
-        return (f"{str(p)!r} is a symbolic link to a missing file: writing would create its target "
-                f"{os.readlink(p)!r}; remove the link or give another name")
+        return (
+            f"{str(p)!r} is a symbolic link to a missing file: writing would create its target "
+            f"{os.readlink(p)!r}; remove the link or give another name"
+        )
     try:
         st = p.stat()
     except OSError:
@@ -156,8 +160,9 @@ def _same_path(a: str | Path, b: str | Path) -> bool:
         return os.path.realpath(a) == os.path.realpath(b)
 
 
-def collision_problem(outputs: dict[str, str | Path | None],
-                      inputs: dict[str, str | Path | None] | None = None) -> str | None:
+def collision_problem(
+    outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None] | None = None
+) -> str | None:
     """Why these outputs of one command collide: one is an input, or two are the same file.
 
     ``outputs`` and ``inputs`` map what each is (``--log``, ``the configuration``) to its path
@@ -169,7 +174,7 @@ def collision_problem(outputs: dict[str, str | Path | None],
             if in_path is not None and _same_path(path, in_path):
                 return f"{what} {str(path)!r} is {in_what}: it would be overwritten; choose another name"
     for i, (a, pa) in enumerate(given):
-        for b, pb in given[i + 1:]:
+        for b, pb in given[i + 1 :]:
             if _same_path(pa, pb):
                 return f"{a} and {b} name the same file {str(pa)!r}: give each its own"
     return None
@@ -248,8 +253,9 @@ class OutputLock:
                 owner = _read_owner(fd)
                 os.close(fd)
                 who = f"another robot-runtime (pid {owner})" if owner else "another robot-runtime"
-                raise OutputBusyError(f"{who} is writing {str(self.path)!r} now: wait for it to finish, "
-                                      "or choose another name") from None
+                raise OutputBusyError(
+                    f"{who} is writing {str(self.path)!r} now: wait for it to finish, or choose another name"
+                ) from None
             except OSError as err:
                 os.close(fd)
                 raise InputError(f"cannot lock {str(self.path)!r} for writing: {err.strerror or err}") from None

@@ -39,5 +39,8 @@ def wrap_angle(angle_rad: RealT) -> RealT:
 def compose(start: Pose, relative: Pose) -> Pose:
     """``relative`` (e.g. odometry since the base started) placed at ``start`` in the world frame."""
     c, s = math.cos(start.heading_rad), math.sin(start.heading_rad)
-    return Pose(start.x_m + c * relative.x_m - s * relative.y_m, start.y_m + s * relative.x_m + c * relative.y_m,
-                start.heading_rad + relative.heading_rad)
+    return Pose(
+        start.x_m + c * relative.x_m - s * relative.y_m,
+        start.y_m + s * relative.x_m + c * relative.y_m,
+        start.heading_rad + relative.heading_rad,
+    )

@@ -76,8 +76,13 @@ def machine() -> dict[str, Any]:
             libraries[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             libraries[name] = None
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "libraries": libraries}
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "libraries": libraries,
+    }
 
 
 def command_line(argv: list[str] | None = None) -> list[str]:
@@ -121,8 +126,10 @@ def portable_source(source: str | Path | None) -> str | None:
 def portable_config(data: Any) -> Any:
     """``data`` with every ``source`` entry made portable (``portable_source``), at any depth."""
     if isinstance(data, dict):
-        return {k: portable_source(v) if k == "source" and isinstance(v, str | Path) else portable_config(v)
-                for k, v in data.items()}
+        return {
+            k: portable_source(v) if k == "source" and isinstance(v, str | Path) else portable_config(v)
+            for k, v in data.items()
+        }
     if isinstance(data, list | tuple):
         return [portable_config(v) for v in data]
     return data
@@ -150,15 +157,30 @@ def json_safe(value: Any) -> Any:
     return value
 
 
-def collect(*, seed: int | None = None, reps: int | None = None, config: Any = None,
-            command: list[str] | None = None, started: str | None = None, **extra: Any) -> dict[str, Any]:
+def collect(
+    *,
+    seed: int | None = None,
+    reps: int | None = None,
+    config: Any = None,
+    command: list[str] | None = None,
+    started: str | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
     """The provenance of one output; ``config`` is the resolved configuration (a mapping or a list).
 
     ``extra`` adds keys of the caller's (the experiment file, the engine, the dpi...).
     """
-    out = {"schema": SCHEMA, "package": DISTRIBUTION, "version": package_version(), "git": git_commit(),
-           "seed": seed, "reps": reps, "command": command_line(command), "started_utc": started or now_utc(),
-           "machine": machine()}
+    out = {
+        "schema": SCHEMA,
+        "package": DISTRIBUTION,
+        "version": package_version(),
+        "git": git_commit(),
+        "seed": seed,
+        "reps": reps,
+        "command": command_line(command),
+        "started_utc": started or now_utc(),
+        "machine": machine(),
+    }
     out.update(extra)
     out["config"] = portable_config(json_safe(config))  # no machine paths in a result that is shared
     safe: dict[str, Any] = json_safe(out)

@@ -22,9 +22,17 @@ from typing import Any
 from robot_runtime.core.errors import ConfigError
 
 
-def spec(default: Any = dataclasses.MISSING, *, doc: str = "", ge: float | None = None,
-         gt: float | None = None, le: float | None = None, lt: float | None = None,
-         choices: tuple[Any, ...] | None = None, default_factory: Any = dataclasses.MISSING) -> Any:
+def spec(
+    default: Any = dataclasses.MISSING,
+    *,
+    doc: str = "",
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    choices: tuple[Any, ...] | None = None,
+    default_factory: Any = dataclasses.MISSING,
+) -> Any:
     """A dataclass field with documentation and validation metadata."""
     meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices}
     if default_factory is not dataclasses.MISSING:
@@ -39,8 +47,9 @@ def loader_set(default: Any, *, recorded: bool = True) -> Any:
     loader passes it with ``dataclasses.replace``. ``recorded=False`` also leaves it out of
     ``to_dict`` (what provenance and a study's identity record) and of the ``repr``.
     """
-    return dataclasses.field(default=default, compare=False, kw_only=True, repr=recorded,
-                             metadata={"loader_set": True, "recorded": recorded})
+    return dataclasses.field(
+        default=default, compare=False, kw_only=True, repr=recorded, metadata={"loader_set": True, "recorded": recorded}
+    )
 
 
 def _type_name(tp: Any) -> str:
@@ -135,11 +144,14 @@ def _check_range(value: Any, meta: Mapping[str, Any], source: str | None, key: s
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         hint = did_you_mean(value, choices, brackets=True)
-        _fail(f"{value!r} is not allowed: choose one of {', '.join(map(str, choices))}{hint}",
-              source, key)
+        _fail(f"{value!r} is not allowed: choose one of {', '.join(map(str, choices))}{hint}", source, key)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        for bound, op, word in (("ge", operator.ge, ">="), ("gt", operator.gt, ">"),
-                                ("le", operator.le, "<="), ("lt", operator.lt, "<")):
+        for bound, op, word in (
+            ("ge", operator.ge, ">="),
+            ("gt", operator.gt, ">"),
+            ("le", operator.le, "<="),
+            ("lt", operator.lt, "<"),
+        ):
             limit = meta.get(bound)
             if limit is not None and not op(value, limit):
                 _fail(f"{value!r} is out of range: must be {word} {limit}", source, key)
@@ -155,8 +167,7 @@ def build(cls: type, data: dict[str, Any] | None, *, source: str | None = None, 
     for name in data:
         if name not in fields:
             key = f"{prefix}.{name}" if prefix else str(name)
-            _fail(f"unknown key{did_you_mean(name, fields, otherwise='known keys: ' + ', '.join(fields))}",
-                  source, key)
+            _fail(f"unknown key{did_you_mean(name, fields, otherwise='known keys: ' + ', '.join(fields))}", source, key)
     kwargs = {}
     for name, f in fields.items():
         key = f"{prefix}.{name}" if prefix else name
@@ -234,8 +245,9 @@ def describe(cls_or_obj: Any, prefix: str = "") -> list[KeyInfo]:
 def to_dict(obj: Any) -> Any:
     """A dataclass as plain YAML-friendly data (tuples become lists)."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if f.metadata.get("recorded", True)}
+        return {
+            f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.metadata.get("recorded", True)
+        }
     if isinstance(obj, (list, tuple)):
         return [to_dict(v) for v in obj]
     if isinstance(obj, dict):

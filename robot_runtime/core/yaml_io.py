@@ -72,7 +72,6 @@ class _LimitedLoader(yaml.SafeLoader):
             raise _Limited(f"expands to more than {MAX_NODES} values through its aliases")
         return node
 
-
     # -- YAML 1.2 meanings: what 1.1 (PyYAML) would misread is refused with the key's line --------
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Hashable, Any]:
@@ -88,8 +87,10 @@ class _LimitedLoader(yaml.SafeLoader):
                 except TypeError:
                     continue  # PyYAML reports an unhashable key itself
                 if key in seen:
-                    raise _Misread(f"line {key_node.start_mark.line + 1}: the key {key!r} is given twice (first on "
-                                   f"line {seen[key] + 1}); a YAML reader would silently keep only the last value")
+                    raise _Misread(
+                        f"line {key_node.start_mark.line + 1}: the key {key!r} is given twice (first on "
+                        f"line {seen[key] + 1}); a YAML reader would silently keep only the last value"
+                    )
                 seen[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep=deep)
 
@@ -104,8 +105,10 @@ class _LimitedLoader(yaml.SafeLoader):
     def construct_yaml_bool(self, node: yaml.ScalarNode) -> bool:
         text = node.value
         if text.lower() not in ("true", "false"):
-            raise _Misread(f"line {node.start_mark.line + 1}: {text!r} is a boolean in YAML 1.1 but a word in "
-                           "YAML 1.2; write true or false (or quote it to mean the word)")
+            raise _Misread(
+                f"line {node.start_mark.line + 1}: {text!r} is a boolean in YAML 1.1 but a word in "
+                "YAML 1.2; write true or false (or quote it to mean the word)"
+            )
         return super().construct_yaml_bool(node)
 
 
@@ -123,21 +126,28 @@ def _refuse_1_1_number(node: yaml.ScalarNode) -> None:
     text = str(node.value)
     where = f"line {node.start_mark.line + 1}: {text!r}"
     if _SEXAGESIMAL.match(text):
-        raise _Misread(f"{where} is a base-60 number in YAML 1.1 and text in YAML 1.2; write the plain number "
-                       "(1:00 would be 60), or quote it")
+        raise _Misread(
+            f"{where} is a base-60 number in YAML 1.1 and text in YAML 1.2; write the plain number "
+            "(1:00 would be 60), or quote it"
+        )
     if _OCTAL_1_1.match(text) and text.lstrip("+-") not in ("0",):
-        raise _Misread(f"{where} is octal in YAML 1.1 (010 = 8) and decimal in YAML 1.2; write it without the "
-                       "leading zero")
+        raise _Misread(
+            f"{where} is octal in YAML 1.1 (010 = 8) and decimal in YAML 1.2; write it without the leading zero"
+        )
     if text.lower().lstrip("+-").startswith("0b"):
         raise _Misread(f"{where} is binary only in YAML 1.1; write the decimal number")
     if "_" in text:
-        raise _Misread(f"{where}: digits with underscores are a number in YAML 1.1 but text in YAML 1.2; "
-                       "write the digits without them")
+        raise _Misread(
+            f"{where}: digits with underscores are a number in YAML 1.1 but text in YAML 1.2; "
+            "write the digits without them"
+        )
 
 
-for _tag, _method in (("tag:yaml.org,2002:int", _LimitedLoader.construct_yaml_int),
-                      ("tag:yaml.org,2002:float", _LimitedLoader.construct_yaml_float),
-                      ("tag:yaml.org,2002:bool", _LimitedLoader.construct_yaml_bool)):
+for _tag, _method in (
+    ("tag:yaml.org,2002:int", _LimitedLoader.construct_yaml_int),
+    ("tag:yaml.org,2002:float", _LimitedLoader.construct_yaml_float),
+    ("tag:yaml.org,2002:bool", _LimitedLoader.construct_yaml_bool),
+):
     _LimitedLoader.add_constructor(_tag, _method)
 _LimitedLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_1_2, list("-+0123456789."))
 
@@ -147,8 +157,9 @@ def parse_yaml(text: str, source: str) -> Any:
     try:
         return yaml.load(text, Loader=_LimitedLoader)  # noqa: S506 - a SafeLoader subclass
     except _Limited as err:
-        raise ConfigError(f"refused: the YAML is {err}; a configuration is much simpler than that",
-                          source=source) from None
+        raise ConfigError(
+            f"refused: the YAML is {err}; a configuration is much simpler than that", source=source
+        ) from None
     except _Misread as err:
         raise ConfigError(f"refused: {err}", source=source) from None
     except yaml.YAMLError as err:
@@ -173,9 +184,11 @@ def read_yaml(path: str | Path, what: str = "configuration file") -> Any:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        line = raw[:err.start].count(b"\n") + 1
-        raise ConfigError(f"the {what} is not UTF-8 text (byte 0x{raw[err.start]:02X} on line {line}); "
-                          "save it as UTF-8", source=str(path)) from None
+        line = raw[: err.start].count(b"\n") + 1
+        raise ConfigError(
+            f"the {what} is not UTF-8 text (byte 0x{raw[err.start]:02X} on line {line}); save it as UTF-8",
+            source=str(path),
+        ) from None
     return parse_yaml(text, str(path))
 
 

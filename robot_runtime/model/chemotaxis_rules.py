@@ -34,8 +34,9 @@ def block_gradient(new_mean: R, previous_mean: R) -> R:
     return (new_mean > previous_mean) * 1 - (new_mean < previous_mean) * 1
 
 
-def turn_probability(filtered_level: R, threshold_level: float, gradient: R, p_base: float, multiplier_m: float,
-                     divisor_d: float) -> R:
+def turn_probability(
+    filtered_level: R, threshold_level: float, gradient: R, p_base: float, multiplier_m: float, divisor_d: float
+) -> R:
     """P = P_b, or below the threshold P_b * M when falling and P_b / D when rising.
 
     A NaN filtered level (no block completed yet) compares false and gives P_b.
@@ -55,8 +56,9 @@ def turn_angle(standard_normal: R, mean_rad: float, std_rad: float) -> R:
     return angle
 
 
-def block_decision(new_mean: R, previous_mean: R, threshold_level: float, p_base: float, multiplier_m: float,
-                   divisor_d: float) -> tuple[R, R]:
+def block_decision(
+    new_mean: R, previous_mean: R, threshold_level: float, p_base: float, multiplier_m: float, divisor_d: float
+) -> tuple[R, R]:
     """What a completed block decides: (gradient against the previous block, held P).
 
     The controller and the swarm kernel both call this when a block of samples completes, so the

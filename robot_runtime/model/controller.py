@@ -78,8 +78,12 @@ class ControllerOutput:
 class ChemotaxisController:
     """Stateful, pure controller for a batch of ``n_robots`` robots."""
 
-    def __init__(self, params: ControllerParams, n_robots: int = 1,
-                 rng: np.random.Generator | Sequence[np.random.Generator] | None = None) -> None:
+    def __init__(
+        self,
+        params: ControllerParams,
+        n_robots: int = 1,
+        rng: np.random.Generator | Sequence[np.random.Generator] | None = None,
+    ) -> None:
         self.params = params
         self.n = int(n_robots)
         if rng is None:
@@ -90,8 +94,7 @@ class ChemotaxisController:
         else:
             self._rngs = list(rng)
             if not self._rngs or self.n % len(self._rngs):
-                raise ConfigError(f"{self.n} robots cannot be split evenly over "
-                                  f"{len(self._rngs)} random generators")
+                raise ConfigError(f"{self.n} robots cannot be split evenly over {len(self._rngs)} random generators")
             self._group = self.n // len(self._rngs)
         n = self.n
         self._block_sum = np.zeros(n)
@@ -112,16 +115,19 @@ class ChemotaxisController:
         z = np.empty(self.n)
         k = self._group
         for g, gen in enumerate(self._rngs):
-            u[g * k:(g + 1) * k] = gen.random(k)
-            z[g * k:(g + 1) * k] = gen.standard_normal(k)
+            u[g * k : (g + 1) * k] = gen.random(k)
+            z[g * k : (g + 1) * k] = gen.standard_normal(k)
         return u, z
 
     def update(self, levels: npt.ArrayLike, contact: npt.ArrayLike | None = None) -> ControllerOutput:
         """Advance one control step with one sample per robot and the contact flags."""
         p = self.params
         levels = np.broadcast_to(np.asarray(levels, dtype=float), (self.n,))
-        contact = (np.zeros(self.n, dtype=bool) if contact is None
-                   else np.broadcast_to(np.asarray(contact, dtype=bool), (self.n,)))
+        contact = (
+            np.zeros(self.n, dtype=bool)
+            if contact is None
+            else np.broadcast_to(np.asarray(contact, dtype=bool), (self.n,))
+        )
 
         self._block_sum += levels
         self._block_count += 1
@@ -129,7 +135,8 @@ class ChemotaxisController:
         if block_completed:
             mean = self._block_sum / p.block_size
             gradient, self.probability = rules.block_decision(
-                mean, self.previous_mean, p.threshold_level, p.p_base, p.multiplier_m, p.divisor_d)
+                mean, self.previous_mean, p.threshold_level, p.p_base, p.multiplier_m, p.divisor_d
+            )
             self.gradient = gradient.astype(np.int8)
             self.previous_mean = mean
             self.filtered = mean
@@ -152,5 +159,13 @@ class ChemotaxisController:
         turning = rate != 0.0
         action = np.where(turning | new_turn, TURNING, FORWARD).astype(np.int8)
         self.steps += 1
-        return ControllerOutput(speed, rate, self.filtered.copy(), self.gradient.copy(),
-                                self.probability.copy(), action, new_turn, block_completed)
+        return ControllerOutput(
+            speed,
+            rate,
+            self.filtered.copy(),
+            self.gradient.copy(),
+            self.probability.copy(),
+            action,
+            new_turn,
+            block_completed,
+        )

@@ -51,14 +51,26 @@ class MotionRealism:
     defaults are an ideal robot: the paper's kinematic model.
     """
 
-    heading_noise_rad_per_sqrt_s: float = spec(0.0, ge=0, le=5.0, doc="heading diffusion while driving: "
-                                               "the heading changes by N(0, s^2 dt) each step (rad/sqrt(s))")
-    speed_noise_rel: float = spec(0.0, ge=0, le=0.3, doc="relative speed error of each driving step, "
-                                  "N(0, s^2), clipped to +-1 (fraction of the speed)")
-    max_linear_accel_m_s2: float | None = spec(None, gt=0, doc="linear acceleration limit (m/s^2); "
-                                               "empty: none (a Kobuki velocity smoother: 0.3)")
-    max_angular_accel_rad_s2: float | None = spec(None, gt=0, doc="angular acceleration limit (rad/s^2), "
-                                                  "rotate turns only; empty: none (a Kobuki velocity smoother: 3.5)")
+    heading_noise_rad_per_sqrt_s: float = spec(
+        0.0,
+        ge=0,
+        le=5.0,
+        doc="heading diffusion while driving: the heading changes by N(0, s^2 dt) each step (rad/sqrt(s))",
+    )
+    speed_noise_rel: float = spec(
+        0.0,
+        ge=0,
+        le=0.3,
+        doc="relative speed error of each driving step, N(0, s^2), clipped to +-1 (fraction of the speed)",
+    )
+    max_linear_accel_m_s2: float | None = spec(
+        None, gt=0, doc="linear acceleration limit (m/s^2); empty: none (a Kobuki velocity smoother: 0.3)"
+    )
+    max_angular_accel_rad_s2: float | None = spec(
+        None,
+        gt=0,
+        doc="angular acceleration limit (rad/s^2), rotate turns only; empty: none (a Kobuki velocity smoother: 3.5)",
+    )
 
     @property
     def active(self) -> bool:
@@ -68,9 +80,12 @@ class MotionRealism:
     def numbers(self) -> tuple[float, float, float, float]:
         """(heading noise, speed noise, linear limit, angular limit) as ``realize`` takes them; inf: no limit."""
         inf = math.inf
-        return (self.heading_noise_rad_per_sqrt_s, self.speed_noise_rel,
-                inf if self.max_linear_accel_m_s2 is None else self.max_linear_accel_m_s2,
-                inf if self.max_angular_accel_rad_s2 is None else self.max_angular_accel_rad_s2)
+        return (
+            self.heading_noise_rad_per_sqrt_s,
+            self.speed_noise_rel,
+            inf if self.max_linear_accel_m_s2 is None else self.max_linear_accel_m_s2,
+            inf if self.max_angular_accel_rad_s2 is None else self.max_angular_accel_rad_s2,
+        )
 
     def validate(self) -> None:
         if not all(v >= 0 for v in self.numbers()):
@@ -87,8 +102,9 @@ def drive_straight(x: Real, y: Real, cos_heading: Real, sin_heading: Real, dista
     return x + distance_m * cos_heading, y + distance_m * sin_heading
 
 
-def turn_then_drive(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real,
-                    dt_s: Real) -> tuple[Real, Real, Real]:
+def turn_then_drive(
+    x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real, dt_s: Real
+) -> tuple[Real, Real, Real]:
     """One step as the swarm takes it: turn by rate x dt, then drive speed x dt on the new heading.
 
     Returns (x, y, heading). Equal to ``arc`` whenever speed or turn rate is zero.
@@ -98,8 +114,9 @@ def turn_then_drive(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_r
     return x, y, heading_rad
 
 
-def arc(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real,
-        dt_s: Real) -> tuple[Real, Real, Real]:
+def arc(
+    x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: Real, dt_s: Real
+) -> tuple[Real, Real, Real]:
     """One step of a unicycle at constant (speed, turn rate): the exact arc; returns (x, y, heading).
 
     A turn rate below ``STRAIGHT_BELOW_RAD_S`` drives straight on the old heading (the
@@ -113,8 +130,7 @@ def arc(x: Real, y: Real, heading_rad: Real, speed_m_s: Real, turn_rate_rad_s: R
     arc_x = x + radius * (np.sin(new_heading) - sin_h)
     arc_y = y - radius * (np.cos(new_heading) - cos_h)
     line_x, line_y = drive_straight(x, y, cos_h, sin_h, speed_m_s * dt_s)
-    return (turning * arc_x + (1 - turning) * line_x, turning * arc_y + (1 - turning) * line_y,
-            new_heading)
+    return (turning * arc_x + (1 - turning) * line_x, turning * arc_y + (1 - turning) * line_y, new_heading)
 
 
 def limit_change(current: Real, target: Real, max_change: Real) -> Real:
@@ -122,8 +138,9 @@ def limit_change(current: Real, target: Real, max_change: Real) -> Real:
     return np.minimum(np.maximum(target, current - max_change), current + max_change)
 
 
-def perturb(speed_m_s: Real, dt_s: Real, heading_noise: Real, speed_noise: Real, z_heading: Real,
-            z_speed: Real) -> tuple[Real, Real]:
+def perturb(
+    speed_m_s: Real, dt_s: Real, heading_noise: Real, speed_noise: Real, z_heading: Real, z_speed: Real
+) -> tuple[Real, Real]:
     """(speed, heading change) of one step with motion noise, from standard normal draws.
 
     The speed is scaled by 1 + speed_noise z (clipped to +-``SPEED_NOISE_CLIP``); the heading of a
@@ -135,9 +152,19 @@ def perturb(speed_m_s: Real, dt_s: Real, heading_noise: Real, speed_noise: Real,
     return speed_m_s * factor, driving * (heading_noise * np.sqrt(dt_s) * z_heading)
 
 
-def realize(speed_cmd: Real, rate_cmd: Real, speed_prev: Real, rate_prev: Real, dt_s: Real, heading_noise: Real,
-            speed_noise: Real, max_linear_accel: Real, max_angular_accel: Real, z_heading: Real,
-            z_speed: Real) -> tuple[Real, Real, Real, Real, Real]:
+def realize(
+    speed_cmd: Real,
+    rate_cmd: Real,
+    speed_prev: Real,
+    rate_prev: Real,
+    dt_s: Real,
+    heading_noise: Real,
+    speed_noise: Real,
+    max_linear_accel: Real,
+    max_angular_accel: Real,
+    z_heading: Real,
+    z_speed: Real,
+) -> tuple[Real, Real, Real, Real, Real]:
     """What the wheels do with one step's command: (speed, turn rate, heading change, held speed, held rate).
 
     The held speed and rate (after the acceleration limits, before noise) are the next step's
@@ -152,13 +179,24 @@ def realize(speed_cmd: Real, rate_cmd: Real, speed_prev: Real, rate_prev: Real, 
 
 def wall_numbers(wall: Wall) -> tuple[int, tuple[float, float, float, float, float, float, float]]:
     """A configured wall as ``confine`` takes it: (kind code, (cx, cy, radius, xmin, ymin, xmax, ymax))."""
-    return WALL_KINDS[wall.kind], (float(wall.center[0]), float(wall.center[1]), float(wall.radius_m),
-                                   float(wall.min_xy[0]), float(wall.min_xy[1]), float(wall.max_xy[0]),
-                                   float(wall.max_xy[1]))
+    return WALL_KINDS[wall.kind], (
+        float(wall.center[0]),
+        float(wall.center[1]),
+        float(wall.radius_m),
+        float(wall.min_xy[0]),
+        float(wall.min_xy[1]),
+        float(wall.max_xy[0]),
+        float(wall.max_xy[1]),
+    )
 
 
-def confine(x: Real, y: Real, wall_kind: int, wall_geometry: tuple[float, float, float, float, float, float, float],
-            body_radius_m: Real) -> tuple[Real, Real, Real]:
+def confine(
+    x: Real,
+    y: Real,
+    wall_kind: int,
+    wall_geometry: tuple[float, float, float, float, float, float, float],
+    body_radius_m: Real,
+) -> tuple[Real, Real, Real]:
     """Keep bodies inside the wall (``wall_numbers``); returns (x, y, contact)."""
     cx, cy, radius, xmin, ymin, xmax, ymax = wall_geometry
     if wall_kind == WALL_CIRCLE:
@@ -181,8 +219,11 @@ def push_out_of_nest(x: Real, y: Real, nest_x: Real, nest_y: Real, min_distance_
     dist = np.sqrt(dx * dx + dy * dy)
     inside = dist < min_distance_m - CONTACT_TOLERANCE_M
     scale = min_distance_m / np.maximum(dist, CONTACT_TOLERANCE_M)
-    return (inside * (nest_x + dx * scale) + (1 - inside) * x, inside * (nest_y + dy * scale) + (1 - inside) * y,
-            inside)
+    return (
+        inside * (nest_x + dx * scale) + (1 - inside) * x,
+        inside * (nest_y + dy * scale) + (1 - inside) * y,
+        inside,
+    )
 
 
 def separate_robots(x: np.ndarray, y: np.ndarray, contact: np.ndarray, min_gap_m: float) -> None:

@@ -36,8 +36,9 @@ def _lanes(lo: float, hi: float, spacing: float) -> np.ndarray:
     return lo + spacing * np.arange(count)
 
 
-def _boustrophedon(start: tuple[float, float], lo: np.ndarray, hi: np.ndarray, spacing: float,
-                   vertical: bool) -> list[tuple[float, float]]:
+def _boustrophedon(
+    start: tuple[float, float], lo: np.ndarray, hi: np.ndarray, spacing: float, vertical: bool
+) -> list[tuple[float, float]]:
     """One lawn-mower pass over the inset box [lo, hi], starting at corner ``start``.
 
     ``vertical`` lanes run along y and step in x. The pass steps away from the start corner and
@@ -87,9 +88,16 @@ class NestPath:
         return cls(np.array([start, end]))
 
     @classmethod
-    def sweep(cls, area_min: tuple[float, float], area_max: tuple[float, float], work_area_radius_m: float,
-              min_length_m: float, lane_spacing_m: float | None = None, inset_m: float | None = None,
-              passes: int | None = None) -> NestPath:
+    def sweep(
+        cls,
+        area_min: tuple[float, float],
+        area_max: tuple[float, float],
+        work_area_radius_m: float,
+        min_length_m: float,
+        lane_spacing_m: float | None = None,
+        inset_m: float | None = None,
+        passes: int | None = None,
+    ) -> NestPath:
         """Alternating vertical and horizontal lawn-mower passes until ``min_length_m`` is covered.
 
         Lanes ``lane_spacing_m`` apart (default 2 d_c), inset ``inset_m`` from the border (default d_c).
@@ -166,8 +174,9 @@ class NestSettings(Protocol):
     def sweep_passes(self) -> int | None: ...
 
 
-def nest_path(nest: NestSettings, work_area_radius_m: float, robot_speed_m_s: float,
-              duration_s: float | None) -> NestPath:
+def nest_path(
+    nest: NestSettings, work_area_radius_m: float, robot_speed_m_s: float, duration_s: float | None
+) -> NestPath:
     """The path of a ``NestConfig`` (``nest`` section).
 
     A nest that does not move (``stationary``, or speed fraction 0) stays at ``start_xy_m``. A sweep
@@ -180,12 +189,28 @@ def nest_path(nest: NestSettings, work_area_radius_m: float, robot_speed_m_s: fl
     if nest.motion == "line":
         return NestPath.line(nest.start_xy_m, math.radians(nest.heading_deg), nest.line_length_m)
     length = nest.speed_fraction * robot_speed_m_s * (duration_s or 0.0) + 1.0
-    return NestPath.sweep(nest.sweep_min_xy_m, nest.sweep_max_xy_m, work_area_radius_m, length,
-                          nest.sweep_lane_spacing_m, nest.sweep_inset_m, nest.sweep_passes)
+    return NestPath.sweep(
+        nest.sweep_min_xy_m,
+        nest.sweep_max_xy_m,
+        work_area_radius_m,
+        length,
+        nest.sweep_lane_spacing_m,
+        nest.sweep_inset_m,
+        nest.sweep_passes,
+    )
 
 
-def in_front(nest_x: Real, nest_y: Real, cos_heading: Real, sin_heading: Real, x: Real, y: Real, nest_radius_m: Real,
-             other_radius_m: Real, pause_distance_m: Real) -> Real:
+def in_front(
+    nest_x: Real,
+    nest_y: Real,
+    cos_heading: Real,
+    sin_heading: Real,
+    x: Real,
+    y: Real,
+    nest_radius_m: Real,
+    other_radius_m: Real,
+    pause_distance_m: Real,
+) -> Real:
     """True where a body at (x, y) is within ``pause_distance_m`` of the nest's front.
 
     "Front" is the half-plane ahead of the nest's centre; a body is in the way when the gap between
@@ -195,11 +220,18 @@ def in_front(nest_x: Real, nest_y: Real, cos_heading: Real, sin_heading: Real, x
     rx = x - nest_x
     ry = y - nest_y
     return (rx * cos_heading + ry * sin_heading > 0.0) & (
-        np.hypot(rx, ry) - nest_radius_m - other_radius_m < pause_distance_m)
+        np.hypot(rx, ry) - nest_radius_m - other_radius_m < pause_distance_m
+    )
 
 
-def front_blocked(nest_xy: npt.ArrayLike, nest_heading: npt.ArrayLike, others_xy: npt.ArrayLike, nest_radius_m: float,
-                  other_radius_m: float, pause_distance_m: float) -> np.ndarray | np.bool_:
+def front_blocked(
+    nest_xy: npt.ArrayLike,
+    nest_heading: npt.ArrayLike,
+    others_xy: npt.ArrayLike,
+    nest_radius_m: float,
+    other_radius_m: float,
+    pause_distance_m: float,
+) -> np.ndarray | np.bool_:
     """True where any of the bodies ``others_xy`` is ``in_front`` of the nest.
 
     Works on a batch: ``nest_xy`` (..., 2), ``nest_heading`` (...), ``others_xy`` (..., N, 2) -> (...)
@@ -208,8 +240,17 @@ def front_blocked(nest_xy: npt.ArrayLike, nest_heading: npt.ArrayLike, others_xy
     nest_xy = np.asarray(nest_xy, float)
     others = np.asarray(others_xy, float)
     heading = np.asarray(nest_heading, float)[..., None]
-    hit = in_front(nest_xy[..., None, 0], nest_xy[..., None, 1], np.cos(heading), np.sin(heading),
-                   others[..., 0], others[..., 1], nest_radius_m, other_radius_m, pause_distance_m)
+    hit = in_front(
+        nest_xy[..., None, 0],
+        nest_xy[..., None, 1],
+        np.cos(heading),
+        np.sin(heading),
+        others[..., 0],
+        others[..., 1],
+        nest_radius_m,
+        other_radius_m,
+        pause_distance_m,
+    )
     blocked: np.ndarray | np.bool_ = np.any(hit, axis=-1)  # a single nest: one NumPy bool
     return blocked
 

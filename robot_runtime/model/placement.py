@@ -17,8 +17,15 @@ from robot_runtime.core.geometry import Real
 from robot_runtime.model.walls import Wall
 
 
-def start_poses(rng: np.random.Generator, n: int, nest_xy: tuple[Real, Real], min_m: float, max_m: float,
-                wall: Wall | None = None, body_radius_m: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def start_poses(
+    rng: np.random.Generator,
+    n: int,
+    nest_xy: tuple[Real, Real],
+    min_m: float,
+    max_m: float,
+    wall: Wall | None = None,
+    body_radius_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``n`` start poses (x, y, heading arrays); a ``wall`` (``walls.Wall``) keeps them inside it.
 
     Draw order (fixed, so seeds stay meaningful): radii, bearings, then headings.

@@ -17,8 +17,9 @@ from robot_runtime.core.geometry import Real
 CONTACT_TOLERANCE_M = 1e-9
 
 
-def confine_circle(x: Real, y: Real, cx: Real, cy: Real, radius_m: Real,
-                   body_radius_m: Real) -> tuple[Real, Real, Real]:
+def confine_circle(
+    x: Real, y: Real, cx: Real, cy: Real, radius_m: Real, body_radius_m: Real
+) -> tuple[Real, Real, Real]:
     """Keep a body of ``body_radius_m`` inside the circle; returns (x, y, contact)."""
     dx = x - cx
     dy = y - cy
@@ -31,8 +32,9 @@ def confine_circle(x: Real, y: Real, cx: Real, cy: Real, radius_m: Real,
     return cx + dx * scale, cy + dy * scale, over
 
 
-def confine_rectangle(x: Real, y: Real, xmin: Real, ymin: Real, xmax: Real, ymax: Real,
-                      body_radius_m: Real) -> tuple[Real, Real, Real]:
+def confine_rectangle(
+    x: Real, y: Real, xmin: Real, ymin: Real, xmax: Real, ymax: Real, body_radius_m: Real
+) -> tuple[Real, Real, Real]:
     """Keep a body inside the axis-aligned rectangle; returns (x, y, contact)."""
     nx = np.minimum(np.maximum(x, xmin + body_radius_m), xmax - body_radius_m)
     ny = np.minimum(np.maximum(y, ymin + body_radius_m), ymax - body_radius_m)
@@ -53,8 +55,9 @@ class Wall:
         if self.kind == "circle":
             return confine_circle(x, y, self.center[0], self.center[1], self.radius_m, body_radius_m)
         if self.kind == "rectangle":
-            return confine_rectangle(x, y, self.min_xy[0], self.min_xy[1], self.max_xy[0], self.max_xy[1],
-                                     body_radius_m)
+            return confine_rectangle(
+                x, y, self.min_xy[0], self.min_xy[1], self.max_xy[0], self.max_xy[1], body_radius_m
+            )
         return x, y, np.zeros(np.shape(x), dtype=bool) if np.ndim(x) else False
 
     def contains(self, x: Real, y: Real) -> np.ndarray:
@@ -65,6 +68,5 @@ class Wall:
             return inside
         if self.kind == "rectangle":
             x, y = np.asarray(x), np.asarray(y)
-            return ((x >= self.min_xy[0]) & (x <= self.max_xy[0]) & (y >= self.min_xy[1])
-                    & (y <= self.max_xy[1]))
+            return (x >= self.min_xy[0]) & (x <= self.max_xy[0]) & (y >= self.min_xy[1]) & (y <= self.max_xy[1])
         return np.ones(np.shape(x), dtype=bool)

@@ -22,8 +22,9 @@ BYTES_PER_ROBOT_RUN = 200
 BYTES_PER_ROBOT_FRAME = 24
 
 
-def memory_estimate_bytes(cfg: SwarmConfig, reps: int, chunk_reps: int, *, parallel_chunks: int = 1,
-                          record_every: int = 0) -> float:
+def memory_estimate_bytes(
+    cfg: SwarmConfig, reps: int, chunk_reps: int, *, parallel_chunks: int = 1, record_every: int = 0
+) -> float:
     """Bytes a sweep of ``reps`` repetitions of ``cfg`` needs at its peak on this machine.
 
     ``parallel_chunks``: chunks held at once here (the local Dask workers); ``record_every``: the

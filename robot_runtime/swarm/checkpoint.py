@@ -52,8 +52,15 @@ def _digest(data: Any) -> str:
 
 def identity(name: str, configs: Any, *, seed: int, reps: int, chunk_reps: int, **more: Any) -> dict:
     """What makes two runs of a study the same study; ``configs`` is the resolved configuration data."""
-    return {"study": name, "seed": int(seed), "reps": int(reps), "chunk_reps": int(chunk_reps),
-            "version": prov.package_version(), "config_sha256": _digest(configs), **prov.json_safe(more)}
+    return {
+        "study": name,
+        "seed": int(seed),
+        "reps": int(reps),
+        "chunk_reps": int(chunk_reps),
+        "version": prov.package_version(),
+        "config_sha256": _digest(configs),
+        **prov.json_safe(more),
+    }
 
 
 def chunk_key(config, seed: int, config_index: int, reps) -> str:
@@ -76,8 +83,10 @@ def _sha256_file(path: Path) -> str:
 
 
 def _describe(ident: dict) -> str:
-    return (f"{ident.get('study')}, seed {ident.get('seed')}, {ident.get('reps')} runs per configuration, "
-            f"--chunk-reps {ident.get('chunk_reps')}, robot-runtime {ident.get('version')}")
+    return (
+        f"{ident.get('study')}, seed {ident.get('seed')}, {ident.get('reps')} runs per configuration, "
+        f"--chunk-reps {ident.get('chunk_reps')}, robot-runtime {ident.get('version')}"
+    )
 
 
 class ChunkStore:
@@ -105,20 +114,28 @@ class ChunkStore:
         except (OSError, ValueError, AttributeError):
             sound = False
         if not sound:
-            raise ConfigError(f"{where} is damaged or was edited (its checksum does not match); nothing was "
-                              "changed: pass --force to start this study again from nothing", key=key)
+            raise ConfigError(
+                f"{where} is damaged or was edited (its checksum does not match); nothing was "
+                "changed: pass --force to start this study again from nothing",
+                key=key,
+            )
         if data["identity"] != ident:
-            diff = [k for k in sorted(set(ident) | set(data["identity"]))
-                    if ident.get(k) != data["identity"].get(k)]
-            raise ConfigError(f"{folder.parent} holds another study's runs ({_describe(data['identity'])}; "
-                              f"differs in {', '.join(diff)}); nothing was changed: use another --out, "
-                              "or --force to replace it", key=key)
+            diff = [k for k in sorted(set(ident) | set(data["identity"])) if ident.get(k) != data["identity"].get(k)]
+            raise ConfigError(
+                f"{folder.parent} holds another study's runs ({_describe(data['identity'])}; "
+                f"differs in {', '.join(diff)}); nothing was changed: use another --out, "
+                "or --force to replace it",
+                key=key,
+            )
         chunks = data["chunks"]
         for entry in chunks.values():
             path = folder / entry["file"]
             if not path.is_file() or _sha256_file(path) != entry["sha256"]:
-                raise ConfigError(f"the finished chunk {path} is missing or damaged (its checksum differs from "
-                                  f"the manifest); nothing was changed: pass --force to start again", key=key)
+                raise ConfigError(
+                    f"the finished chunk {path} is missing or damaged (its checksum differs from "
+                    f"the manifest); nothing was changed: pass --force to start again",
+                    key=key,
+                )
         store = cls(folder, ident, chunks, total_runs=total_runs)
         store.finished = bool(data.get("finished"))
         return store
@@ -147,8 +164,11 @@ class ChunkStore:
         # line that reports how many runs are kept says what the manifest on disk holds.
         with _signals_held():
             _atomic_write(self.folder / file, data)
-            self.chunks[name] = {"file": file, "sha256": hashlib.sha256(data).hexdigest(),
-                                 "runs": int(len(result.reps))}
+            self.chunks[name] = {
+                "file": file,
+                "sha256": hashlib.sha256(data).hexdigest(),
+                "runs": int(len(result.reps)),
+            }
             self._write_manifest()
 
     def mark_finished(self) -> None:
@@ -158,8 +178,9 @@ class ChunkStore:
 
     def _write_manifest(self) -> None:
         body = {"format": FORMAT, "identity": self.identity, "finished": self.finished, "chunks": self.chunks}
-        _atomic_write(self.folder / MANIFEST,
-                      (json.dumps({**body, "checksum": _digest(body)}, indent=1) + "\n").encode())
+        _atomic_write(
+            self.folder / MANIFEST, (json.dumps({**body, "checksum": _digest(body)}, indent=1) + "\n").encode()
+        )
 
     def remove(self) -> None:
         with contextlib.suppress(FileNotFoundError):

@@ -35,26 +35,44 @@ def check(summary: dict, work_dr: float | None = None) -> list[dict]:
         upto = [i for i, m in enumerate(ms) if m <= 10]
         i1, i10 = upto[0], upto[-1]
         # Each M with the next one: the shifted copy is one shorter, so the pairs end at the last M.
-        falls = [f"{ms[i]:g} -> {ms[k]:g}" for i, k in zip(upto, upto[1:], strict=False)
-                 if col[k] < col[i] - (half[i] + half[k])]
+        falls = [
+            f"{ms[i]:g} -> {ms[k]:g}"
+            for i, k in zip(upto, upto[1:], strict=False)
+            if col[k] < col[i] - (half[i] + half[k])
+        ]
         rise = col[i10] - col[i1]
         verdict = _verdict(rise, half[i1] + half[i10])
         if verdict == "holds" and falls:
             verdict = "does not hold"
-        out.append({"claim": "larger M holds more robots up to about 10", "speed": vn,
-                    "verdict": verdict, "values": {f"M = {ms[i]:g}": round(float(col[i]), 2) for i in upto},
-                    "falls": falls})
+        out.append(
+            {
+                "claim": "larger M holds more robots up to about 10",
+                "speed": vn,
+                "verdict": verdict,
+                "values": {f"M = {ms[i]:g}": round(float(col[i]), 2) for i in upto},
+                "falls": falls,
+            }
+        )
         if 50 in ms:
             i50 = ms.index(50)
-            ib = int(np.argmax(col[: i50]))
-            out.append({"claim": "M = 50 is worse", "speed": vn,
-                        "verdict": _verdict(col[ib] - col[i50], half[ib] + half[i50]),
-                        "values": {f"best M = {ms[ib]:g}": round(float(col[ib]), 2),
-                                   "M = 50": round(float(col[i50]), 2)}})
+            ib = int(np.argmax(col[:i50]))
+            out.append(
+                {
+                    "claim": "M = 50 is worse",
+                    "speed": vn,
+                    "verdict": _verdict(col[ib] - col[i50], half[ib] + half[i50]),
+                    "values": {f"best M = {ms[ib]:g}": round(float(col[ib]), 2), "M = 50": round(float(col[i50]), 2)},
+                }
+            )
         d_gain = mean[a, :, j] - mean[a, :, 0]
-        out.append({"claim": "larger D helps a little", "speed": vn,
-                    "verdict": _verdict(float(np.mean(d_gain)), float(np.mean(ci[a, :, j] + ci[a, :, 0]))),
-                    "values": {f"mean over M of D = {ds[j]:g} minus D = {ds[0]:g}": round(float(np.mean(d_gain)), 2)}})
+        out.append(
+            {
+                "claim": "larger D helps a little",
+                "speed": vn,
+                "verdict": _verdict(float(np.mean(d_gain)), float(np.mean(ci[a, :, j] + ci[a, :, 0]))),
+                "values": {f"mean over M of D = {ds[j]:g} minus D = {ds[0]:g}": round(float(np.mean(d_gain)), 2)},
+            }
+        )
         best_m.append((vn, ms[int(np.argmax(col))], col))
     # Faster nests prefer smaller M: the best M (the one holding most robots) does not grow with
     # speed and is smaller at the fastest nest than at the slowest; resolved when, at the fastest
@@ -77,9 +95,13 @@ def check(summary: dict, work_dr: float | None = None) -> list[dict]:
 
 def markdown(claims: list[dict], dr: float, d: float) -> list[str]:
     """The claims as a table for a report."""
-    lines = [f"The paper's qualitative claims, checked on these runs (d_r = {dr:g} m, D = {d:g}; a difference "
-             "counts when it exceeds the two cells' 95 % half-widths together):", "",
-             "| claim | nest speed | verdict | numbers |", "|---|---|---|---|"]
+    lines = [
+        f"The paper's qualitative claims, checked on these runs (d_r = {dr:g} m, D = {d:g}; a difference "
+        "counts when it exceeds the two cells' 95 % half-widths together):",
+        "",
+        "| claim | nest speed | verdict | numbers |",
+        "|---|---|---|---|",
+    ]
     for c in claims:
         nums = ", ".join(f"{k}: {v:g}" for k, v in c["values"].items())
         if c.get("falls"):

@@ -52,24 +52,34 @@ class TargetsConfig:
     radius_m: float = spec(14.0, gt=0, doc="circle radius (m)")
     min_xy_m: tuple[float, float] = spec((0.0, 0.0), doc="rectangle lower-left corner (m)")
     max_xy_m: tuple[float, float] = spec((100.0, 100.0), doc="rectangle upper-right corner (m)")
-    placement: str = spec("uniform-area", choices=PLACEMENTS,
-                          doc="uniform-area, uniform-radius (disc: r = R u), radial-power (disc: r = R u^p) "
-                              "or fixed positions")
-    radius_exponent: float | None = spec(None, gt=0, le=4,
-                                         doc="radial-power placement: p in r = R u^p (0.5 uniform over the "
-                                             "area, 1 uniform in radius, larger is denser near the centre)")
+    placement: str = spec(
+        "uniform-area",
+        choices=PLACEMENTS,
+        doc="uniform-area, uniform-radius (disc: r = R u), radial-power (disc: r = R u^p) or fixed positions",
+    )
+    radius_exponent: float | None = spec(
+        None,
+        gt=0,
+        le=4,
+        doc="radial-power placement: p in r = R u^p (0.5 uniform over the "
+        "area, 1 uniform in radius, larger is denser near the centre)",
+    )
     positions_xy_m: tuple[tuple[float, float], ...] = spec((), doc="fixed placement: the [x, y] of every target (m)")
-    positions_file: str | None = spec(None, doc="fixed placement: a YAML list of [x, y] (m), relative to "
-                                                "the config file")
+    positions_file: str | None = spec(
+        None, doc="fixed placement: a YAML list of [x, y] (m), relative to the config file"
+    )
 
     def validate(self) -> None:
         key = "swarm.targets"
         if self.placement in DISC_PLACEMENTS and self.area != "circle":
-            raise ConfigError(f"placement '{self.placement}' needs area 'circle' (a rectangle has no radius)",
-                              key=f"{key}.placement")
+            raise ConfigError(
+                f"placement '{self.placement}' needs area 'circle' (a rectangle has no radius)", key=f"{key}.placement"
+            )
         if self.placement == "radial-power" and self.radius_exponent is None:
-            raise ConfigError("placement 'radial-power' needs radius_exponent (0.5 is uniform over the area, "
-                              "1 uniform in radius)", key=f"{key}.radius_exponent")
+            raise ConfigError(
+                "placement 'radial-power' needs radius_exponent (0.5 is uniform over the area, 1 uniform in radius)",
+                key=f"{key}.radius_exponent",
+            )
         if self.placement != "radial-power" and self.radius_exponent is not None:
             raise ConfigError("radius_exponent needs placement 'radial-power'", key=f"{key}.placement")
         given = bool(self.positions_xy_m) or self.positions_file is not None
@@ -81,8 +91,10 @@ class TargetsConfig:
             if self.positions_file is None and not self.positions_xy_m:
                 raise ConfigError("placement 'fixed' needs positions_xy_m or positions_file", key=key)
             if self.positions_xy_m and self.count not in (0, len(self.positions_xy_m)):
-                raise ConfigError(f"count {self.count} differs from the {len(self.positions_xy_m)} fixed positions "
-                                  "(leave count out)", key=f"{key}.count")
+                raise ConfigError(
+                    f"count {self.count} differs from the {len(self.positions_xy_m)} fixed positions (leave count out)",
+                    key=f"{key}.count",
+                )
 
 
 def _read_target_positions(targets: TargetsConfig, source: str | None, base_dir: Path | None) -> TargetsConfig:
@@ -116,13 +128,17 @@ class SwarmSection:
 
     robots: int = spec(10, ge=1, doc="exploration robots per run")
     robot_contact: bool = spec(False, doc="robot-robot contact: overlaps are separated, both robots turn")
-    engine: str = spec("auto", choices=("auto", "compiled", "plain"),
-                       doc="compiled kernel, plain controller steps, or auto (compiled)")
-    distances_m: tuple[float, ...] = spec((6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0),
-                                          doc="d_r values of the containment statistic")
-    duration_s: float | None = spec(None, le=runtime_config.MAX_DURATION_S,
-                                    doc="simulated time; empty: until a moving nest ends its line "
-                                        "(default: run.duration_s if the file has it)")
+    engine: str = spec(
+        "auto", choices=("auto", "compiled", "plain"), doc="compiled kernel, plain controller steps, or auto (compiled)"
+    )
+    distances_m: tuple[float, ...] = spec(
+        (6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0), doc="d_r values of the containment statistic"
+    )
+    duration_s: float | None = spec(
+        None,
+        le=runtime_config.MAX_DURATION_S,
+        doc="simulated time; empty: until a moving nest ends its line (default: run.duration_s if the file has it)",
+    )
     targets: TargetsConfig = field(default_factory=TargetsConfig)
 
     def validate(self) -> None:
@@ -140,16 +156,20 @@ class SwarmConfig(RobotSections):
 
     def validate(self) -> None:
         if self.swarm.duration_s is None and (not self.nest_moving or self.nest.motion == "sweep"):
-            raise ConfigError("swarm.duration_s is required unless the nest moves along a straight line "
-                              "(a sweep repeats until the run ends)")
+            raise ConfigError(
+                "swarm.duration_s is required unless the nest moves along a straight line "
+                "(a sweep repeats until the run ends)"
+            )
         duration = self.swarm.duration_s
         if duration is None:
             duration = self._nest_line_s()
             if duration > runtime_config.MAX_DURATION_S:
-                raise ConfigError(f"the nest needs {duration:.3g} s to drive its {self.nest_path().length_m:g} m "
-                                  f"line at v_n = {self.nest.speed_fraction:g}, more than the "
-                                  f"{runtime_config.MAX_DURATION_S:g} s a run may last; give swarm.duration_s "
-                                  "or a faster nest")
+                raise ConfigError(
+                    f"the nest needs {duration:.3g} s to drive its {self.nest_path().length_m:g} m "
+                    f"line at v_n = {self.nest.speed_fraction:g}, more than the "
+                    f"{runtime_config.MAX_DURATION_S:g} s a run may last; give swarm.duration_s "
+                    "or a faster nest"
+                )
         # At least one step; a swarm shorter than a block mean is odd but still a simulation (tests use it).
         check_duration(duration, self.control, None, "swarm.duration_s", blocks=False)
 
@@ -182,8 +202,7 @@ def load_config(data: Any, source: str | None = None, base_dir: Path | None = No
     if isinstance(run, dict) and "duration_s" in run and not (isinstance(swarm, dict) and "duration_s" in swarm):
         # A runtime file's run length is the swarm's, unless the swarm section says otherwise.
         data = {**data, "swarm": {**(swarm if isinstance(swarm, dict) else {}), "duration_s": run["duration_s"]}}
-    robot, extra = runtime_config.parse(data, source=source, base_dir=base_dir,
-                                        extra_sections={"swarm": SwarmSection})
+    robot, extra = runtime_config.parse(data, source=source, base_dir=base_dir, extra_sections={"swarm": SwarmSection})
     shared = {f.name: getattr(robot, f.name) for f in dataclasses.fields(RobotSections)}
     section = extra["swarm"]
     section = dataclasses.replace(section, targets=_read_target_positions(section.targets, source, base_dir))

@@ -29,8 +29,14 @@ from robot_runtime.swarm.experiments import Cell, Experiment, measure_samples
 
 #: The dimension a measure has beyond the axes and ``rep``, and its unit.
 POINT_DIMS = {"within": ("dr", "m"), "within_fraction": ("dr", "m"), "found": ("t_s", "s")}
-UNITS = {"within": "robots", "within_fraction": "1", "found": "targets", "mean_distance": "m",
-         "mean_distance_first": "m", "mean_distance_last": "m"}
+UNITS = {
+    "within": "robots",
+    "within_fraction": "1",
+    "found": "targets",
+    "mean_distance": "m",
+    "mean_distance_first": "m",
+    "mean_distance_last": "m",
+}
 
 
 def available() -> bool:
@@ -53,8 +59,12 @@ def _attrs(exp: Experiment, provenance: dict | None, measure: str | None = None)
     if measure:
         out.update(measure=measure, units=UNITS.get(measure, ""))
     if provenance:
-        out.update(seed=provenance.get("seed"), reps=provenance.get("reps"), version=provenance.get("version"),
-                   provenance=json.dumps(prov.json_safe(provenance)))
+        out.update(
+            seed=provenance.get("seed"),
+            reps=provenance.get("reps"),
+            version=provenance.get("version"),
+            provenance=json.dumps(prov.json_safe(provenance)),
+        )
     return {k: v for k, v in out.items() if v is not None}
 
 
@@ -62,8 +72,14 @@ def measures(exp: Experiment, cell: Cell, res: world.RunResults, times: list[flo
     return list(dict.fromkeys(m for m, _, _, _ in measure_samples(exp, cell, res, times)))
 
 
-def measure_dataarray(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults],
-                      measure: str, times: list[float], provenance: dict | None = None):
+def measure_dataarray(
+    exp: Experiment,
+    cell_list: Sequence[Cell],
+    results: Sequence[world.RunResults],
+    measure: str,
+    times: list[float],
+    provenance: dict | None = None,
+):
     """One measure over the sweep: dims (*axes, "rep"[, "dr" or "t_s"]) with their values."""
     xr = xarray()
     known = measures(exp, cell_list[0], results[0], times)
@@ -87,12 +103,19 @@ def measure_dataarray(exp: Experiment, cell_list: Sequence[Cell], results: Seque
     return xr.DataArray(values, dims=dims, coords=coords, name=measure, attrs=_attrs(exp, provenance, measure))
 
 
-def study_dataset(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults],
-                  times: list[float], provenance: dict | None = None):
+def study_dataset(
+    exp: Experiment,
+    cell_list: Sequence[Cell],
+    results: Sequence[world.RunResults],
+    times: list[float],
+    provenance: dict | None = None,
+):
     """Every measure of the study as one ``Dataset`` (variables named as the ``measure`` column)."""
     xr = xarray()
-    arrays = [measure_dataarray(exp, cell_list, results, m, times, provenance)
-              for m in measures(exp, cell_list[0], results[0], times)]
+    arrays = [
+        measure_dataarray(exp, cell_list, results, m, times, provenance)
+        for m in measures(exp, cell_list[0], results[0], times)
+    ]
     for a in arrays:
         a.attrs = {k: v for k, v in a.attrs.items() if k in ("measure", "units")}  # provenance once, below
     return xr.Dataset({a.name: a for a in arrays}, attrs=_attrs(exp, provenance))
@@ -108,8 +131,13 @@ def mean_ci(array, dim: str = "rep"):
     keep = [d for d in array.dims if d != dim]
     coords = {d: array.coords[d] for d in keep if d in array.coords}
     mean = xr.DataArray(np.asarray(m), dims=keep, coords=coords, name=array.name, attrs=dict(array.attrs))
-    half = xr.DataArray(np.asarray(h), dims=keep, coords=coords, name=f"{array.name}_ci95",
-                        attrs={**array.attrs, "description": f"95 % CI half-width over {dim} (Student's t)"})
+    half = xr.DataArray(
+        np.asarray(h),
+        dims=keep,
+        coords=coords,
+        name=f"{array.name}_ci95",
+        attrs={**array.attrs, "description": f"95 % CI half-width over {dim} (Student's t)"},
+    )
     return mean, half
 
 

@@ -44,8 +44,7 @@ def run_chunk(chunk: Chunk) -> world.RunResults:
     return engine.simulate(chunk.config, chunk.seed, chunk.config_index, chunk.reps)
 
 
-def make_chunks(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int,
-                chunk_reps: int = 30) -> list[Chunk]:
+def make_chunks(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int, chunk_reps: int = 30) -> list[Chunk]:
     chunks = []
     for index, cfg in enumerate(configs):
         for start in range(0, reps, chunk_reps):
@@ -67,8 +66,9 @@ def _private_security():
     try:
         return Security.temporary()
     except ImportError as err:  # Security.temporary needs the cryptography package
-        raise MissingDependencyError(f"a private local Dask cluster needs the cryptography package: "
-                                     f"{install_command('cluster')}") from err
+        raise MissingDependencyError(
+            f"a private local Dask cluster needs the cryptography package: {install_command('cluster')}"
+        ) from err
 
 
 class Runner:
@@ -89,8 +89,9 @@ class Runner:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError as err:
-            raise MissingDependencyError(f"Dask scale-out needs dask[distributed]: "
-                                         f"{install_command('cluster')}") from err
+            raise MissingDependencyError(
+                f"Dask scale-out needs dask[distributed]: {install_command('cluster')}"
+            ) from err
         try:
             if self.scheduler:
                 self._client = Client(self.scheduler, timeout=10)
@@ -100,12 +101,16 @@ class Runner:
                 # dask starts an HTTP server beside every scheduler and worker whatever the
                 # dashboard setting (status pages, metrics, on every interface); with no routes
                 # and bound to loopback it answers nothing to anybody.
-                with dask.config.set({"distributed.scheduler.http.routes": [],
-                                      "distributed.worker.http.routes": []}):
+                with dask.config.set({"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}):
                     self._cluster = LocalCluster(
-                        n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        security=_private_security(), dashboard_address="127.0.0.1:0",
-                        scheduler_kwargs={"dashboard": False})
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        security=_private_security(),
+                        dashboard_address="127.0.0.1:0",
+                        scheduler_kwargs={"dashboard": False},
+                    )
                 self._client = Client(self._cluster)
         except (OSError, TimeoutError) as err:
             self.__exit__(None, None, None)
@@ -121,8 +126,12 @@ class Runner:
             self._cluster.close()
             self._cluster = None
 
-    def run(self, chunks: list[Chunk], progress: Callable[[int], None] | None = None,
-            store: checkpoint.ChunkStore | None = None) -> list:
+    def run(
+        self,
+        chunks: list[Chunk],
+        progress: Callable[[int], None] | None = None,
+        store: checkpoint.ChunkStore | None = None,
+    ) -> list:
         outputs: list = [None] * len(chunks)
         names = [checkpoint.chunk_key(c.config, c.seed, c.config_index, c.reps) for c in chunks] if store else []
         todo = []
@@ -160,10 +169,18 @@ class Runner:
         return outputs
 
 
-def run_sweep(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int, *, workers: int = 0,
-              scheduler: str | None = None, chunk_reps: int = 30,
-              progress: Callable[[int], None] | None = None, runner: Runner | None = None,
-              store: checkpoint.ChunkStore | None = None) -> list[world.RunResults]:
+def run_sweep(
+    configs: Sequence[swarm_config.SwarmConfig],
+    seed: int,
+    reps: int,
+    *,
+    workers: int = 0,
+    scheduler: str | None = None,
+    chunk_reps: int = 30,
+    progress: Callable[[int], None] | None = None,
+    runner: Runner | None = None,
+    store: checkpoint.ChunkStore | None = None,
+) -> list[world.RunResults]:
     """Results per configuration (repetitions in order), however and wherever the chunks ran."""
     chunks = make_chunks(configs, seed, reps, chunk_reps)
     if runner is None:
@@ -179,5 +196,6 @@ def run_sweep(configs: Sequence[swarm_config.SwarmConfig], seed: int, reps: int,
 
 def results_equal(a: list[world.RunResults], b: list[world.RunResults]) -> bool:
     fields = ("within", "found_time_s", "mean_distance", "nest_end", "reps")
-    return len(a) == len(b) \
-        and all(np.array_equal(getattr(x, f), getattr(y, f)) for x, y in zip(a, b, strict=True) for f in fields)
+    return len(a) == len(b) and all(
+        np.array_equal(getattr(x, f), getattr(y, f)) for x, y in zip(a, b, strict=True) for f in fields
+    )

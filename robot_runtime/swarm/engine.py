@@ -18,15 +18,16 @@ def simulate(cfg: SwarmConfig, seed: int, config_index: int, reps) -> RunResults
     reps = np.asarray(list(reps), dtype=np.int64)
     if cfg.use_kernel:
         from robot_runtime.swarm import kernel
+
         return kernel.simulate_compiled(cfg, seed, config_index, reps)
     return simulate_plain(cfg, seed, config_index, reps)
 
 
-def record_run(cfg: SwarmConfig, seed: int, config_index: int, rep: int,
-               every_n_steps: int = 40) -> Recording:
+def record_run(cfg: SwarmConfig, seed: int, config_index: int, rep: int, every_n_steps: int = 40) -> Recording:
     """Replay one run alone and record it every ``every_n_steps`` steps (same engine as ``simulate``)."""
     if cfg.use_kernel:
         from robot_runtime.swarm import kernel
+
         return kernel.record_compiled(cfg, seed, config_index, rep, every_n_steps)
     rec: dict = {}
     simulate_plain(cfg, seed, config_index, np.array([rep]), record_every=every_n_steps, recording=rec)

@@ -51,11 +51,16 @@ MEASURES = ("within", "within_fraction", "found", "mean_distance")
 
 #: Figure labels (with units) of the usual axes, by key or by axis name; an axis's ``label`` wins.
 AXIS_LABELS = {
-    "control.work_area_radius_m": "d_c (m)", "dc": "d_c (m)",
-    "control.multiplier_M": "M (turn multiplier)", "M": "M (turn multiplier)",
-    "control.divisor_D": "D (turn divisor)", "D": "D (turn divisor)",
-    "nest.speed_fraction": "v_n (nest speed / v_r)", "vn": "v_n (nest speed / v_r)",
-    "swarm.robots": "robots per run", "robot.speed_m_s": "v_r (m/s)",
+    "control.work_area_radius_m": "d_c (m)",
+    "dc": "d_c (m)",
+    "control.multiplier_M": "M (turn multiplier)",
+    "M": "M (turn multiplier)",
+    "control.divisor_D": "D (turn divisor)",
+    "D": "D (turn divisor)",
+    "nest.speed_fraction": "v_n (nest speed / v_r)",
+    "vn": "v_n (nest speed / v_r)",
+    "swarm.robots": "robots per run",
+    "robot.speed_m_s": "v_r (m/s)",
     "control.base_turn_probability": "P_b (per step)",
 }
 
@@ -104,18 +109,29 @@ class Experiment:
     report: str = spec(choices=REPORTS, doc="kind of statistic and layout")
     title: str = spec("", doc="one-line description")
     reps: int = spec(30, ge=2, doc="repetitions per configuration")
-    base: dict = spec(default_factory=dict, doc="the swarm configuration every cell starts from "
-                                                "(sections robot, control, sound_model, nest, world, swarm)")
+    base: dict = spec(
+        default_factory=dict,
+        doc="the swarm configuration every cell starts from (sections robot, control, sound_model, nest, world, swarm)",
+    )
     axes: tuple[Axis, ...] = spec(default_factory=tuple, doc="the sweep")
     times_s: tuple[float, ...] = spec(default_factory=tuple, doc="search: times of the table")
     window_s: float = spec(100.0, gt=0, doc="distance: length of the first and last windows")
-    notes: tuple[str, ...] = spec(default_factory=tuple, doc="statements the report prints under its title "
-                                  "(e.g. a modelling inference the settings rest on)")
+    notes: tuple[str, ...] = spec(
+        default_factory=tuple,
+        doc="statements the report prints under its title (e.g. a modelling inference the settings rest on)",
+    )
     paper: dict = spec(default_factory=dict, doc="the paper's values, for comparison")
-    snapshot_cell: int | None = spec(None, ge=0, doc="index of the configuration whose run 0 the snapshots "
-                                     "show (default: a typical cell, the median of the sweep's main measure)")
-    measure: str = spec("within", choices=MEASURES, doc="generic: robots within each d_r, targets found "
-                                                         "at times_s, or the mean distance from the nest")
+    snapshot_cell: int | None = spec(
+        None,
+        ge=0,
+        doc="index of the configuration whose run 0 the snapshots "
+        "show (default: a typical cell, the median of the sweep's main measure)",
+    )
+    measure: str = spec(
+        "within",
+        choices=MEASURES,
+        doc="generic: robots within each d_r, targets found at times_s, or the mean distance from the nest",
+    )
     source: str | None = loader_set(None)  # the file it was read from
     # The file set window_s: a default window is clipped to the run by the measure, one the file asks
     # for must fit. No setting, so no table, provenance record or study identity shows it.
@@ -124,23 +140,29 @@ class Experiment:
     def validate(self) -> None:
         if not _PLAIN_NAME.fullmatch(self.name or "") or self.name in (".", ".."):
             # The name becomes a folder under --out and the stem of every file in it.
-            raise ConfigError(f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
-                              "'-', '_' and '.', starting with a letter or digit (no '/', no empty name)",
-                              key="name")
+            raise ConfigError(
+                f"the experiment name {self.name!r} is not a plain name: use letters, digits, "
+                "'-', '_' and '.', starting with a letter or digit (no '/', no empty name)",
+                key="name",
+            )
         for axis in self.axes:
             _check_axis(axis)
         self._check_axes_apart()
         bad_times = [t for t in self.times_s if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0)]
         if bad_times:
-            raise ConfigError(f"times_s holds {bad_times[0]!r}: give times in seconds from 0 to the run's "
-                              "duration", key="times_s")
+            raise ConfigError(
+                f"times_s holds {bad_times[0]!r}: give times in seconds from 0 to the run's duration", key="times_s"
+            )
         if self.report == "search" and not self.times_s:
             raise ConfigError("a search experiment needs times_s")
         n_cells = math.prod(len(a.values) for a in self.axes)
         if n_cells > MAX_CELLS:
-            raise ConfigError(f"the sweep has {n_cells:,} cells ({' x '.join(str(len(a.values)) for a in self.axes)}), "
-                              f"{n_cells * self.reps:,} runs at {self.reps} reps: more than the {MAX_CELLS:,} cells "
-                              "one experiment may have; sweep fewer values", key="axes")
+            raise ConfigError(
+                f"the sweep has {n_cells:,} cells ({' x '.join(str(len(a.values)) for a in self.axes)}), "
+                f"{n_cells * self.reps:,} runs at {self.reps} reps: more than the {MAX_CELLS:,} cells "
+                "one experiment may have; sweep fewer values",
+                key="axes",
+            )
 
     def _check_axes_apart(self) -> None:
         """No two axes share a name or set the same key."""
@@ -148,11 +170,13 @@ class Experiment:
         if len(set(names)) != len(names):
             raise ConfigError(f"two axes are named {sorted({n for n in names if names.count(n) > 1})[0]!r}")
         for i, a in enumerate(self.axes):
-            for b in self.axes[i + 1:]:
+            for b in self.axes[i + 1 :]:
                 both = [k for k in a.keys if k in b.keys]
                 if both:
-                    raise ConfigError(f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
-                                      "the second axis's value, so the first axis would sweep nothing")
+                    raise ConfigError(
+                        f"axes {a.name!r} and {b.name!r} both set {both[0]}: each cell would take "
+                        "the second axis's value, so the first axis would sweep nothing"
+                    )
 
 
 def _check_axis(axis) -> None:
@@ -164,20 +188,20 @@ def _check_axis(axis) -> None:
     labels = [_same_value(lab) for lab in axis.labels]
     twice = [lab for lab in axis.labels if labels.count(_same_value(lab)) > 1]
     if twice:
-        raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once "
-                          "(1 and 1.0 are one value)")
+        raise ConfigError(f"axis {axis.name!r} has the value {twice[0]} more than once (1 and 1.0 are one value)")
 
 
 def _check_axis_value(axis, v) -> None:
     if not isinstance(v, dict) and axis.key is None:
         raise ConfigError(f"axis {axis.name!r} has plain values but no 'key' to set")
     if isinstance(v, dict) and set(v) - {"value", "set"}:
-        raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', "
-                          f"got {sorted(v)}")
+        raise ConfigError(f"axis {axis.name!r}: a case value takes only 'value' and 'set', got {sorted(v)}")
     if isinstance(v, dict) and not isinstance(v.get("set") or {}, dict):
-        raise ConfigError(f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
-                          "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
-                          "0.1}}")
+        raise ConfigError(
+            f"axis {axis.name!r}: the case {v.get('value')!r} has 'set' = {v['set']!r}; "
+            "'set' is a mapping of dotted keys to values, e.g. {set: {nest.speed_fraction: "
+            "0.1}}"
+        )
 
 
 @dataclass(frozen=True)
@@ -230,8 +254,11 @@ def experiment_from_mapping(data: Any, *, source: str | None = None) -> Experime
     Every configuration of the sweep and the report's layout of the axes are checked now, so a
     bad study stops before anything is simulated.
     """
-    exp = replace(build(Experiment, data, source=source), source=source,
-                  window_given=isinstance(data, dict) and "window_s" in data)
+    exp = replace(
+        build(Experiment, data, source=source),
+        source=source,
+        window_given=isinstance(data, dict) and "window_s" in data,
+    )
     check_layout(exp, cells(exp))
     return exp
 
@@ -248,31 +275,46 @@ def check_layout(exp: Experiment, cell_list: list[Cell]) -> None:
     low, high = wanted[kind]
     if not low <= len(axes) <= high:
         count = f"{low}" if low == high else f"{low} or {high}"
-        shape = {"containment": " (d_c, in the columns)", "heatmap": " (panels, rows, columns; e.g. vn, M, D)",
-                 "search": " (the cases)", "distance": " (the cases)", "generic": ""}[kind]
+        shape = {
+            "containment": " (d_c, in the columns)",
+            "heatmap": " (panels, rows, columns; e.g. vn, M, D)",
+            "search": " (the cases)",
+            "distance": " (the cases)",
+            "generic": "",
+        }[kind]
         hint = "" if kind == "generic" else "; report: generic plots any measure against one or two axes"
-        raise _layout_error(exp, f"report {kind!r} lays out {count} {'axis' if high == 1 else 'axes'}{shape}, "
-                                 f"the file has {len(axes)} ({names}){hint}")
+        raise _layout_error(
+            exp,
+            f"report {kind!r} lays out {count} {'axis' if high == 1 else 'axes'}{shape}, "
+            f"the file has {len(axes)} ({names}){hint}",
+        )
     if kind in ("containment", "heatmap") or (kind == "generic" and exp.measure in ("within", "within_fraction")):
         drs = {tuple(c.config.swarm.distances_m) for c in cell_list}
         if len(drs) > 1:
-            raise _layout_error(exp, f"report {kind!r} needs the same swarm.distances_m in every cell; "
-                                     "set it in base, not in an axis")
+            raise _layout_error(
+                exp, f"report {kind!r} needs the same swarm.distances_m in every cell; set it in base, not in an axis"
+            )
     if kind == "containment":
         dcs = [c.config.work_area_radius_m for c in cell_list]
         if len(set(dcs)) != len(dcs):
             axis = axes[0]
             what = f"{axis.name!r}" + (f" ({axis.key})" if axis.key else "")
-            raise _layout_error(exp, f"report 'containment' puts d_c in the columns, but axis {what} does not "
-                                     f"change it (d_c = {', '.join(f'{d:g}' for d in dcs)} m); sweep "
-                                     "control.work_area_radius_m, or use report: generic for other keys")
+            raise _layout_error(
+                exp,
+                f"report 'containment' puts d_c in the columns, but axis {what} does not "
+                f"change it (d_c = {', '.join(f'{d:g}' for d in dcs)} m); sweep "
+                "control.work_area_radius_m, or use report: generic for other keys",
+            )
     _check_against_cells(exp, cell_list)
     needs_targets = kind == "search" or (kind == "generic" and exp.measure == "found")
     if needs_targets:
         empty = [c for c in cell_list if c.config.swarm.targets.count == 0]
         if empty:
-            raise _layout_error(exp, f"report {kind!r} counts targets found, but the cell "
-                                     f"{cell_name(exp, empty[0])} has swarm.targets.count = 0")
+            raise _layout_error(
+                exp,
+                f"report {kind!r} counts targets found, but the cell "
+                f"{cell_name(exp, empty[0])} has swarm.targets.count = 0",
+            )
 
 
 def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
@@ -280,15 +322,23 @@ def _check_against_cells(exp: Experiment, cell_list: list[Cell]) -> None:
     shortest = min(run_length_s(c.config) for c in cell_list)
     late = [t for t in exp.times_s if t > shortest]
     if late:
-        raise ConfigError(f"times_s holds {late[0]:g} s, beyond the {shortest:g} s a run lasts", source=exp.source,
-                          key="times_s")
+        raise ConfigError(
+            f"times_s holds {late[0]:g} s, beyond the {shortest:g} s a run lasts", source=exp.source, key="times_s"
+        )
     if exp.snapshot_cell is not None and exp.snapshot_cell >= len(cell_list):
-        raise ConfigError(f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
-                          f"(0 to {len(cell_list) - 1})", source=exp.source, key="snapshot_cell")
+        raise ConfigError(
+            f"snapshot_cell is {exp.snapshot_cell}, but the sweep has {len(cell_list)} cell(s) "
+            f"(0 to {len(cell_list) - 1})",
+            source=exp.source,
+            key="snapshot_cell",
+        )
     uses_window = exp.report == "distance" or (exp.report == "generic" and exp.measure.startswith("mean_distance"))
     if uses_window and exp.window_given and exp.window_s > shortest:
-        raise ConfigError(f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
-                          source=exp.source, key="window_s")
+        raise ConfigError(
+            f"window_s is {exp.window_s:g} s, longer than the {shortest:g} s a run lasts",
+            source=exp.source,
+            key="window_s",
+        )
     problem = _paper_shape_problem(exp, cell_list)
     if problem:
         raise ConfigError(problem, source=exp.source, key="paper")
@@ -300,10 +350,12 @@ def _paper_shape_problem(exp: Experiment, cell_list: list[Cell]) -> str | None:
     if exp.report == "containment" and "mean" in paper:
         rows, cols = len(cell_list[0].config.swarm.distances_m), len(cell_list)
         mean = paper["mean"]
-        if not (isinstance(mean, list) and len(mean) == rows
-                and all(isinstance(r, list) and len(r) == cols for r in mean)):
-            return (f"paper.mean must be {rows} rows (one per d_r) of {cols} values (one per d_c), "
-                    "null where there is none")
+        if not (
+            isinstance(mean, list) and len(mean) == rows and all(isinstance(r, list) and len(r) == cols for r in mean)
+        ):
+            return (
+                f"paper.mean must be {rows} rows (one per d_r) of {cols} values (one per d_c), null where there is none"
+            )
     if exp.report == "search":
         times = len(found_times(exp, cell_list))
         cases = {str(lab) for c in cell_list for lab in c.labels}
@@ -337,8 +389,9 @@ def cells(exp: Experiment) -> list[Cell]:
                 assert axis.key is not None  # _check_axis_value: plain values come with a key
                 runtime_config.set_dotted(data, axis.key, v)
         try:
-            cfg = swarm_config.load_config(data, source=exp.source,
-                                           base_dir=Path(exp.source).resolve().parent if exp.source else None)
+            cfg = swarm_config.load_config(
+                data, source=exp.source, base_dir=Path(exp.source).resolve().parent if exp.source else None
+            )
         except ConfigError as err:
             if not exp.axes:
                 raise
@@ -395,8 +448,9 @@ def window_steps(exp: Experiment, cfg: swarm_config.SwarmConfig) -> int:
     return max(1, int(round(exp.window_s / (cfg.control.block_size * cfg.dt_s))))
 
 
-def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
-                    times_s: list[float]) -> list[tuple[str, float | None, float | None, np.ndarray]]:
+def measure_samples(
+    exp: Experiment, cell: Cell, res: world.RunResults, times_s: list[float]
+) -> list[tuple[str, float | None, float | None, np.ndarray]]:
     """Every measure of one cell as (measure, d_r in m or None, t in s or None, one value per run).
 
     ``within``: time-averaged robots within each d_r; ``within_fraction``: the same as a share of
@@ -407,15 +461,18 @@ def measure_samples(exp: Experiment, cell: Cell, res: world.RunResults,
     drs = cell.config.swarm.distances_m
     out: list[tuple[str, float | None, float | None, np.ndarray]]
     out = [("within", float(dr), None, res.within[:, k]) for k, dr in enumerate(drs)]
-    out += [("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots)
-            for k, dr in enumerate(drs)]
+    out += [
+        ("within_fraction", float(dr), None, res.within[:, k] / cell.config.swarm.robots) for k, dr in enumerate(drs)
+    ]
     if cell.config.swarm.targets.count:
         counts = found_by(res.found_time_s, times_s)
         out += [("found", None, float(t), counts[:, k]) for k, t in enumerate(times_s)]
     w = window_steps(exp, cell.config)
-    out += [("mean_distance", None, None, res.mean_distance.mean(axis=1)),
-            ("mean_distance_first", None, None, res.mean_distance[:, :w].mean(axis=1)),
-            ("mean_distance_last", None, None, res.mean_distance[:, -w:].mean(axis=1))]
+    out += [
+        ("mean_distance", None, None, res.mean_distance.mean(axis=1)),
+        ("mean_distance_first", None, None, res.mean_distance[:, :w].mean(axis=1)),
+        ("mean_distance_last", None, None, res.mean_distance[:, -w:].mean(axis=1)),
+    ]
     return out
 
 
@@ -443,8 +500,15 @@ def _generic(exp: Experiment, results: list[world.RunResults], cell_list: list[C
             at = dr if measure in ("within", "within_fraction") else t if measure == "found" else "whole run"
             m, h = mean_ci(samples)
             mean[(points.index(at), *idx)], ci[(points.index(at), *idx)] = m, h
-    return {"measure": exp.measure, point_name: points, **dict(zip(names, values, strict=True)),
-            "axes": names, "mean": json_rounded(mean), "ci95": json_rounded(ci), "order": [point_name, *names]}
+    return {
+        "measure": exp.measure,
+        point_name: points,
+        **dict(zip(names, values, strict=True)),
+        "axes": names,
+        "mean": json_rounded(mean),
+        "ci95": json_rounded(ci),
+        "order": [point_name, *names],
+    }
 
 
 def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[Cell]) -> dict:
@@ -475,19 +539,24 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             for k in range(len(dr)):
                 mean[(idx[0], k, *idx[1:])] = m[k]
                 ci[(idx[0], k, *idx[1:])] = h[k]
-        out.update({names[0]: axes_values[0], "dr": dr},
-                   **{n: v for n, v in zip(names[1:], axes_values[1:], strict=True)})
+        out.update(
+            {names[0]: axes_values[0], "dr": dr}, **{n: v for n, v in zip(names[1:], axes_values[1:], strict=True)}
+        )
         out.update(mean=json_rounded(mean), ci95=json_rounded(ci), order=[names[0], "dr", *names[1:]])
     elif kind == "search":
         times = list(exp.times_s)
         case = [c.labels[0] for c in cell_list]
         stats = [mean_ci(found_by(res.found_time_s, times)) for res in results]
-        out.update(case=case, t_s=times, mean=json_rounded([s[0] for s in stats]),
-                   ci95=json_rounded([s[1] for s in stats]))
+        out.update(
+            case=case, t_s=times, mean=json_rounded([s[0] for s in stats]), ci95=json_rounded([s[1] for s in stats])
+        )
         grid = curve_times(cell_list)
         curves = [mean_ci(found_by(res.found_time_s, grid)) for res in results]
-        out["curve"] = {"t_s": json_rounded(grid), "mean": json_rounded([c[0] for c in curves]),
-                        "ci95": json_rounded([c[1] for c in curves])}
+        out["curve"] = {
+            "t_s": json_rounded(grid),
+            "mean": json_rounded([c[0] for c in curves]),
+            "ci95": json_rounded([c[1] for c in curves]),
+        }
     elif kind == "distance":
         case = [c.labels[0] for c in cell_list]
         rows = []
@@ -495,16 +564,24 @@ def summarise(exp: Experiment, results: list[world.RunResults], cell_list: list[
             w = window_steps(exp, c.config)
             first, last = res.mean_distance[:, :w].mean(axis=1), res.mean_distance[:, -w:].mean(axis=1)
             rows.append([mean_ci(first), mean_ci(last)])
-        out.update(case=case, window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
-                   mean=json_rounded([[r[0][0], r[1][0]] for r in rows]),
-                   ci95=json_rounded([[r[0][1], r[1][1]] for r in rows]))
+        out.update(
+            case=case,
+            window=[f"first {exp.window_s:g} s", f"last {exp.window_s:g} s"],
+            mean=json_rounded([[r[0][0], r[1][0]] for r in rows]),
+            ci95=json_rounded([[r[0][1], r[1][1]] for r in rows]),
+        )
         # The curve behind the two numbers: one sample per control block, mean and 95 % CI over runs.
         curve_list: list[dict[str, object]] = []
         for c, res in zip(cell_list, results, strict=True):
             m, h = mean_ci(res.mean_distance)
             block_s = c.config.control.block_size * c.config.dt_s
-            curve_list.append({"t_s": json_rounded(np.arange(res.mean_distance.shape[1]) * block_s),
-                               "mean": json_rounded(m), "ci95": json_rounded(h)})
+            curve_list.append(
+                {
+                    "t_s": json_rounded(np.arange(res.mean_distance.shape[1]) * block_s),
+                    "mean": json_rounded(m),
+                    "ci95": json_rounded(h),
+                }
+            )
         out["curve"] = curve_list
     elif kind == "generic":
         out.update(_generic(exp, results, cell_list))

@@ -44,27 +44,35 @@ class Variant:
 
 @dataclass(frozen=True)
 class Study:
-    scored: tuple[str, ...] = spec(("search-stationary", "containment"),
-                                   doc="experiments scored against the paper's tables")
+    scored: tuple[str, ...] = spec(
+        ("search-stationary", "containment"), doc="experiments scored against the paper's tables"
+    )
     fit: str = spec("search-stationary", doc="the experiment whose table the combination is fitted to")
     moving: str | None = spec("search-moving", doc="experiment reported for sensitivity only (no fit)")
     reps: int = spec(60, ge=2, doc="repetitions per configuration of the scored experiments")
     moving_reps: int = spec(10, ge=2, doc="repetitions per configuration of the moving-nest experiment")
     seed: int = spec(1, ge=0, doc="master seed")
-    containment_limit: float = spec(0.75, gt=0, doc="a combination may differ from the paper's containment "
-                                                    "table by at most this many robots in any cell")
+    containment_limit: float = spec(
+        0.75,
+        gt=0,
+        doc="a combination may differ from the paper's containment table by at most this many robots in any cell",
+    )
     plain: dict = spec(default_factory=dict, doc="dotted keys that reset every open choice to its plain value")
     variants: tuple[Variant, ...] = spec(default_factory=tuple, doc="one choice at a time")
     grid: dict = spec(default_factory=dict, doc="dotted key -> values; every combination is a candidate")
     grid_fixed: dict = spec(default_factory=dict, doc="dotted keys set in every candidate of the grid")
-    moving_drops: tuple[str, ...] = spec(("swarm.targets.placement", "swarm.targets.radius_exponent"),
-                                         doc="keys of a combination that do not apply to the moving-nest "
-                                             "experiment (its square has no radius)")
-    joint_scored: tuple[str, ...] = spec(("containment", "search-stationary", "search-moving"),
-                                         doc="experiments every joint candidate is scored against")
+    moving_drops: tuple[str, ...] = spec(
+        ("swarm.targets.placement", "swarm.targets.radius_exponent"),
+        doc="keys of a combination that do not apply to the moving-nest experiment (its square has no radius)",
+    )
+    joint_scored: tuple[str, ...] = spec(
+        ("containment", "search-stationary", "search-moving"), doc="experiments every joint candidate is scored against"
+    )
     joint_reps: int = spec(30, ge=2, doc="repetitions per configuration of the joint study")
-    limits: dict = spec(default_factory=dict, doc="experiment -> {max: largest |diff|, mean: mean |diff|}, "
-                                                  "the limits a set-up must meet in that table")
+    limits: dict = spec(
+        default_factory=dict,
+        doc="experiment -> {max: largest |diff|, mean: mean |diff|}, the limits a set-up must meet in that table",
+    )
     joint: tuple[Variant, ...] = spec(default_factory=tuple, doc="whole set-ups scored on every table")
     source: str | None = field(default=None, compare=False, init=False)
 
@@ -77,8 +85,12 @@ class Study:
         for name, lim in self.limits.items():
             if name not in self.joint_scored:
                 raise ConfigError(f"limits {name!r} is not one of joint_scored {list(self.joint_scored)}")
-            if not isinstance(lim, dict) or not lim or set(lim) - {"max", "mean"} or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in lim.values()):
+            if (
+                not isinstance(lim, dict)
+                or not lim
+                or set(lim) - {"max", "mean"}
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in lim.values())
+            ):
                 raise ConfigError(f"limits {name!r} needs positive numbers under max and/or mean, got {lim!r}")
         labels = [v.label for v in self.joint]
         if len(set(labels)) != len(labels):
@@ -149,9 +161,13 @@ def score(summary: dict, paper: dict) -> dict:
 def best(scores: dict[str, dict[str, dict]], fit: str, containment: str, limit: float) -> str | None:
     """The label whose ``fit`` table is closest to the paper (mean absolute difference) among the
     labels whose ``containment`` table stays within ``limit`` in every cell; None if none does."""
-    ok = [label for label, s in scores.items()
-          if s[containment]["max_abs"] is not None and s[containment]["max_abs"] <= limit
-          and s[fit]["mean_abs"] is not None]
+    ok = [
+        label
+        for label, s in scores.items()
+        if s[containment]["max_abs"] is not None
+        and s[containment]["max_abs"] <= limit
+        and s[fit]["mean_abs"] is not None
+    ]
     return min(ok, key=lambda label: scores[label][fit]["mean_abs"]) if ok else None
 
 
@@ -187,8 +203,13 @@ def slug(label: str) -> str:
     return "-".join(part for part in out.split("-") if part) or "candidate"
 
 
-def mechanism(times_s: np.ndarray, robots_xy: np.ndarray, nest_xy: np.ndarray, work_area_radius_m: float,
-              lost_margin_m: float = 4.0) -> dict:
+def mechanism(
+    times_s: np.ndarray,
+    robots_xy: np.ndarray,
+    nest_xy: np.ndarray,
+    work_area_radius_m: float,
+    lost_margin_m: float = 4.0,
+) -> dict:
     """How a recorded run keeps or loses the nest.
 
     ``robots_xy`` (F, N, 2) and ``nest_xy`` (F, 2) are frames at ``times_s``. Returns the number of
@@ -211,8 +232,9 @@ def run_identity(cfg):
     nest does not sweep, the target placement where there are no targets. Two candidates whose
     cells have equal identities make the very same runs (same seed and repetitions)."""
     if cfg.nest.motion != "sweep":
-        cfg = dataclasses.replace(cfg, nest=dataclasses.replace(cfg.nest, sweep_lane_spacing_m=None,
-                                                                sweep_inset_m=None, sweep_passes=None))
+        cfg = dataclasses.replace(
+            cfg, nest=dataclasses.replace(cfg.nest, sweep_lane_spacing_m=None, sweep_inset_m=None, sweep_passes=None)
+        )
     if cfg.swarm.targets.count == 0:
         targets = dataclasses.replace(cfg.swarm.targets, placement="uniform-area", radius_exponent=None)
         cfg = dataclasses.replace(cfg, swarm=dataclasses.replace(cfg.swarm, targets=targets))

@@ -53,8 +53,11 @@ def _save(fig, path: Path, fmt: str, dpi: int) -> Path:
     # (with_suffix would cut it to "ss-h0.png", and two figures would overwrite each other).
     path = path.with_suffix(f".{fmt}") if path.suffix.lstrip(".") in FORMATS else path.with_name(f"{path.name}.{fmt}")
     # Fixed metadata: the same results give the same file (no creation date in PDF and SVG).
-    meta = {"png": {"Software": "robot-runtime"}, "pdf": {"Creator": "robot-runtime", "CreationDate": None},
-            "svg": {"Creator": "robot-runtime", "Date": None}}[fmt]
+    meta = {
+        "png": {"Software": "robot-runtime"},
+        "pdf": {"Creator": "robot-runtime", "CreationDate": None},
+        "svg": {"Creator": "robot-runtime", "Date": None},
+    }[fmt]
     fig.savefig(path, dpi=dpi, format=fmt, metadata=meta, bbox_inches="tight")
     _pyplot().close(fig)
     return path
@@ -80,8 +83,13 @@ def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str 
     order = summary["order"]
     panel_name, row_name, col_name = order[0], order[2], order[3]
     panels, drs, rows, cols = summary[panel_name], summary["dr"], summary[row_name], summary[col_name]
-    fig, axes = plt.subplots(len(drs), len(panels), figsize=(3.3 * len(panels) + 1.2, 3.1 * len(drs) + 0.6),
-                             squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        len(drs),
+        len(panels),
+        figsize=(3.3 * len(panels) + 1.2, 3.1 * len(drs) + 0.6),
+        squeeze=False,
+        layout="constrained",
+    )
     cmap = plt.get_cmap("viridis")
     for b, dr in enumerate(drs):
         im = None
@@ -93,18 +101,30 @@ def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str 
             ax.set_yticks(range(len(rows)), [label(r) for r in rows])
             ax.set_xlabel(axis_labels.get(col_name, col_name))
             ax.set_ylabel(axis_labels.get(row_name, row_name) if a == 0 else "")
-            ax.set_title(f"{axis_labels.get(panel_name, panel_name).split(' (')[0]} = {label(pv)}, "
-                         f"d_r = {dr:g} m", fontsize=9)
-            half = np.full_like(data, np.nan) if "ci95" not in summary else \
-                np.array([[np.nan if v is None else v for v in row] for row in summary["ci95"][a][b]], float)
+            ax.set_title(
+                f"{axis_labels.get(panel_name, panel_name).split(' (')[0]} = {label(pv)}, d_r = {dr:g} m", fontsize=9
+            )
+            half = (
+                np.full_like(data, np.nan)
+                if "ci95" not in summary
+                else np.array([[np.nan if v is None else v for v in row] for row in summary["ci95"][a][b]], float)
+            )
             for i in range(data.shape[0]):
                 for j in range(data.shape[1]):
                     if np.isfinite(data[i, j]):
                         shade = cmap(data[i, j] / robots)
                         light = 0.299 * shade[0] + 0.587 * shade[1] + 0.114 * shade[2] > 0.5
                         ci = f"\n±{half[i, j]:.1f}" if np.isfinite(half[i, j]) else ""
-                        ax.text(j, i, f"{data[i, j]:.1f}{ci}", ha="center", va="center", fontsize=6,
-                                linespacing=0.95, color="black" if light else "white")
+                        ax.text(
+                            j,
+                            i,
+                            f"{data[i, j]:.1f}{ci}",
+                            ha="center",
+                            va="center",
+                            fontsize=6,
+                            linespacing=0.95,
+                            color="black" if light else "white",
+                        )
         bar = fig.colorbar(im, ax=list(axes[b]), shrink=0.9, pad=0.01)
         bar.set_label(f"robots within d_r = {dr:g} m\n(mean of runs, of {robots})", fontsize=8)
     n = summary.get("reps")
@@ -112,8 +132,15 @@ def heatmap_figure(summary: dict, *, axis_labels: dict, robots: int, title: str 
     if title or how:
         fig.suptitle("\n".join(t for t in (title, how) if t), fontsize=10)
     if claims:
-        fig.text(0.01, -0.01, "The paper's qualitative claims: " + " ".join(claims), ha="left", va="top",
-                 fontsize=8, wrap=True)
+        fig.text(
+            0.01,
+            -0.01,
+            "The paper's qualitative claims: " + " ".join(claims),
+            ha="left",
+            va="top",
+            fontsize=8,
+            wrap=True,
+        )
     return fig
 
 
@@ -136,8 +163,17 @@ def search_figure(summary: dict, *, paper: dict | None = None, targets: int | No
         ax.fill_between(t, np.clip(m - h, 0, top), np.clip(m + h, 0, top), color=colour, alpha=0.2, lw=0)
         ref = (paper or {}).get(case)
         if ref:
-            ax.plot(summary["t_s"][:len(ref)], ref, ls="none", marker="o", mfc="white", mec=colour, mew=1.5,
-                    label=f"{case}, paper", clip_on=False)  # a value at the last time sits on the frame
+            ax.plot(
+                summary["t_s"][: len(ref)],
+                ref,
+                ls="none",
+                marker="o",
+                mfc="white",
+                mec=colour,
+                mew=1.5,
+                label=f"{case}, paper",
+                clip_on=False,
+            )  # a value at the last time sits on the frame
     ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"targets found (of {targets})" if targets else "targets found")
@@ -174,8 +210,8 @@ def containment_figure(summary: dict, *, robots: int, paper: dict | None = None,
         ax.plot(dr, m, marker="o", ms=3.5, color=colour, label=f"d_c = {dc:g} m")
         ax.fill_between(dr, m - h, m + h, color=colour, alpha=0.2, lw=0)
         if ref:
-            p = np.array([np.nan if j >= len(row) or row[j] is None else row[j] for row in ref[:len(dr)]], float)
-            ax.plot(dr[:len(p)], p, ls="none", marker="s", ms=6, mfc="none", mec=colour, mew=1.2)
+            p = np.array([np.nan if j >= len(row) or row[j] is None else row[j] for row in ref[: len(dr)]], float)
+            ax.plot(dr[: len(p)], p, ls="none", marker="s", ms=6, mfc="none", mec=colour, mew=1.2)
     ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
     if ref:
         ax.plot([], [], ls="none", marker="s", ms=6, mfc="none", mec="k", label="the paper's table")
@@ -186,8 +222,11 @@ def containment_figure(summary: dict, *, robots: int, paper: dict | None = None,
     _fraction_axis(ax, robots, "share of the swarm within d_r")
     ax.grid(alpha=0.3)
     fig.legend(loc="outside lower center", ncol=min(4, len(summary["dc"]) + 2), fontsize=8)
-    ax.set_title((f"{title}\n" if title else "") + f"time average per run, mean of n = {summary.get('reps')} "
-                 "runs; lines start at d_r = d_c", fontsize=10)
+    ax.set_title(
+        (f"{title}\n" if title else "") + f"time average per run, mean of n = {summary.get('reps')} "
+        "runs; lines start at d_r = d_c",
+        fontsize=10,
+    )
     return fig
 
 
@@ -214,8 +253,14 @@ def distance_figure(summary: dict, *, window_s: float, paper: dict | None = None
             stop = float(t[-1]) if len(t) else window_s
             for (a, b), v in zip(((0.0, window_s), (stop - window_s, stop)), ref, strict=True):
                 ax.plot([a, b], [v, v], color=colour, lw=3.0, ls=(0, (1, 1)), solid_capstyle="butt")
-            ax.plot([], [], color=colour, lw=3.0, ls=(0, (1, 1)),
-                    label=f"{case}: the paper (hardware), mean of the first / last {window_s:g} s")
+            ax.plot(
+                [],
+                [],
+                color=colour,
+                lw=3.0,
+                ls=(0, (1, 1)),
+                label=f"{case}: the paper (hardware), mean of the first / last {window_s:g} s",
+            )
     ax.fill_between([], [], [], color="grey", alpha=0.2, lw=0, label="95 % CI of the mean")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("explorers' mean distance from the nest (m)")
@@ -223,8 +268,10 @@ def distance_figure(summary: dict, *, window_s: float, paper: dict | None = None
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     fig.legend(loc="outside lower center", ncol=2, fontsize=8)
-    ax.set_title((f"{title}\n" if title else "") + f"one sample per control block, mean of n = "
-                 f"{summary.get('reps')} runs", fontsize=10)
+    ax.set_title(
+        (f"{title}\n" if title else "") + f"one sample per control block, mean of n = {summary.get('reps')} runs",
+        fontsize=10,
+    )
     return fig
 
 
@@ -283,8 +330,15 @@ def generic_figure(summary: dict, *, axis_labels: dict, title: str = "", robots:
     n = summary.get("reps")
     note = "error bars: 95 % CI of the mean" + (f" of n = {n} runs" if n else "")
     if handles:  # below the panels: a legend inside one would cover its points
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(handles)), fontsize=7,
-                   title=note, title_fontsize=7)
+        fig.legend(
+            handles,
+            labels,
+            loc="outside lower center",
+            ncol=min(4, len(handles)),
+            fontsize=7,
+            title=note,
+            title_fontsize=7,
+        )
     else:
         fig.supxlabel(note, fontsize=7)
     if title:
@@ -292,8 +346,9 @@ def generic_figure(summary: dict, *, axis_labels: dict, title: str = "", robots:
     return fig
 
 
-def snapshot_frame(rec: world.Recording, targets_box: tuple | None = None,
-                   margin_m: float = OUTER_MARGIN_M) -> tuple[np.ndarray, np.ndarray]:
+def snapshot_frame(
+    rec: world.Recording, targets_box: tuple | None = None, margin_m: float = OUTER_MARGIN_M
+) -> tuple[np.ndarray, np.ndarray]:
     """(lower-left, upper-right) of the snapshot frame: the nest's whole path widened by d_c + 4 m,
     and the targets' area; the robots never stretch it."""
     reach = rec.work_area_radius_m + margin_m
@@ -306,8 +361,9 @@ def snapshot_frame(rec: world.Recording, targets_box: tuple | None = None,
     return lo - pad, hi + pad
 
 
-def plot_snapshots(rec: world.Recording, path: Path, wall=None, *, fmt: str = "png", dpi: int = DEFAULT_DPI,
-                   **options) -> Path:
+def plot_snapshots(
+    rec: world.Recording, path: Path, wall=None, *, fmt: str = "png", dpi: int = DEFAULT_DPI, **options
+) -> Path:
     return _save(snapshot_figure(rec, wall, **options), path, fmt, dpi)
 
 
@@ -342,12 +398,28 @@ def snapshot_figure(rec: world.Recording, wall=None, *, title: str = "", targets
         outside = int((~inside).sum())
         if outside:
             edge = np.clip(xy[~inside], lo, hi)
-            ax.scatter(*edge.T, s=30, marker="D", facecolors="none", edgecolors="tab:purple", zorder=3,
-                       label="robot outside the frame (drawn at its edge)", clip_on=False)
+            ax.scatter(
+                *edge.T,
+                s=30,
+                marker="D",
+                facecolors="none",
+                edgecolors="tab:purple",
+                zorder=3,
+                label="robot outside the frame (drawn at its edge)",
+                clip_on=False,
+            )
         ax.plot(*rec.nest_xy[: f + 1].T, color="tab:red", lw=0.8, alpha=0.5)
         ax.scatter(*rec.nest_xy[f], s=60, c="tab:red", marker="*", label="nest (and its path)", zorder=4)
-        ax.add_patch(plt.Circle(rec.nest_xy[f], rec.work_area_radius_m, fill=False, ls="--", color="tab:red",
-                                label=f"work area d_c = {rec.work_area_radius_m:.3g} m"))
+        ax.add_patch(
+            plt.Circle(
+                rec.nest_xy[f],
+                rec.work_area_radius_m,
+                fill=False,
+                ls="--",
+                color="tab:red",
+                label=f"work area d_c = {rec.work_area_radius_m:.3g} m",
+            )
+        )
         if wall is not None and wall.kind == "circle":
             ax.add_patch(plt.Circle(wall.center, wall.radius_m, fill=False, color="k", lw=1.5, label="wall"))
         elif wall is not None and wall.kind == "rectangle":
@@ -359,14 +431,13 @@ def snapshot_figure(rec: world.Recording, wall=None, *, title: str = "", targets
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"t = {t:.0f} s" + (f" ({outside} outside the frame)" if outside else ""), fontsize=9)
-    for ax in flat[len(picks):]:
+    for ax in flat[len(picks) :]:
         ax.set_visible(False)
     handles: dict = {}
     for ax in flat[: len(picks)]:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=min(4, len(handles)),
-               fontsize=7)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=min(4, len(handles)), fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

@@ -68,16 +68,20 @@ from robot_runtime.swarm import streams, world
 from robot_runtime.swarm.kernel_cache import CACHE, compile_shared
 
 wrap_angle = compile_shared(geometry, ["wrap_angle"])["wrap_angle"]
-_rules = compile_shared(chemotaxis_rules, ["block_gradient", "turn_probability", "block_decision",
-                                           "turn_angle", "rotation_step"], {"wrap_angle": wrap_angle})
+_rules = compile_shared(
+    chemotaxis_rules,
+    ["block_gradient", "turn_probability", "block_decision", "turn_angle", "rotation_step"],
+    {"wrap_angle": wrap_angle},
+)
 rotation_step = _rules["rotation_step"]
 block_decision = _rules["block_decision"]
 turn_angle = _rules["turn_angle"]
 _walls = compile_shared(walls, ["confine_circle", "confine_rectangle"], inline=True)
 confine_circle = _walls["confine_circle"]
 confine_rectangle = _walls["confine_rectangle"]
-_motion = compile_shared(motion, ["turn", "drive_straight", "confine", "limit_change", "perturb", "realize", "arc"],
-                         _walls, inline=True)
+_motion = compile_shared(
+    motion, ["turn", "drive_straight", "confine", "limit_change", "perturb", "realize", "arc"], _walls, inline=True
+)
 separate_robots = compile_shared(motion, ["separate_robots"])["separate_robots"]  # arrays: not inlined
 turn = _motion["turn"]
 drive_straight = _motion["drive_straight"]
@@ -99,28 +103,28 @@ class KernelParams(NamedTuple):
     """
 
     n_steps: int
-    block: int                # samples per block (B)
+    block: int  # samples per block (B)
     dt: float
-    speed: float              # commanded forward speed v_r
-    step_len: float           # v_r dt
-    reach: float              # the longest step a robot can take (the target-check skip's bound)
-    radius: float             # robot body radius
+    speed: float  # commanded forward speed v_r
+    step_len: float  # v_r dt
+    reach: float  # the longest step a robot can take (the target-check skip's bound)
+    radius: float  # robot body radius
     threshold: float
     p_base: float
     multiplier: float
     divisor: float
     turn_mean: float
     turn_std: float
-    rotate: bool              # turn_mode rotate (else instant)
+    rotate: bool  # turn_mode rotate (else instant)
     turn_rate: float
-    sigma: float              # sound noise of one sample
+    sigma: float  # sound noise of one sample
     a0: float
     alpha: float
     ae: float
     volume: float
-    wall_kind: int            # motion.WALL_NONE, WALL_CIRCLE or WALL_RECTANGLE
-    wall_cx: float            # motion.wall_numbers: (cx, cy, radius, xmin, ymin, xmax, ymax), flat (a
-    wall_cy: float            # tuple inside the tuple cannot cross Numba's parallel loop)
+    wall_kind: int  # motion.WALL_NONE, WALL_CIRCLE or WALL_RECTANGLE
+    wall_cx: float  # motion.wall_numbers: (cx, cy, radius, xmin, ymin, xmax, ymax), flat (a
+    wall_cy: float  # tuple inside the tuple cannot cross Numba's parallel loop)
     wall_r: float
     wall_xmin: float
     wall_ymin: float
@@ -129,16 +133,16 @@ class KernelParams(NamedTuple):
     nest_r: float
     pause: float
     nest_moves: bool
-    nest_step: float          # the longest step of the nest's track (m)
+    nest_step: float  # the longest step of the nest's track (m)
     robot_contact: bool
-    realism: bool             # robot.motion active
+    realism: bool  # robot.motion active
     heading_noise: float
     speed_noise: float
-    max_lin: float            # inf: no limit
+    max_lin: float  # inf: no limit
     max_ang: float
-    limited: bool             # an acceleration limit is set
-    step_major: bool          # tests: step all robots together even when they do not interact
-    no_skip: bool             # tests: check targets every step
+    limited: bool  # an acceleration limit is set
+    step_major: bool  # tests: step all robots together even when they do not interact
+    no_skip: bool  # tests: check targets every step
 
 
 @nb.njit(cache=CACHE, inline="always")
@@ -162,14 +166,22 @@ def _rotate(c, s, angle):
         ca, sa = math.cos(angle), math.sin(angle)
     else:
         a2 = angle * angle
-        sa = angle + angle * a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (
-            1.0 / 362880.0 + a2 * (-1.0 / 39916800.0)))))
-        ca = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0 + a2 * (
-            -1.0 / 3628800.0 + a2 * (1.0 / 479001600.0))))))
+        sa = angle + angle * a2 * (
+            -1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362880.0 + a2 * (-1.0 / 39916800.0))))
+        )
+        ca = 1.0 + a2 * (
+            -0.5
+            + a2
+            * (
+                1.0 / 24.0
+                + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0 + a2 * (-1.0 / 3628800.0 + a2 * (1.0 / 479001600.0))))
+            )
+        )
     return c * ca - s * sa, s * ca + c * sa
 
 
 # --- sense, decide, move: one robot, one step, scalars in and out -------------------------------
+
 
 @nb.njit(cache=CACHE, inline="always")
 def _sense(x, y, nest_x, nest_y, last_d, last_e, anchor, prm):
@@ -268,8 +280,19 @@ def _move_realistic(pose, held, forward, angle, anchor, ms, prm):
     speed_cmd = prm.speed if forward else 0.0
     rate_cmd = 0.0 if forward else angle / prm.dt
     if prm.limited:
-        v, w, kick, held_v, held_w = realize(speed_cmd, rate_cmd, held[0], held[1], prm.dt, prm.heading_noise,
-                                             prm.speed_noise, prm.max_lin, prm.max_ang, z_h, z_v)
+        v, w, kick, held_v, held_w = realize(
+            speed_cmd,
+            rate_cmd,
+            held[0],
+            held[1],
+            prm.dt,
+            prm.heading_noise,
+            prm.speed_noise,
+            prm.max_lin,
+            prm.max_ang,
+            z_h,
+            z_v,
+        )
         held = (held_v, held_w)
     else:
         # No limits: ``realize`` is ``perturb`` of the commands themselves.
@@ -306,6 +329,7 @@ N_ROB = 14
 
 # --- targets, the nest, recording ---------------------------------------------------------------
 
+
 @nb.njit(cache=CACHE)
 def front_blocked_run(nx, ny, ch, sh, x, y, sel, nest_r, robot_r, pause):
     """``nest.front_blocked`` for one nest (heading given by its cosine and sine) and the robots ``sel`` of a run.
@@ -334,8 +358,9 @@ def _cell_bound(px, py, cx, cy, grid):
         ox = max(gx0 - px, 0.0, px - (gx0 + gnx * gcs))
         oy = max(gy0 - py, 0.0, py - (gy0 + gny * gcs))
         return math.sqrt(ox * ox + oy * oy), False
-    return min(px - (gx0 + (cx - 1) * gcs), gx0 + (cx + 2) * gcs - px,
-               py - (gy0 + (cy - 1) * gcs), gy0 + (cy + 2) * gcs - py), True
+    return min(
+        px - (gx0 + (cx - 1) * gcs), gx0 + (cx + 2) * gcs - px, py - (gy0 + (cy - 1) * gcs), gy0 + (cy + 2) * gcs - py
+    ), True
 
 
 @nb.njit(cache=CACHE)
@@ -390,6 +415,7 @@ def _record(frame, i, pose, nest_xy, rec):
 
 # --- the run: every robot, block by block -------------------------------------------------------
 
+
 @nb.njit(cache=CACHE, inline="always")
 def _robot_step(step, j, rs, nest_x, nest_y, prm):
     """Sense, decide, move: one robot's step (``rs``: its state, see ``_steps_alone``); returns (state, distance)."""
@@ -404,17 +430,29 @@ def _robot_step(step, j, rs, nest_x, nest_y, prm):
 def _load(i, rob, next_turn, contact, state, mstate):
     """Robot ``i``'s state as the local tuple ``_robot_step`` takes: pose (x, y, heading, its cosine and sine),
     sound (last distance, exp(-alpha d)), controller state, held speed and rate, contact, its two stream states."""
-    return ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-            (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-            (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i])
+    return (
+        (rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]),
+        (rob[LAST_D, i], rob[LAST_E, i]),
+        (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+        (rob[HELD_V, i], rob[HELD_W, i]),
+        contact[i],
+        state[i],
+        mstate[i],
+    )
 
 
 @nb.njit(cache=CACHE, inline="always")
 def _store(i, rs, rob, next_turn, contact, state, mstate):
     """The local tuple back into robot ``i``'s columns."""
-    ((rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]), (rob[LAST_D, i], rob[LAST_E, i]),
-     (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-     (rob[HELD_V, i], rob[HELD_W, i]), contact[i], state[i], mstate[i]) = rs
+    (
+        (rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]),
+        (rob[LAST_D, i], rob[LAST_E, i]),
+        (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
+        (rob[HELD_V, i], rob[HELD_W, i]),
+        contact[i],
+        state[i],
+        mstate[i],
+    ) = rs
 
 
 @nb.njit(cache=CACHE)
@@ -435,8 +473,9 @@ def _bin(d, edges):
 
 
 @nb.njit(cache=CACHE)
-def _steps_alone(b0, b1, together, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every,
-                 rec, prm):
+def _steps_alone(
+    b0, b1, together, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
+):
     """One block [b0, b1) of the robots not ``together``, that nothing couples: each runs the whole block alone.
 
     Two robots at a time (``a`` and ``b``; ``b == a`` when one is left): each robot's state is a
@@ -502,8 +541,9 @@ def _check_targets_together(step, x, y, together, skip, found, tg, prm):
 
 
 @nb.njit(cache=CACHE)
-def _steps_together(b0, b1, together, nk, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges,
-                    rec_every, rec, prm):
+def _steps_together(
+    b0, b1, together, nk, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
+):
     """One block [b0, b1) of the robots ``together``: each takes a step, then what couples them.
 
     That is robot contact, the nest's advance (only these robots can pause it: ``_may_pause``) and
@@ -531,9 +571,22 @@ def _steps_together(b0, b1, together, nk, kn, rob, next_turn, contact, state, ms
             _store(i, rs, rob, next_turn, contact, state, mstate)
         if prm.robot_contact:
             separate_robots(x, y, contact, 2.0 * prm.radius)
-        if prm.nest_moves and nk < last and not front_blocked_run(
-                track[nk, 0], track[nk, 1], track[nk, 3], track[nk, 4], x, y, together, prm.nest_r, prm.radius,
-                prm.pause):
+        if (
+            prm.nest_moves
+            and nk < last
+            and not front_blocked_run(
+                track[nk, 0],
+                track[nk, 1],
+                track[nk, 3],
+                track[nk, 4],
+                x,
+                y,
+                together,
+                prm.nest_r,
+                prm.radius,
+                prm.pause,
+            )
+        ):
             nk += 1
         if n_targets > 0:
             _check_targets_together(step, x, y, together, skip, found, tg, prm)
@@ -560,8 +613,9 @@ def _may_pause(x, y, nest_x, nest_y, span, prm, out):
 
 
 @nb.njit(cache=CACHE)
-def _block(b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec,
-           prm):
+def _block(
+    b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
+):
     """One block [b0, b1) of every robot; returns the nest's track row after it.
 
     Robots are coupled (per step) by robot contact and by a moving nest that one of them could
@@ -584,16 +638,51 @@ def _block(b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip
         sel[:] = False
         coupled = 0
     if coupled > 0:
-        nk_end = _steps_together(b0, b1, sel, nk, kn, rob, next_turn, contact, state, mstate, skip,
-                                 (hist, found, d0), track, tg, edges, rec_every, rec, prm)
+        nk_end = _steps_together(
+            b0,
+            b1,
+            sel,
+            nk,
+            kn,
+            rob,
+            next_turn,
+            contact,
+            state,
+            mstate,
+            skip,
+            (hist, found, d0),
+            track,
+            tg,
+            edges,
+            rec_every,
+            rec,
+            prm,
+        )
     else:
         # No robot can pause the nest in this block: it advances one row per step (to its end).
         for o in range(b1 - b0):
             kn[o] = min(nk + o, last) if prm.nest_moves else nk
         nk_end = min(nk + b1 - b0, last) if prm.nest_moves else nk
     if coupled < n:
-        _steps_alone(b0, b1, sel, kn, rob, next_turn, contact, state, mstate, skip, (hist, found, d0), track, tg,
-                     edges, rec_every, rec, prm)
+        _steps_alone(
+            b0,
+            b1,
+            sel,
+            kn,
+            rob,
+            next_turn,
+            contact,
+            state,
+            mstate,
+            skip,
+            (hist, found, d0),
+            track,
+            tg,
+            edges,
+            rec_every,
+            rec,
+            prm,
+        )
     for i in range(n):
         mdist[b0 // prm.block] += d0[i] / n
     return nk_end
@@ -629,23 +718,78 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, foun
     kn = np.empty(prm.block, np.int64)  # the nest's track row at each step of the block
     d0 = np.empty(n)  # and each robot's distance at the block's start
     for b0 in range(0, prm.n_steps, prm.block):
-        nk = _block(b0, min(prm.n_steps, b0 + prm.block), nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip,
-                    (hist, found, mdist), track, tg, edges, rec_every, rec, prm)
+        nk = _block(
+            b0,
+            min(prm.n_steps, b0 + prm.block),
+            nk,
+            sel,
+            kn,
+            d0,
+            rob,
+            next_turn,
+            contact,
+            state,
+            mstate,
+            skip,
+            (hist, found, mdist),
+            track,
+            tg,
+            edges,
+            rec_every,
+            rec,
+            prm,
+        )
     within[:] = np.cumsum(hist[:-1]) / prm.n_steps
     nest_end[0] = track[nk, 0]
     nest_end[1] = track[nk, 1]
 
 
 @nb.njit(cache=CACHE, parallel=True)
-def _run_batch(x0, y0, h0, seeds, mseeds, track, prm, edges, targ, cstart, citems, grid,
-               within, found, mdist, nest_end, rec_every, rec_xy, rec_h, rec_nest):
+def _run_batch(
+    x0,
+    y0,
+    h0,
+    seeds,
+    mseeds,
+    track,
+    prm,
+    edges,
+    targ,
+    cstart,
+    citems,
+    grid,
+    within,
+    found,
+    mdist,
+    nest_end,
+    rec_every,
+    rec_xy,
+    rec_h,
+    rec_nest,
+):
     for r in nb.prange(x0.shape[0]):
-        _run_one(x0[r], y0[r], h0[r], seeds[r], mseeds[r], track, prm, edges, (targ[r], cstart[r], citems[r], grid),
-                 within[r], found[r], mdist[r], nest_end[r], rec_every, (rec_xy, rec_h, rec_nest))
+        _run_one(
+            x0[r],
+            y0[r],
+            h0[r],
+            seeds[r],
+            mseeds[r],
+            track,
+            prm,
+            edges,
+            (targ[r], cstart[r], citems[r], grid),
+            within[r],
+            found[r],
+            mdist[r],
+            nest_end[r],
+            rec_every,
+            (rec_xy, rec_h, rec_nest),
+        )
 
 
-def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bool = False,
-            nest_step: float = 0.0) -> KernelParams:
+def _params(
+    cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bool = False, nest_step: float = 0.0
+) -> KernelParams:
     p, rb, sm = cfg.controller_params(), cfg.robot, cfg.sound_model
     wall_kind, wall = motion.wall_numbers(cfg.world.walls.wall())
     heading_noise, speed_noise, max_lin, max_ang = (float(v) for v in rb.motion.numbers())
@@ -653,19 +797,48 @@ def _params(cfg: swarm_config.SwarmConfig, step_major: bool = False, no_skip: bo
     step_len = float(p.speed_m_s * p.dt_s)
     reach = step_len * (1.0 + motion.SPEED_NOISE_CLIP) if realism and speed_noise > 0.0 else step_len
     return KernelParams(
-        n_steps=int(cfg.n_steps), block=int(p.block_size), dt=float(p.dt_s), speed=float(p.speed_m_s),
-        step_len=step_len, reach=float(reach), radius=float(rb.radius_m), threshold=float(p.threshold_level),
-        p_base=float(p.p_base), multiplier=float(p.multiplier_m), divisor=float(p.divisor_d),
-        turn_mean=float(p.turn_mean_rad), turn_std=float(p.turn_std_rad), rotate=p.turn_mode == "rotate",
-        turn_rate=float(p.turn_rate_rad_s), sigma=float(sm.sigma), a0=float(sm.A0), alpha=float(sm.alpha_per_m),
-        ae=float(sm.Ae), volume=float(cfg.nest.volume), wall_kind=int(wall_kind),
-        **dict(zip(("wall_cx", "wall_cy", "wall_r", "wall_xmin", "wall_ymin", "wall_xmax", "wall_ymax"),
-                   (float(v) for v in wall), strict=True)),
-        nest_r=float(cfg.nest.radius_m), pause=float(cfg.nest.pause_distance_m),
-        nest_moves=bool(cfg.nest_moving), nest_step=float(nest_step), robot_contact=bool(cfg.swarm.robot_contact),
+        n_steps=int(cfg.n_steps),
+        block=int(p.block_size),
+        dt=float(p.dt_s),
+        speed=float(p.speed_m_s),
+        step_len=step_len,
+        reach=float(reach),
+        radius=float(rb.radius_m),
+        threshold=float(p.threshold_level),
+        p_base=float(p.p_base),
+        multiplier=float(p.multiplier_m),
+        divisor=float(p.divisor_d),
+        turn_mean=float(p.turn_mean_rad),
+        turn_std=float(p.turn_std_rad),
+        rotate=p.turn_mode == "rotate",
+        turn_rate=float(p.turn_rate_rad_s),
+        sigma=float(sm.sigma),
+        a0=float(sm.A0),
+        alpha=float(sm.alpha_per_m),
+        ae=float(sm.Ae),
+        volume=float(cfg.nest.volume),
+        wall_kind=int(wall_kind),
+        **dict(
+            zip(
+                ("wall_cx", "wall_cy", "wall_r", "wall_xmin", "wall_ymin", "wall_xmax", "wall_ymax"),
+                (float(v) for v in wall),
+                strict=True,
+            )
+        ),
+        nest_r=float(cfg.nest.radius_m),
+        pause=float(cfg.nest.pause_distance_m),
+        nest_moves=bool(cfg.nest_moving),
+        nest_step=float(nest_step),
+        robot_contact=bool(cfg.swarm.robot_contact),
         realism=realism,
-        heading_noise=heading_noise, speed_noise=speed_noise, max_lin=max_lin, max_ang=max_ang,
-        limited=bool(max_lin < math.inf or max_ang < math.inf), step_major=bool(step_major), no_skip=bool(no_skip))
+        heading_noise=heading_noise,
+        speed_noise=speed_noise,
+        max_lin=max_lin,
+        max_ang=max_ang,
+        limited=bool(max_lin < math.inf or max_ang < math.inf),
+        step_major=bool(step_major),
+        no_skip=bool(no_skip),
+    )
 
 
 def target_grid(targets: np.ndarray, cell_m: float = 2.0):
@@ -692,10 +865,14 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     R, N, K = len(reps), cfg.swarm.robots, cfg.swarm.targets.count
     init = world.initial_state(cfg, seed, config_index, reps)
     # One stream per robot, so results do not depend on the order robots are stepped in.
-    seeds = np.array([world.run_seed(seed, config_index, r, world.KERNEL).generate_state(N, np.uint64)
-                      for r in reps], dtype=np.uint64).reshape(R, N)
-    mseeds = np.array([world.run_seed(seed, config_index, r, world.MOTION).generate_state(N, np.uint64)
-                       for r in reps], dtype=np.uint64).reshape(R, N)
+    seeds = np.array(
+        [world.run_seed(seed, config_index, r, world.KERNEL).generate_state(N, np.uint64) for r in reps],
+        dtype=np.uint64,
+    ).reshape(R, N)
+    mseeds = np.array(
+        [world.run_seed(seed, config_index, r, world.MOTION).generate_state(N, np.uint64) for r in reps],
+        dtype=np.uint64,
+    ).reshape(R, N)
     T, B = cfg.n_steps, cfg.control.block_size
     track = world.nest_track(cfg)
     nest_step = float(np.hypot(*np.diff(track[:, :2], axis=0).T).max()) if len(track) > 1 else 0.0
@@ -709,14 +886,40 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     nest_end = np.zeros((R, 2))
     frames = (T + rec_every - 1) // rec_every if rec_every else 0
     rec_xy, rec_h, rec_nest = np.zeros((frames, N, 2)), np.zeros((frames, N)), np.zeros((frames, 2))
-    _run_batch(init.x, init.y, init.heading, seeds, mseeds, track, prm, edges, init.targets, cstart, citems, grid,
-               within, found, mdist, nest_end, int(rec_every), rec_xy, rec_h, rec_nest)
+    _run_batch(
+        init.x,
+        init.y,
+        init.heading,
+        seeds,
+        mseeds,
+        track,
+        prm,
+        edges,
+        init.targets,
+        cstart,
+        citems,
+        grid,
+        within,
+        found,
+        mdist,
+        nest_end,
+        int(rec_every),
+        rec_xy,
+        rec_h,
+        rec_nest,
+    )
     results = world.RunResults(within, found, mdist, nest_end, reps)
     recording = None
     if rec_every:
-        recording = world.Recording(np.arange(frames) * rec_every * cfg.control.dt_s, rec_xy, rec_h, rec_nest,
-                                    cfg.work_area_radius_m, init.targets[0] if K else None,
-                                    found[0] if K else None)
+        recording = world.Recording(
+            np.arange(frames) * rec_every * cfg.control.dt_s,
+            rec_xy,
+            rec_h,
+            rec_nest,
+            cfg.work_area_radius_m,
+            init.targets[0] if K else None,
+            found[0] if K else None,
+        )
     return results, recording
 
 
@@ -724,6 +927,7 @@ def simulate_compiled(cfg: swarm_config.SwarmConfig, seed: int, config_index: in
     return _run(cfg, seed, config_index, reps)[0]
 
 
-def record_compiled(cfg: swarm_config.SwarmConfig, seed: int, config_index: int, rep: int,
-                    every_n_steps: int = 40) -> world.Recording:
+def record_compiled(
+    cfg: swarm_config.SwarmConfig, seed: int, config_index: int, rep: int, every_n_steps: int = 40
+) -> world.Recording:
     return _run(cfg, seed, config_index, [rep], rec_every=max(1, int(every_n_steps)))[1]

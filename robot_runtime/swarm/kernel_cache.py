@@ -83,8 +83,9 @@ def compile_shared(module, names, compiled=None, inline=False):
     counted at every call.
     """
     if Path(module.__file__).resolve() not in SOURCES:
-        raise ValueError(f"{module.__name__} is not in kernel_cache.SOURCES: its edits would not "
-                         "invalidate the cached kernel")
+        raise ValueError(
+            f"{module.__name__} is not in kernel_cache.SOURCES: its edits would not invalidate the cached kernel"
+        )
     scope = dict(vars(module))
     scope.update(compiled or {})  # functions of other modules this one calls, compiled already
     out = {}

@@ -36,8 +36,9 @@ from robot_runtime.swarm.world import (
 )
 
 
-def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_every: int = 0,
-                   recording: dict | None = None) -> RunResults:
+def simulate_plain(
+    cfg: SwarmConfig, seed: int, config_index: int, reps, record_every: int = 0, recording: dict | None = None
+) -> RunResults:
     """The reference path: every step through ``ChemotaxisController`` and the shared model code."""
     reps = np.asarray(list(reps), dtype=np.int64)
     init = initial_state(cfg, seed, config_index, reps)
@@ -47,8 +48,16 @@ def simulate_plain(cfg: SwarmConfig, seed: int, config_index: int, reps, record_
     return run_plain(cfg, init, gens, sound_gens, reps, record_every, recording, motion_gens)
 
 
-def run_plain(cfg: SwarmConfig, init: InitialState, controller_rngs, sound_rngs, reps, record_every: int = 0,
-              recording: dict | None = None, motion_rngs=None) -> RunResults:
+def run_plain(
+    cfg: SwarmConfig,
+    init: InitialState,
+    controller_rngs,
+    sound_rngs,
+    reps,
+    record_every: int = 0,
+    recording: dict | None = None,
+    motion_rngs=None,
+) -> RunResults:
     """The plain path from a given start and given generators (one controller, sound and motion generator per run).
 
     ``simulate_plain`` derives them from the run seeds; a test can hand in a single-robot world's
@@ -88,9 +97,22 @@ def run_plain(cfg: SwarmConfig, init: InitialState, controller_rngs, sound_rngs,
         if realism:
             z_heading, z_speed = _motion_draws(motion_rngs, N, heading_noise > 0, speed_noise > 0)
             # The model works on floats and arrays alike; here every value is an array (np.asarray: the same).
-            speed, rate, kick, held_speed, held_rate = (np.asarray(v) for v in motion.realize(
-                speed, rate, held_speed, held_rate, c.dt_s, heading_noise, speed_noise, max_lin, max_ang,
-                z_heading, z_speed))
+            speed, rate, kick, held_speed, held_rate = (
+                np.asarray(v)
+                for v in motion.realize(
+                    speed,
+                    rate,
+                    held_speed,
+                    held_rate,
+                    c.dt_s,
+                    heading_noise,
+                    speed_noise,
+                    max_lin,
+                    max_ang,
+                    z_heading,
+                    z_speed,
+                )
+            )
             x, y, heading = (np.asarray(v) for v in motion.arc(x, y, motion.turn(heading, kick), speed, rate, c.dt_s))
         else:
             x, y, heading = (np.asarray(v) for v in motion.turn_then_drive(x, y, heading, speed, rate, c.dt_s))
@@ -100,13 +122,19 @@ def run_plain(cfg: SwarmConfig, init: InitialState, controller_rngs, sound_rngs,
                 motion.separate_robots(x[i], y[i], contact[i], 2.0 * rb.radius_m)
         if len(track) > 1:
             nest = track[nest_k]
-            blocked = front_blocked(nest[:, :2], nest[:, 2], np.stack([x, y], axis=-1), cfg.nest.radius_m,
-                                    rb.radius_m, cfg.nest.pause_distance_m)
+            blocked = front_blocked(
+                nest[:, :2],
+                nest[:, 2],
+                np.stack([x, y], axis=-1),
+                cfg.nest.radius_m,
+                rb.radius_m,
+                cfg.nest.pause_distance_m,
+            )
             nest_k = np.minimum(nest_k + ~blocked, len(track) - 1)
         if K:
             t = init.targets
             dist2 = (x[:, :, None] - t[:, None, :, 0]) ** 2 + (y[:, :, None] - t[:, None, :, 1]) ** 2
-            hit = (dist2 <= rb.radius_m ** 2).any(axis=1) & np.isinf(found)
+            hit = (dist2 <= rb.radius_m**2).any(axis=1) & np.isinf(found)
             found[hit] = (step + 1) * c.dt_s
     if recording is not None:
         recording["recording"] = _recording_from_frames(cfg, frames, init, found)
@@ -126,6 +154,12 @@ def _motion_draws(rngs, n: int, heading: bool, speed: bool) -> tuple[np.ndarray,
 def _recording_from_frames(cfg, frames, init, found) -> Recording:
     times = np.array([f[0] for f in frames])
     xy = np.stack([np.column_stack([f[1], f[2]]) for f in frames])
-    return Recording(times, xy, np.stack([f[3] for f in frames]), np.stack([f[4] for f in frames]),
-                     cfg.work_area_radius_m, init.targets[0] if cfg.swarm.targets.count else None,
-                     found[0] if cfg.swarm.targets.count else None)
+    return Recording(
+        times,
+        xy,
+        np.stack([f[3] for f in frames]),
+        np.stack([f[4] for f in frames]),
+        cfg.work_area_radius_m,
+        init.targets[0] if cfg.swarm.targets.count else None,
+        found[0] if cfg.swarm.targets.count else None,
+    )

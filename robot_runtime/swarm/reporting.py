@@ -31,10 +31,13 @@ def _pm(m, h) -> str:
 def containment_markdown(summary: dict, paper: dict) -> list[str]:
     dc, dr, mean, ci = summary["dc"], summary["dr"], summary["mean"], summary["ci95"]
     ref = paper.get("mean")
-    lines = ["Robots within d_r of the nest (time average per run, mean ± 95 % CI over runs); "
-             "each cell: ours / paper / difference.", "",
-             "| d_r \\ d_c | " + " | ".join(f"{c:g}" for c in dc) + " |",
-             "|---|" + "---|" * len(dc)]
+    lines = [
+        "Robots within d_r of the nest (time average per run, mean ± 95 % CI over runs); "
+        "each cell: ours / paper / difference.",
+        "",
+        "| d_r \\ d_c | " + " | ".join(f"{c:g}" for c in dc) + " |",
+        "|---|" + "---|" * len(dc),
+    ]
     worst = 0.0
     for i, r in enumerate(dr):
         cells = []
@@ -61,13 +64,16 @@ def heatmap_markdown(summary: dict) -> list[str]:
     lines = ["Robots within d_r of the nest (time average per run, mean ± 95 % CI over runs).", ""]
     for a, vn in enumerate(summary[vn_name]):
         for b, dr in enumerate(summary["dr"]):
-            lines += [f"**{vn_name} = {label(vn)}, d_r = {dr:g} m** (rows {row_name}, columns {col_name})", "",
-                      f"| {row_name} \\ {col_name} | "
-                      + " | ".join(label(c) for c in summary[col_name]) + " |",
-                      "|---|" + "---|" * len(summary[col_name])]
+            lines += [
+                f"**{vn_name} = {label(vn)}, d_r = {dr:g} m** (rows {row_name}, columns {col_name})",
+                "",
+                f"| {row_name} \\ {col_name} | " + " | ".join(label(c) for c in summary[col_name]) + " |",
+                "|---|" + "---|" * len(summary[col_name]),
+            ]
             for i, m in enumerate(summary[row_name]):
-                cells = [_pm(summary["mean"][a][b][i][j], summary["ci95"][a][b][i][j])
-                         for j in range(len(summary[col_name]))]
+                cells = [
+                    _pm(summary["mean"][a][b][i][j], summary["ci95"][a][b][i][j]) for j in range(len(summary[col_name]))
+                ]
                 lines.append(f"| {label(m)} | " + " | ".join(cells) + " |")
             lines.append("")
     return lines + heatmap_claims_markdown(summary)
@@ -87,17 +93,23 @@ def generic_markdown(summary: dict) -> list[str]:
     point_name, names = order[0], order[1:]
     rows = summary[names[0]]
     cols = summary[names[1]] if len(names) > 1 else [None]
-    what = {"within": "Robots within d_r of the nest (time average per run)",
-            "within_fraction": "Share of the swarm within d_r of the nest (time average per run, 0 to 1)",
-            "found": "Targets found", "mean_distance": "Mean distance of the robots from the nest (m)"}
+    what = {
+        "within": "Robots within d_r of the nest (time average per run)",
+        "within_fraction": "Share of the swarm within d_r of the nest (time average per run, 0 to 1)",
+        "found": "Targets found",
+        "mean_distance": "Mean distance of the robots from the nest (m)",
+    }
     lines = [f"{what[summary['measure']]}, mean ± 95 % CI over runs.", ""]
     for p, point in enumerate(summary[point_name]):
         if point_name == "dr":
             lines += [f"**d_r = {point:g} m**", ""]
         elif point_name == "t_s":
             lines += [f"**t = {point:g} s**", ""]
-        head = f"| {names[0]} \\ {names[1]} | " + " | ".join(label(c) for c in cols) if len(names) > 1 \
+        head = (
+            f"| {names[0]} \\ {names[1]} | " + " | ".join(label(c) for c in cols)
+            if len(names) > 1
             else f"| {names[0]} | {summary['measure']}"
+        )
         lines += [head + " |", "|---|" + "---|" * len(cols)]
         for i, r in enumerate(rows):
             if len(names) > 1:
@@ -111,8 +123,12 @@ def generic_markdown(summary: dict) -> list[str]:
 
 def search_markdown(summary: dict, paper: dict) -> list[str]:
     times = summary["t_s"]
-    lines = ["Targets found (mean ± 95 % CI over runs).", "",
-             "| case | " + " | ".join(f"t = {t:g} s" for t in times) + " |", "|---|" + "---|" * len(times)]
+    lines = [
+        "Targets found (mean ± 95 % CI over runs).",
+        "",
+        "| case | " + " | ".join(f"t = {t:g} s" for t in times) + " |",
+        "|---|" + "---|" * len(times),
+    ]
     diffs = {}
     for k, case in enumerate(summary["case"]):
         row = [_pm(m, h) for m, h in zip(summary["mean"][k], summary["ci95"][k], strict=True)]
@@ -127,17 +143,27 @@ def search_markdown(summary: dict, paper: dict) -> list[str]:
     cells = [abs(v) for row in diffs.values() for v in row]
     summary["max_abs_difference_from_paper"] = round(max(cells), 4) if cells else None
     if cells:
-        lines += ["", f"Largest difference from the paper: {max(cells):.2f} targets; mean absolute difference "
-                      f"{sum(cells) / len(cells):.2f} over {len(cells)} cells."]
+        lines += [
+            "",
+            f"Largest difference from the paper: {max(cells):.2f} targets; mean absolute difference "
+            f"{sum(cells) / len(cells):.2f} over {len(cells)} cells.",
+        ]
     return lines
 
 
 def distance_markdown(summary: dict, paper: dict) -> list[str]:
-    lines = ["Mean distance of the explorers from the nest (m, mean ± 95 % CI over runs).", "",
-             "| case | " + " | ".join(summary["window"]) + " |", "|---|" + "---|" * len(summary["window"])]
+    lines = [
+        "Mean distance of the explorers from the nest (m, mean ± 95 % CI over runs).",
+        "",
+        "| case | " + " | ".join(summary["window"]) + " |",
+        "|---|" + "---|" * len(summary["window"]),
+    ]
     for k, case in enumerate(summary["case"]):
-        lines.append(f"| {case} | " + " | ".join(_pm(m, h) for m, h in zip(summary["mean"][k],
-                                                                           summary["ci95"][k], strict=True)) + " |")
+        lines.append(
+            f"| {case} | "
+            + " | ".join(_pm(m, h) for m, h in zip(summary["mean"][k], summary["ci95"][k], strict=True))
+            + " |"
+        )
         if case in paper:
             lines.append(f"| {case} (paper, hardware) | " + " | ".join(_f(v, 1) for v in paper[case]) + " |")
     return lines
@@ -147,10 +173,24 @@ class ReportError(RobotRuntimeError):
     """A figure or the markdown could not be drawn; the results themselves are already written."""
 
 
-def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recording | None = None, wall=None,
-                 provenance: dict | None = None, timing_s: float | None = None, tables: Sequence[Path] = (),
-                 fmt: str = "png", dpi: int = figures.DEFAULT_DPI, robots: int = 10, targets: int = 0,
-                 snapshot_title: str = "", targets_box=None, same_size: bool = True) -> list[Path]:
+def write_report(
+    exp,
+    summary: dict,
+    out_dir: Path,
+    *,
+    recording: world.Recording | None = None,
+    wall=None,
+    provenance: dict | None = None,
+    timing_s: float | None = None,
+    tables: Sequence[Path] = (),
+    fmt: str = "png",
+    dpi: int = figures.DEFAULT_DPI,
+    robots: int = 10,
+    targets: int = 0,
+    snapshot_title: str = "",
+    targets_box=None,
+    same_size: bool = True,
+) -> list[Path]:
     """Write NAME.json, the figures and NAME.md into ``out_dir``; return the paths written.
 
     Raises ``ReportError`` after writing everything else if a figure fails.
@@ -160,11 +200,13 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     kind = exp.report
     if exp.notes:
         summary["notes"] = list(exp.notes)
-    body = {"containment": lambda: containment_markdown(summary, exp.paper),
-            "heatmap": lambda: heatmap_markdown(summary),
-            "search": lambda: search_markdown(summary, exp.paper),
-            "distance": lambda: distance_markdown(summary, exp.paper),
-            "generic": lambda: generic_markdown(summary)}[kind]()
+    body = {
+        "containment": lambda: containment_markdown(summary, exp.paper),
+        "heatmap": lambda: heatmap_markdown(summary),
+        "search": lambda: search_markdown(summary, exp.paper),
+        "distance": lambda: distance_markdown(summary, exp.paper),
+        "generic": lambda: generic_markdown(summary),
+    }[kind]()
     if timing_s is not None:
         summary["wall_time_s"] = round(timing_s, 3)
     if exp.paper:
@@ -177,29 +219,96 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     drawn, failed = [], []
     plots = []
     if kind == "containment":
-        plots.append(("containment curves", lambda: figures.plot_containment(
-            summary, out_dir / f"{exp.name}-within", robots=robots, paper=exp.paper, title=title, fmt=fmt,
-            dpi=dpi)))
+        plots.append(
+            (
+                "containment curves",
+                lambda: figures.plot_containment(
+                    summary,
+                    out_dir / f"{exp.name}-within",
+                    robots=robots,
+                    paper=exp.paper,
+                    title=title,
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     if kind == "distance":
-        plots.append(("distance curves", lambda: figures.plot_distance(
-            summary, out_dir / f"{exp.name}-distance", window_s=exp.window_s, paper=exp.paper, title=title,
-            fmt=fmt, dpi=dpi)))
+        plots.append(
+            (
+                "distance curves",
+                lambda: figures.plot_distance(
+                    summary,
+                    out_dir / f"{exp.name}-distance",
+                    window_s=exp.window_s,
+                    paper=exp.paper,
+                    title=title,
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     if kind == "heatmap":
-        plots.append(("heat maps", lambda: figures.plot_heatmaps(
-            summary, out_dir / f"{exp.name}-heatmaps", axis_labels=axis_labels, robots=robots, title=title,
-            claims=list((exp.paper or {}).get("claims") or ()), fmt=fmt, dpi=dpi)))
+        plots.append(
+            (
+                "heat maps",
+                lambda: figures.plot_heatmaps(
+                    summary,
+                    out_dir / f"{exp.name}-heatmaps",
+                    axis_labels=axis_labels,
+                    robots=robots,
+                    title=title,
+                    claims=list((exp.paper or {}).get("claims") or ()),
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     if kind == "search":
-        plots.append(("search curves", lambda: figures.plot_search(
-            summary, out_dir / f"{exp.name}-found", paper=exp.paper, targets=targets, title=title, fmt=fmt,
-            dpi=dpi)))
+        plots.append(
+            (
+                "search curves",
+                lambda: figures.plot_search(
+                    summary,
+                    out_dir / f"{exp.name}-found",
+                    paper=exp.paper,
+                    targets=targets,
+                    title=title,
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     if kind == "generic":
-        plots.append(("generic plot", lambda: figures.plot_generic(
-            summary, out_dir / f"{exp.name}-{summary['measure']}", axis_labels=axis_labels, title=title,
-            robots=robots if same_size else None, fmt=fmt, dpi=dpi)))
+        plots.append(
+            (
+                "generic plot",
+                lambda: figures.plot_generic(
+                    summary,
+                    out_dir / f"{exp.name}-{summary['measure']}",
+                    axis_labels=axis_labels,
+                    title=title,
+                    robots=robots if same_size else None,
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     if recording is not None:
-        plots.append(("snapshots", lambda: figures.plot_snapshots(
-            recording, out_dir / f"{exp.name}-snapshots", wall, title=snapshot_title or title,
-            targets_box=targets_box, fmt=fmt, dpi=dpi)))
+        plots.append(
+            (
+                "snapshots",
+                lambda: figures.plot_snapshots(
+                    recording,
+                    out_dir / f"{exp.name}-snapshots",
+                    wall,
+                    title=snapshot_title or title,
+                    targets_box=targets_box,
+                    fmt=fmt,
+                    dpi=dpi,
+                ),
+            )
+        )
     for what, draw in plots:
         try:
             drawn.append(draw())
@@ -209,8 +318,11 @@ def write_report(exp, summary: dict, out_dir: Path, *, recording: world.Recordin
     md = [f"# {exp.name}: {exp.title}", "", f"{summary['reps']} runs per configuration.", "", *notes, *body, ""]
     md += [f"![{p.stem}]({p.name})" if p.suffix != ".pdf" else f"[{p.name}]({p.name})" for p in drawn]
     if tables:
-        md += ["", "Tables (one row per configuration x run x measure, and per configuration x measure): "
-               + ", ".join(f"[{p.name}]({p.name})" for p in tables if p.suffix == ".csv")]
+        md += [
+            "",
+            "Tables (one row per configuration x run x measure, and per configuration x measure): "
+            + ", ".join(f"[{p.name}]({p.name})" for p in tables if p.suffix == ".csv"),
+        ]
     md_path = out_dir / f"{exp.name}.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
     if failed:

@@ -88,8 +88,7 @@ def measure_times(exp: Experiment, cell_list: Sequence[Cell]) -> list[float]:
     return times
 
 
-def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults],
-             seed: int) -> list[dict]:
+def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world.RunResults], seed: int) -> list[dict]:
     """One row per configuration x repetition x measure."""
     rows = []
     times = measure_times(exp, cell_list)
@@ -97,8 +96,17 @@ def run_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[world
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             for rep, value in zip(res.reps, samples, strict=True):
-                rows.append({**base, "seed": int(seed), "rep": int(rep), "measure": measure, "dr_m": dr, "t_s": t,
-                             "value": float(value)})
+                rows.append(
+                    {
+                        **base,
+                        "seed": int(seed),
+                        "rep": int(rep),
+                        "measure": measure,
+                        "dr_m": dr,
+                        "t_s": t,
+                        "value": float(value),
+                    }
+                )
     return rows
 
 
@@ -110,8 +118,17 @@ def cell_rows(exp: Experiment, cell_list: Sequence[Cell], results: Sequence[worl
         base = cell_columns(exp, cell)
         for measure, dr, t, samples in measure_samples(exp, cell, res, times):
             m, h = mean_ci(samples)
-            rows.append({**base, "measure": measure, "dr_m": dr, "t_s": t, "mean": float(m),
-                         "ci95": float(h) if math.isfinite(h) else None, "n": int(len(samples))})
+            rows.append(
+                {
+                    **base,
+                    "measure": measure,
+                    "dr_m": dr,
+                    "t_s": t,
+                    "mean": float(m),
+                    "ci95": float(h) if math.isfinite(h) else None,
+                    "n": int(len(samples)),
+                }
+            )
     return rows
 
 
@@ -122,8 +139,9 @@ def _columns(rows: Sequence[dict]) -> list[str]:
     return names
 
 
-def write_table(path: Path, rows: Sequence[dict], provenance: dict, *, parquet: bool = True,
-                description: str = "") -> list[Path]:
+def write_table(
+    path: Path, rows: Sequence[dict], provenance: dict, *, parquet: bool = True, description: str = ""
+) -> list[Path]:
     """Write ``rows`` as CSV (+ ``.meta.json`` sidecar, + Parquet when pyarrow is there); the paths."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -132,10 +150,10 @@ def write_table(path: Path, rows: Sequence[dict], provenance: dict, *, parquet: 
         writer = csv.writer(f)
         writer.writerow(names)
         for row in rows:
-            writer.writerow(["" if row.get(n) is None else repr(row[n]) if isinstance(row[n], float) else row[n]
-                             for n in names])
-    written = [path, prov.write_sidecar(path, provenance, description=description, columns=names,
-                                        rows=len(rows))]
+            writer.writerow(
+                ["" if row.get(n) is None else repr(row[n]) if isinstance(row[n], float) else row[n] for n in names]
+            )
+    written = [path, prov.write_sidecar(path, provenance, description=description, columns=names, rows=len(rows))]
     if parquet:
         pq_path = write_parquet(path.with_suffix(".parquet"), rows, names, provenance)
         if pq_path is not None:
@@ -179,8 +197,12 @@ class LabelledArray:
     def __post_init__(self) -> None:
         import warnings
 
-        warnings.warn("LabelledArray is deprecated: Study.array() returns an xarray DataArray "
-                      "(robot_runtime.api.mean_ci for the mean and interval)", DeprecationWarning, stacklevel=3)
+        warnings.warn(
+            "LabelledArray is deprecated: Study.array() returns an xarray DataArray "
+            "(robot_runtime.api.mean_ci for the mean and interval)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
         if len(self.dims) != self.values.ndim:
             raise ValueError(f"{len(self.dims)} names for an array of {self.values.ndim} dimensions")
         for d, n in zip(self.dims, self.values.shape, strict=True):
@@ -209,8 +231,9 @@ class LabelledArray:
         m, h = mean_ci(self.values, axis=axis)
         dims = tuple(d for d in self.dims if d != dim)
         coords = {d: self.coords[d] for d in dims}
-        return LabelledArray(np.asarray(m), dims, coords, self.name), LabelledArray(np.asarray(h), dims, coords,
-                                                                                   f"{self.name} ci95")
+        return LabelledArray(np.asarray(m), dims, coords, self.name), LabelledArray(
+            np.asarray(h), dims, coords, f"{self.name} ci95"
+        )
 
 
 def result_dir(out: str | Path, name: str, seed: int) -> Path:
@@ -247,8 +270,11 @@ def claim_dir(path: Path, stem: str, *, force: bool = False, key: str = "--out")
         release_dir(path)
         if created:
             path.rmdir()
-        raise ConfigError(f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
-                          "or choose another --out or --seed", key=key)
+        raise ConfigError(
+            f"{path} already holds results ({old[0].name}, ...); pass --force to replace them, "
+            "or choose another --out or --seed",
+            key=key,
+        )
     for p in old:
         p.unlink()
     return path
@@ -267,8 +293,13 @@ def written_by_study(path: Path, stem: str) -> list[Path]:
     Markdown, tables, sidecars and figures), so ``--force`` never removes a file of another name."""
     if not path.is_dir():
         return []
-    return sorted(p for p in path.iterdir() if p.is_file() and p.name != FOLDER_LOCK_NAME
-                  and (p.name.startswith(f"{stem}.") or p.name.startswith(f"{stem}-")))
+    return sorted(
+        p
+        for p in path.iterdir()
+        if p.is_file()
+        and p.name != FOLDER_LOCK_NAME
+        and (p.name.startswith(f"{stem}.") or p.name.startswith(f"{stem}-"))
+    )
 
 
 def release_dir(path: Path) -> None:

@@ -47,7 +47,7 @@ def _ziggurat_tables(layers: int = 256, r: float = 3.6541528853610088):
     x[layers - 1] = r
     for i in range(layers - 1, 1, -1):
         x[i - 1] = math.sqrt(-2.0 * math.log(v / x[i] + f(x[i])))
-    m = 2.0 ** 52
+    m = 2.0**52
     q = v / f(r)  # the base layer as one box of area v: [0, q] x [0, f(r)]
     ki = np.zeros(layers, np.int64)
     wi = np.zeros(layers)

@@ -50,8 +50,10 @@ def prepare(experiment: str | Path | Mapping | Experiment) -> tuple[Experiment, 
 
 
 def _config_provenance(exp: Experiment, cell_list: list[Cell]) -> dict:
-    return {"experiment": to_dict(exp) | {"source": prov.portable_source(exp.source)},
-            "cells": [{"cell": c.index, "labels": list(c.labels), "resolved": to_dict(c.config)} for c in cell_list]}
+    return {
+        "experiment": to_dict(exp) | {"source": prov.portable_source(exp.source)},
+        "cells": [{"cell": c.index, "labels": list(c.labels), "resolved": to_dict(c.config)} for c in cell_list],
+    }
 
 
 def identity(exp: Experiment, cell_list: list[Cell], seed: int, reps: int, chunk_reps: int) -> dict:
@@ -60,8 +62,17 @@ def identity(exp: Experiment, cell_list: list[Cell], seed: int, reps: int, chunk
     return checkpoint.identity(exp.name, configs, seed=seed, reps=reps, chunk_reps=chunk_reps)
 
 
-def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force: bool = False,
-          resume: bool = False, finished_ok: bool = False, key: str = "--out") -> checkpoint.ChunkStore:
+def claim(
+    folder: str | Path,
+    stem: str,
+    ident: dict,
+    total_runs: int,
+    *,
+    force: bool = False,
+    resume: bool = False,
+    finished_ok: bool = False,
+    key: str = "--out",
+) -> checkpoint.ChunkStore:
     """Ready ``folder`` for the study ``stem`` and return its checkpoint (see the module doc).
 
     ``force`` removes the study's earlier files and chunks first; ``resume`` insists that there is
@@ -82,8 +93,11 @@ def claim(folder: str | Path, stem: str, ident: dict, total_runs: int, *, force:
         if store.finished and finished_ok:
             return store
         if store.finished:
-            raise ConfigError(f"{folder} already holds results (this study, finished); pass --force to "
-                              "replace them, or choose another --out or --seed", key=key)
+            raise ConfigError(
+                f"{folder} already holds results (this study, finished); pass --force to "
+                "replace them, or choose another --out or --seed",
+                key=key,
+            )
         # What an interrupted report left is not a result: it is written again from the chunks.
         results.claim_dir(folder, stem, force=True, key=key)
         return store
@@ -143,13 +157,24 @@ class Study:
 
     def array(self, measure: str = "within"):
         """One measure as an xarray ``DataArray``: dims (*axes, "rep"[, "dr" or "t_s"]), provenance in attrs."""
-        return datasets.measure_dataarray(self.experiment, self.cells, self.run_results, measure,
-                                          results.measure_times(self.experiment, self.cells), self.provenance)
+        return datasets.measure_dataarray(
+            self.experiment,
+            self.cells,
+            self.run_results,
+            measure,
+            results.measure_times(self.experiment, self.cells),
+            self.provenance,
+        )
 
     def dataset(self):
         """Every measure as one xarray ``Dataset`` (``dataset().to_dataframe()``: the runs table's values)."""
-        return datasets.study_dataset(self.experiment, self.cells, self.run_results,
-                                      results.measure_times(self.experiment, self.cells), self.provenance)
+        return datasets.study_dataset(
+            self.experiment,
+            self.cells,
+            self.run_results,
+            results.measure_times(self.experiment, self.cells),
+            self.provenance,
+        )
 
     def to_dataframe(self, per: str = "run"):
         """The tidy table as a pandas DataFrame: ``per="run"`` (every run) or ``"cell"`` (statistics).
@@ -159,8 +184,10 @@ class Study:
         try:
             import pandas as pd
         except ImportError as err:
-            raise MissingDependencyError("Study.to_dataframe needs pandas: pip install 'robot-runtime[swarm]' "
-                                         "(or use run_rows(), cell_rows() or array())") from err
+            raise MissingDependencyError(
+                "Study.to_dataframe needs pandas: pip install 'robot-runtime[swarm]' "
+                "(or use run_rows(), cell_rows() or array())"
+            ) from err
         if per not in ("run", "cell"):
             raise ValueError(f"per must be 'run' or 'cell', got {per!r}")
         frame = pd.DataFrame(self.run_rows() if per == "run" else self.cell_rows())
@@ -172,8 +199,9 @@ class Study:
                 frame[name] = frame[name].astype("int64")
         return frame
 
-    def write(self, out_dir: str | Path, *, fmt: str = "png", dpi: int = 200, snapshots: bool = True,
-              parquet: bool = True) -> list[Path]:
+    def write(
+        self, out_dir: str | Path, *, fmt: str = "png", dpi: int = 200, snapshots: bool = True, parquet: bool = True
+    ) -> list[Path]:
         """Tables first (CSV, sidecars, Parquet), then NAME.json, figures and NAME.md; the paths.
 
         Stopped half-way by a signal, it removes the report files it had written: a folder never
@@ -190,11 +218,21 @@ class Study:
         from robot_runtime.swarm import reporting
 
         stem = self.name
-        tables = results.write_table(out / f"{stem}-runs.csv", self.run_rows(), self.provenance, parquet=parquet,
-                                     description="one row per configuration x repetition x measure")
-        tables += results.write_table(out / f"{stem}-cells.csv", self.cell_rows(), self.provenance,
-                                      parquet=parquet, description="one row per configuration x measure: "
-                                      "mean and 95 % CI half-width (Student's t) over the repetitions")
+        tables = results.write_table(
+            out / f"{stem}-runs.csv",
+            self.run_rows(),
+            self.provenance,
+            parquet=parquet,
+            description="one row per configuration x repetition x measure",
+        )
+        tables += results.write_table(
+            out / f"{stem}-cells.csv",
+            self.cell_rows(),
+            self.provenance,
+            parquet=parquet,
+            description="one row per configuration x measure: "
+            "mean and 95 % CI half-width (Student's t) over the repetitions",
+        )
         summary = self.summary()
         if datasets.available():
             nc = datasets.write_netcdf(self.dataset(), out / f"{stem}.nc")
@@ -213,10 +251,22 @@ class Study:
             recording = engine.record_run(snap.config, self.seed, snap.index, 0, every_n_steps=40)
         cfg = (snap or self.cells[0]).config
         report = reporting.write_report(
-            exp, summary, out, recording=recording, wall=cfg.world.walls.wall(), provenance=self.provenance,
-            timing_s=self.wall_time_s, tables=tables, fmt=fmt, dpi=dpi, robots=cfg.swarm.robots,
-            targets=cfg.swarm.targets.count, snapshot_title=snapshot_title(self, snap) if snap else "",
-            targets_box=targets_box(cfg), same_size=len({c.config.swarm.robots for c in self.cells}) == 1)
+            exp,
+            summary,
+            out,
+            recording=recording,
+            wall=cfg.world.walls.wall(),
+            provenance=self.provenance,
+            timing_s=self.wall_time_s,
+            tables=tables,
+            fmt=fmt,
+            dpi=dpi,
+            robots=cfg.swarm.robots,
+            targets=cfg.swarm.targets.count,
+            snapshot_title=snapshot_title(self, snap) if snap else "",
+            targets_box=targets_box(cfg),
+            same_size=len({c.config.swarm.robots for c in self.cells}) == 1,
+        )
         self._finish()
         return tables + report
 
@@ -251,12 +301,13 @@ def snapshot_index(exp: Experiment, cell_list: list[Cell], res: list[world.RunRe
 
 def snapshot_title(study: Study, cell: Cell) -> str:
     cfg = cell.config
-    nest = (f"nest {cfg.nest.motion} at v_n = {cfg.nest.speed_fraction:g}" if cfg.nest_moving
-            else "stationary nest")
-    return (f"{study.name}, cell {experiments.cell_name(study.experiment, cell)}: run 0 of {study.reps}, "
-            f"seed {study.seed}\n{cfg.swarm.robots} robot{'s' if cfg.swarm.robots != 1 else ''}, "
-            f"d_c = {cfg.work_area_radius_m:.3g} m, "
-            f"M = {cfg.control.multiplier_M:g}, D = {cfg.control.divisor_D:g}, {nest}")
+    nest = f"nest {cfg.nest.motion} at v_n = {cfg.nest.speed_fraction:g}" if cfg.nest_moving else "stationary nest"
+    return (
+        f"{study.name}, cell {experiments.cell_name(study.experiment, cell)}: run 0 of {study.reps}, "
+        f"seed {study.seed}\n{cfg.swarm.robots} robot{'s' if cfg.swarm.robots != 1 else ''}, "
+        f"d_c = {cfg.work_area_radius_m:.3g} m, "
+        f"M = {cfg.control.multiplier_M:g}, D = {cfg.control.divisor_D:g}, {nest}"
+    )
 
 
 def targets_box(cfg: swarm_config.SwarmConfig) -> tuple | None:
@@ -269,11 +320,21 @@ def targets_box(cfg: swarm_config.SwarmConfig) -> tuple | None:
     return tuple(t.min_xy_m), tuple(t.max_xy_m)
 
 
-def simulate(experiment: Experiment, cell_list: list[Cell], seed: int, reps: int, *,
-             runner: distributed.Runner | None = None, workers: int = 0, scheduler: str | None = None,
-             chunk_reps: int = 30, progress: Callable[[int], None] | None = None,
-             command: list[str] | None = None, store: checkpoint.ChunkStore | None = None,
-             **provenance_extra: Any) -> Study:
+def simulate(
+    experiment: Experiment,
+    cell_list: list[Cell],
+    seed: int,
+    reps: int,
+    *,
+    runner: distributed.Runner | None = None,
+    workers: int = 0,
+    scheduler: str | None = None,
+    chunk_reps: int = 30,
+    progress: Callable[[int], None] | None = None,
+    command: list[str] | None = None,
+    store: checkpoint.ChunkStore | None = None,
+    **provenance_extra: Any,
+) -> Study:
     """Simulate every cell ``reps`` times under master ``seed``; the results as a ``Study``.
 
     With ``store`` (from ``claim``) every finished chunk is kept on disk and the chunks already
@@ -283,17 +344,34 @@ def simulate(experiment: Experiment, cell_list: list[Cell], seed: int, reps: int
     if store is not None and store.done_runs:
         provenance_extra["resumed_with_runs_done"] = store.done_runs  # how much an earlier start had finished
     t0 = time.perf_counter()
-    res = distributed.run_sweep([c.config for c in cell_list], seed, reps, runner=runner, workers=workers,
-                                scheduler=scheduler, chunk_reps=chunk_reps, progress=progress, store=store)
+    res = distributed.run_sweep(
+        [c.config for c in cell_list],
+        seed,
+        reps,
+        runner=runner,
+        workers=workers,
+        scheduler=scheduler,
+        chunk_reps=chunk_reps,
+        progress=progress,
+        store=store,
+    )
     elapsed = time.perf_counter() - t0
-    provenance = prov.collect(seed=seed, reps=reps, config=_config_provenance(experiment, cell_list),
-                              command=command, started=started, experiment=experiment.name,
-                              wall_time_s=round(elapsed, 3), **provenance_extra)
+    provenance = prov.collect(
+        seed=seed,
+        reps=reps,
+        config=_config_provenance(experiment, cell_list),
+        command=command,
+        started=started,
+        experiment=experiment.name,
+        wall_time_s=round(elapsed, 3),
+        **provenance_extra,
+    )
     return Study(experiment, cell_list, res, int(seed), int(reps), provenance, elapsed, store)
 
 
-def single(cfg: swarm_config.SwarmConfig, *, name: str = SINGLE_NAME, source: str | None = None
-           ) -> tuple[Experiment, list[Cell]]:
+def single(
+    cfg: swarm_config.SwarmConfig, *, name: str = SINGLE_NAME, source: str | None = None
+) -> tuple[Experiment, list[Cell]]:
     """One configuration as an experiment without axes (what ``swarm`` runs)."""
     exp = Experiment(name=name, report="generic", title="one swarm configuration")
     object.__setattr__(exp, "source", source)
@@ -306,8 +384,11 @@ def single_statistics(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> d
     import numpy as np
 
     duration_s = experiments.run_length_s(cfg)
-    out: dict[str, Any] = {"duration_s": duration_s, "dr": [float(d) for d in cfg.swarm.distances_m],
-                           "within": experiments.mean_ci(res.within)}
+    out: dict[str, Any] = {
+        "duration_s": duration_s,
+        "dr": [float(d) for d in cfg.swarm.distances_m],
+        "within": experiments.mean_ci(res.within),
+    }
     if cfg.swarm.targets.count:
         out["t_s"] = t_s = np.linspace(0, duration_s, 6)[1:]
         out["found"] = experiments.mean_ci(experiments.found_by(res.found_time_s, t_s))
@@ -318,12 +399,18 @@ def single_summary(cfg: swarm_config.SwarmConfig, res: world.RunResults) -> dict
     """``swarm.json``: robots within each d_r and, with targets, found at five times (mean, 95 % CI)."""
     stats = single_statistics(cfg, res)
     mean, ci = stats["within"]
-    out = {"experiment": SINGLE_NAME, "reps": int(res.within.shape[0]), "robots": cfg.swarm.robots,
-           "duration_s": stats["duration_s"],
-           "within": {"dr": stats["dr"], "mean": experiments.json_rounded(mean), "ci95": experiments.json_rounded(ci)}}
+    out = {
+        "experiment": SINGLE_NAME,
+        "reps": int(res.within.shape[0]),
+        "robots": cfg.swarm.robots,
+        "duration_s": stats["duration_s"],
+        "within": {"dr": stats["dr"], "mean": experiments.json_rounded(mean), "ci95": experiments.json_rounded(ci)},
+    }
     if "found" in stats:
         fm, fh = stats["found"]
-        out["found"] = {"t_s": [float(t) for t in stats["t_s"]], "mean": experiments.json_rounded(fm),
-                        "ci95": experiments.json_rounded(fh)}
+        out["found"] = {
+            "t_s": [float(t) for t in stats["t_s"]],
+            "mean": experiments.json_rounded(fm),
+            "ci95": experiments.json_rounded(fh),
+        }
     return out
-

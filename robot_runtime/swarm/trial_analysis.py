@@ -98,16 +98,19 @@ def _nest_from_logs(logs, utc_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | 
     return None
 
 
-def trial_distance(folder: Path, row: dict, block: int,
-                   logs) -> tuple[np.ndarray, np.ndarray, str, np.ndarray] | str:
+def trial_distance(folder: Path, row: dict, block: int, logs) -> tuple[np.ndarray, np.ndarray, str, np.ndarray] | str:
     """(block times, distances, source, the nest's distance from its start) of one trial, or why it
     has none."""
     log = folder / row["log"]
     track = log.with_name(log.stem + ".track.csv")
     if track.exists():
         cols = read_columns(track, ("time_s", "distance_m", "nest_x_m", "nest_y_m"))
-        return (cols["time_s"][::block], cols["distance_m"][::block], TRACKER,
-                _from_start(cols["nest_x_m"], cols["nest_y_m"])[::block])
+        return (
+            cols["time_s"][::block],
+            cols["distance_m"][::block],
+            TRACKER,
+            _from_start(cols["nest_x_m"], cols["nest_y_m"])[::block],
+        )
     cols = read_columns(log, ("time_s", "utc_s", "x_m", "y_m", "nest_x_m", "nest_y_m"))
     meta = json.loads(log.with_suffix(".meta.json").read_text(encoding="utf-8"))
     frame = meta.get("frame") or {}
@@ -146,8 +149,10 @@ def load_series(folder: str | Path) -> Series:
     first = next(iter(plans.values()))
     for robot, plan in plans.items():
         if plan["conditions"] != first["conditions"] or plan["duration_s"] != first["duration_s"]:
-            raise ConfigError(f"{folder}: robot {robot!r} ran another plan (conditions or duration) than "
-                              f"{next(iter(plans))!r}: analyse them apart")
+            raise ConfigError(
+                f"{folder}: robot {robot!r} ran another plan (conditions or duration) than "
+                f"{next(iter(plans))!r}: analyse them apart"
+            )
     series = Series(folder, plans)
     logs = nest_logs(folder)
     for robot, plan in plans.items():
@@ -157,8 +162,9 @@ def load_series(folder: str | Path) -> Series:
         for row in rows:
             name = f"{robot} trial {row['trial']} ({row['condition']}, attempt {row['attempt']})"
             if row["status"] != tp.DONE:
-                what = {"fault": "ended on a fault", "stopped": "was stopped",
-                        "running": "was cut off"}.get(row["status"], row["status"])
+                what = {"fault": "ended on a fault", "stopped": "was stopped", "running": "was cut off"}.get(
+                    row["status"], row["status"]
+                )
                 series.notes.append(f"{name} {what} ({row['stop_reason'] or 'no reason'}): left out")
                 continue
             got = trial_distance(sub, row, block, logs)
@@ -182,9 +188,17 @@ def curves(trials: list[TrialSeries], order: list[str] | None = None) -> list[di
         mean, ci = experiments.mean_ci(samples)
         sources = "; ".join(sorted({t.source for t in group}))
         for k in range(n_blocks):
-            rows.append({"source": "trials", "condition": condition, "t_s": float(group[0].t_s[k]),
-                         "mean_m": float(mean[k]), "ci95_m": float(ci[k]), "n": len(group),
-                         "distance_source": sources})
+            rows.append(
+                {
+                    "source": "trials",
+                    "condition": condition,
+                    "t_s": float(group[0].t_s[k]),
+                    "mean_m": float(mean[k]),
+                    "ci95_m": float(ci[k]),
+                    "n": len(group),
+                    "distance_source": sources,
+                }
+            )
     return rows
 
 
@@ -197,8 +211,13 @@ def segment_rows(trials: list[TrialSeries], order: list[str]) -> list[dict]:
     ``SEGMENT_M`` of its journey (its distance from its start), mean and 95 % CI over the trials."""
     rows = []
     for condition in order:
-        group = [(t, nest) for t in trials if t.condition == condition and (nest := t.nest_from_start_m) is not None
-                 and np.nanmax(nest, initial=0.0) >= 2 * SEGMENT_M]
+        group = [
+            (t, nest)
+            for t in trials
+            if t.condition == condition
+            and (nest := t.nest_from_start_m) is not None
+            and np.nanmax(nest, initial=0.0) >= 2 * SEGMENT_M
+        ]
         if not group:
             continue
         n_seg = int(max(np.nanmax(nest) for _, nest in group) // SEGMENT_M) + 1
@@ -215,9 +234,18 @@ def segment_rows(trials: list[TrialSeries], order: list[str]) -> list[dict]:
             if not have.size:
                 continue
             mean, ci = experiments.mean_ci(have)
-            rows.append({"source": "trials", "condition": condition, "segment_start_m": k * SEGMENT_M,
-                         "segment_end_m": (k + 1) * SEGMENT_M, "mean_m": float(mean), "ci95_m": float(ci),
-                         "n": int(have.size), "distance_source": sources})
+            rows.append(
+                {
+                    "source": "trials",
+                    "condition": condition,
+                    "segment_start_m": k * SEGMENT_M,
+                    "segment_end_m": (k + 1) * SEGMENT_M,
+                    "mean_m": float(mean),
+                    "ci95_m": float(ci),
+                    "n": int(have.size),
+                    "distance_source": sources,
+                }
+            )
     return rows
 
 
@@ -239,10 +267,18 @@ def sim_segment_rows(sim) -> list[dict]:
             if not inside.any():
                 continue
             mean, ci = experiments.mean_ci(res.mean_distance[:, inside].mean(axis=1))
-            rows.append({"source": "simulation", "condition": str(cell.labels[0]), "segment_start_m": k * SEGMENT_M,
-                         "segment_end_m": (k + 1) * SEGMENT_M, "mean_m": float(mean), "ci95_m": float(ci),
-                         "n": int(res.mean_distance.shape[0]),
-                         "distance_source": "simulated truth; nest journey at its nominal speed"})
+            rows.append(
+                {
+                    "source": "simulation",
+                    "condition": str(cell.labels[0]),
+                    "segment_start_m": k * SEGMENT_M,
+                    "segment_end_m": (k + 1) * SEGMENT_M,
+                    "mean_m": float(mean),
+                    "ci95_m": float(ci),
+                    "n": int(res.mean_distance.shape[0]),
+                    "distance_source": "simulated truth; nest journey at its nominal speed",
+                }
+            )
     return rows
 
 
@@ -254,16 +290,20 @@ def sim_experiment(plan: dict, conditions: dict[str, dict], reps: int) -> dict:
     exp = read_yaml(resources.experiment_path(SIM_EXPERIMENT), "experiment file")
     cfg = plan["config"]
     base = exp["base"]
-    base["robot"] = {**base.get("robot", {}), "speed_m_s": cfg["robot"]["speed_m_s"],
-                     "radius_m": cfg["robot"]["radius_m"]}
+    base["robot"] = {
+        **base.get("robot", {}),
+        "speed_m_s": cfg["robot"]["speed_m_s"],
+        "radius_m": cfg["robot"]["radius_m"],
+    }
     base["control"] = {k: v for k, v in cfg["control"].items() if k != "stale_sample_s"}
     base["sound_model"] = cfg["sound_model"]
     base["swarm"] = {**base.get("swarm", {}), "duration_s": plan["duration_s"]}
     if plan.get("start_pose") is not None:
         x, y, h = plan["start_pose"]
         base["world"] = {**base.get("world", {}), "start_pose": [x, y, h]}
-    exp["axes"] = [{"name": "case", "values": [{"value": name, "set": dict(keys)}
-                                               for name, keys in conditions.items()]}]
+    exp["axes"] = [
+        {"name": "case", "values": [{"value": name, "set": dict(keys)} for name, keys in conditions.items()]}
+    ]
     exp["reps"] = reps
     if "window_s" in exp:  # the shipped window (100 s) cannot be longer than a short series' trials
         exp["window_s"] = min(float(exp["window_s"]), float(plan["duration_s"]))
@@ -288,9 +328,17 @@ def sim_curves(sim) -> list[dict]:
         dt = cell.config.control.dt_s * cell.config.control.block_size
         mean, ci = experiments.mean_ci(res.mean_distance)
         for k in range(res.mean_distance.shape[1]):
-            rows.append({"source": "simulation", "condition": str(cell.labels[0]), "t_s": k * dt,
-                         "mean_m": float(mean[k]), "ci95_m": float(ci[k]), "n": int(res.mean_distance.shape[0]),
-                         "distance_source": "simulated truth"})
+            rows.append(
+                {
+                    "source": "simulation",
+                    "condition": str(cell.labels[0]),
+                    "t_s": k * dt,
+                    "mean_m": float(mean[k]),
+                    "ci95_m": float(ci[k]),
+                    "n": int(res.mean_distance.shape[0]),
+                    "distance_source": "simulated truth",
+                }
+            )
     return rows
 
 
@@ -299,7 +347,17 @@ def trial_rows(trials: list[TrialSeries], window_s: float) -> list[dict]:
     out = []
     for t in trials:
         first, last = t.distance_m[t.t_s < window_s], t.distance_m[t.t_s >= t.t_s[-1] - window_s + 1e-9]
-        out.append({"robot": t.robot, "trial": t.trial, "condition": t.condition, "rep": t.rep,
-                    "mean_distance_m": float(t.distance_m.mean()), "first_window_m": float(first.mean()),
-                    "last_window_m": float(last.mean()), "window_s": window_s, "distance_source": t.source})
+        out.append(
+            {
+                "robot": t.robot,
+                "trial": t.trial,
+                "condition": t.condition,
+                "rep": t.rep,
+                "mean_distance_m": float(t.distance_m.mean()),
+                "first_window_m": float(first.mean()),
+                "last_window_m": float(last.mean()),
+                "window_s": window_s,
+                "distance_source": t.source,
+            }
+        )
     return out

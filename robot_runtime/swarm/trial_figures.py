@@ -36,8 +36,15 @@ def distance_figure(rows: list[dict], *, title: str, source_text: str, dc_m: flo
             ax.fill_between(t, mean - ci, mean + ci, color=colour, alpha=alpha, lw=0)
     if dc_m is not None:
         ax.axhline(dc_m, color="0.4", lw=0.8, ls=":", label=f"d_c = {dc_m:.2f} m")
-    _finish(ax, xlabel="time since the trial's start (s)", ylabel="explorer's distance from the nest (m)",
-            title=title, source_text=source_text, spread="bands", ncol=2)
+    _finish(
+        ax,
+        xlabel="time since the trial's start (s)",
+        ylabel="explorer's distance from the nest (m)",
+        title=title,
+        source_text=source_text,
+        spread="bands",
+        ncol=2,
+    )
     return fig
 
 
@@ -60,11 +67,27 @@ def segment_figure(rows: list[dict], *, title: str, source_text: str):
             mean = np.array([r["mean_m"] for r in part])
             ci = np.nan_to_num(np.array([r["ci95_m"] for r in part], float))
             n = max(r["n"] for r in part)
-            ax.errorbar(x, mean, yerr=ci, fmt=style, marker=marker, color=colour, capsize=3, lw=1.4, ms=4,
-                        label=f"{condition}: {'trials' if source == 'trials' else 'simulated'} (n = {n})")
-    _finish(ax, xlabel="segment of the nest's journey: its distance from its start (m)",
-            ylabel="explorer's mean distance from the nest (m)", title=title, source_text=source_text,
-            spread="error bars", ncol=1)
+            ax.errorbar(
+                x,
+                mean,
+                yerr=ci,
+                fmt=style,
+                marker=marker,
+                color=colour,
+                capsize=3,
+                lw=1.4,
+                ms=4,
+                label=f"{condition}: {'trials' if source == 'trials' else 'simulated'} (n = {n})",
+            )
+    _finish(
+        ax,
+        xlabel="segment of the nest's journey: its distance from its start (m)",
+        ylabel="explorer's mean distance from the nest (m)",
+        title=title,
+        source_text=source_text,
+        spread="error bars",
+        ncol=1,
+    )
     return fig
 
 
@@ -75,9 +98,16 @@ def _finish(ax, *, xlabel: str, ylabel: str, title: str, source_text: str, sprea
     ax.set_ylim(bottom=0)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="upper left", ncol=ncol, framealpha=0.9)
-    ax.text(0.99, 0.02, f"distance source (trials): {source_text}\n{spread}: 95 % CI of the mean (Student's t)",
-            transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
-            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
+    ax.text(
+        0.99,
+        0.02,
+        f"distance source (trials): {source_text}\n{spread}: 95 % CI of the mean (Student's t)",
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=7.5,
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
+    )
     ax.grid(alpha=0.3)
 
 

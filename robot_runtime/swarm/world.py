@@ -49,15 +49,20 @@ def initial_state(cfg: SwarmConfig, seed: int, config_index: int, reps) -> Initi
     xs, ys, hs, ts = [], [], [], []
     for rep in reps:
         rng = np.random.Generator(np.random.PCG64(run_seed(seed, config_index, rep, INIT)))
-        x, y, h = start_poses(rng, n, (nx, ny), *cfg.world.start_distance_m, wall=cfg.world.walls.wall(),
-                              body_radius_m=cfg.robot.radius_m)
+        x, y, h = start_poses(
+            rng, n, (nx, ny), *cfg.world.start_distance_m, wall=cfg.world.walls.wall(), body_radius_m=cfg.robot.radius_m
+        )
         xs.append(x)
         ys.append(y)
         hs.append(h)
         ts.append(_place_targets(cfg.swarm.targets, rng))
     shape = (len(reps), n)
-    return InitialState(np.array(xs, float).reshape(shape), np.array(ys, float).reshape(shape),
-                        np.array(hs, float).reshape(shape), np.array(ts, float).reshape(len(reps), k, 2))
+    return InitialState(
+        np.array(xs, float).reshape(shape),
+        np.array(ys, float).reshape(shape),
+        np.array(hs, float).reshape(shape),
+        np.array(ts, float).reshape(len(reps), k, 2),
+    )
 
 
 def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
@@ -74,7 +79,7 @@ def _place_targets(t: TargetsConfig, rng: np.random.Generator) -> np.ndarray:
             r = t.radius_m * u
         else:  # radial-power: the config's validation requires its exponent
             assert t.radius_exponent is not None
-            r = t.radius_m * u ** t.radius_exponent
+            r = t.radius_m * u**t.radius_exponent
         a = rng.uniform(0.0, 2.0 * math.pi, t.count)
         return np.column_stack([t.center_xy_m[0] + r * np.cos(a), t.center_xy_m[1] + r * np.sin(a)])
     lo, hi = np.asarray(t.min_xy_m, float), np.asarray(t.max_xy_m, float)
@@ -114,8 +119,12 @@ class RunResults:
 
     @staticmethod
     def concat(parts: list[RunResults]) -> RunResults:
-        return RunResults(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                            ("within", "found_time_s", "mean_distance", "nest_end", "reps")))
+        return RunResults(
+            *(
+                np.concatenate([getattr(p, f) for p in parts])
+                for f in ("within", "found_time_s", "mean_distance", "nest_end", "reps")
+            )
+        )
 
 
 @dataclass
@@ -131,6 +140,12 @@ class Recording:
     target_found_time_s: np.ndarray | None
 
     def as_kwargs(self) -> dict:
-        return dict(times_s=self.times_s, robots_xy=self.robots_xy, robots_heading=self.robots_heading,
-                    nest_xy=self.nest_xy, work_area_radius_m=self.work_area_radius_m,
-                    targets_xy=self.targets_xy, target_found_time_s=self.target_found_time_s)
+        return dict(
+            times_s=self.times_s,
+            robots_xy=self.robots_xy,
+            robots_heading=self.robots_heading,
+            nest_xy=self.nest_xy,
+            work_area_radius_m=self.work_area_radius_m,
+            targets_xy=self.targets_xy,
+            target_found_time_s=self.target_found_time_s,
+        )

@@ -27,8 +27,7 @@ def probability_range(max_turn_probability: float | None) -> tuple[float, float]
     return 0.0, PROBABILITY_HEADROOM * float(max_turn_probability)
 
 
-def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots",
-                    max_turn_probability: float | None = None):
+def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots", max_turn_probability: float | None = None):
     """Layout for one or more runtimes: map | (level, probability, events / loop / gradient tabs).
 
     ``max_turn_probability`` (P_b M) fixes the probability plot's range at 0 .. 1.1 P_b M.
@@ -42,14 +41,13 @@ def robot_blueprint(robot_names: Sequence[str], *, prefix: str = "robots",
     def paths(suffix: str) -> list[str]:
         return [f"+ /{prefix}/{n}/{suffix}" for n in names] or [f"+ /{prefix}/**"]
 
-    level = rrb.TimeSeriesView(name="sound level (sample, filtered, threshold)", origin="/",
-                               contents=paths("level/**"))
-    probability = rrb.TimeSeriesView(name="turn probability per step", origin="/", contents=paths("probability"),
-                                     axis_y=axis)
+    level = rrb.TimeSeriesView(name="sound level (sample, filtered, threshold)", origin="/", contents=paths("level/**"))
+    probability = rrb.TimeSeriesView(
+        name="turn probability per step", origin="/", contents=paths("probability"), axis_y=axis
+    )
     details = rrb.Tabs(
         rrb.TextLogView(name="events", origin="/", contents=paths("events")),
-        rrb.TimeSeriesView(name="gradient sign and action", origin="/",
-                           contents=paths("gradient") + paths("action")),
+        rrb.TimeSeriesView(name="gradient sign and action", origin="/", contents=paths("gradient") + paths("action")),
         rrb.TimeSeriesView(name="safety flags", origin="/", contents=paths("safety")),
         rrb.TimeSeriesView(name="loop timing", origin="/", contents=paths("loop/**")),
         rrb.TimeSeriesView(name="base (battery, link)", origin="/", contents=paths("base/**")),
@@ -76,5 +74,8 @@ def _panels():
     """Side panels folded away; the time panel open and following the newest data (live view)."""
     import rerun.blueprint as rrb
 
-    return (rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(state="expanded", timeline="control_time", play_state="following"))
+    return (
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="expanded", timeline="control_time", play_state="following"),
+    )

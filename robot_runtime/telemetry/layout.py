@@ -45,9 +45,15 @@ ROBOT_RADIUS_M = 0.17
 NEST_RADIUS_M = 0.2
 
 COLORS = {
-    "robot": (40, 120, 255), "heading": (255, 255, 255), "trail": (40, 120, 255, 140),
-    "nest": (255, 150, 0), "inner": (60, 200, 90), "outer": (230, 60, 60),
-    "sample": (150, 150, 150), "filtered": (40, 120, 255), "threshold": (230, 60, 60),
+    "robot": (40, 120, 255),
+    "heading": (255, 255, 255),
+    "trail": (40, 120, 255, 140),
+    "nest": (255, 150, 0),
+    "inner": (60, 200, 90),
+    "outer": (230, 60, 60),
+    "sample": (150, 150, 150),
+    "filtered": (40, 120, 255),
+    "threshold": (230, 60, 60),
 }
 SAFETY_FLAGS = ("bumper", "cliff", "wheel_drop", "stale")
 # Events that stop the wheels or report a fault; everything else (a bumper turn, a nest pause,
@@ -132,27 +138,38 @@ class StepLogger:
     def start(self) -> None:
         rr, rec, root, info = self.rr, self.rec, self.root, self.info
         flip_y(rr, rec, root.split("/")[0])
-        styles = {"level/sample": ("sample", COLORS["sample"]),
-                  "level/filtered": ("filtered level", COLORS["filtered"]),
-                  "level/threshold": ("threshold A_th", COLORS["threshold"]),
-                  "probability": ("turn probability", COLORS["filtered"]),
-                  "gradient": ("gradient sign", COLORS["nest"]),
-                  "action": ("action (0 stopped, 1 forward, 2 turning)", COLORS["inner"]),
-                  "loop/lateness_ms": ("lateness (ms)", COLORS["nest"]),
-                  "loop/overruns": ("overruns (total)", COLORS["outer"])}
+        styles = {
+            "level/sample": ("sample", COLORS["sample"]),
+            "level/filtered": ("filtered level", COLORS["filtered"]),
+            "level/threshold": ("threshold A_th", COLORS["threshold"]),
+            "probability": ("turn probability", COLORS["filtered"]),
+            "gradient": ("gradient sign", COLORS["nest"]),
+            "action": ("action (0 stopped, 1 forward, 2 turning)", COLORS["inner"]),
+            "loop/lateness_ms": ("lateness (ms)", COLORS["nest"]),
+            "loop/overruns": ("overruns (total)", COLORS["outer"]),
+        }
         for path, (label, color) in styles.items():
             rec.log(f"{root}/{path}", rr.SeriesLines(names=[label], colors=[color]), static=True)
         rec.log(f"{root}/safety", rr.SeriesLines(names=[f"{f} (0/1)" for f in SAFETY_FLAGS]), static=True)
-        rec.log(f"{root}/pose", rr.Points2D.from_fields(radii=[ROBOT_RADIUS_M], colors=[COLORS["robot"]],
-                                                          show_labels=True), static=True)
+        rec.log(
+            f"{root}/pose",
+            rr.Points2D.from_fields(radii=[ROBOT_RADIUS_M], colors=[COLORS["robot"]], show_labels=True),
+            static=True,
+        )
         rec.log(f"{root}/heading", rr.Arrows2D.from_fields(colors=[COLORS["heading"]]), static=True)
-        rec.log(f"{root}/provenance", rr.TextDocument(json.dumps(self._provenance(), indent=1),
-                                                       media_type="text/plain"), static=True)
+        rec.log(
+            f"{root}/provenance",
+            rr.TextDocument(json.dumps(self._provenance(), indent=1), media_type="text/plain"),
+            static=True,
+        )
         rec.set_time("step", sequence=0)
         rec.set_time("control_time", duration=0.0)
-        self._text(f"start: robot {info.robot_name!r}, role {info.role}, dt {info.dt_s:g} s, "
-                   f"d_c {info.work_area_radius_m:g} m, threshold {info.threshold_level:g}, "
-                   f"seed {info.seed}, backends {info.backends}, config {info.config_source}", "INFO")
+        self._text(
+            f"start: robot {info.robot_name!r}, role {info.role}, dt {info.dt_s:g} s, "
+            f"d_c {info.work_area_radius_m:g} m, threshold {info.threshold_level:g}, "
+            f"seed {info.seed}, backends {info.backends}, config {info.config_source}",
+            "INFO",
+        )
 
     def steps(self, records: list[StepRecord]) -> None:
         if not records:
@@ -165,9 +182,14 @@ class StepLogger:
 
         def send(path: str, columns, rows=None) -> None:
             sel = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
-            self.rec.send_columns(f"{root}/{path}", indexes=[
-                rr.TimeColumn("step", sequence=step[sel]),
-                rr.TimeColumn("control_time", duration=time_s[sel])], columns=columns)
+            self.rec.send_columns(
+                f"{root}/{path}",
+                indexes=[
+                    rr.TimeColumn("step", sequence=step[sel]),
+                    rr.TimeColumn("control_time", duration=time_s[sel]),
+                ],
+                columns=columns,
+            )
 
         def col(attr: str) -> np.ndarray:
             return np.array([getattr(r, attr) for r in records], dtype=np.float64)
@@ -177,12 +199,16 @@ class StepLogger:
         send("pose", rr.Points2D.columns(positions=xy, labels=[r.action for r in records]))
         send("heading", rr.Arrows2D.columns(origins=xy, vectors=heading_vectors(heading)))
         scalars = {
-            "level/sample": col("sample"), "level/filtered": col("filtered"),
+            "level/sample": col("sample"),
+            "level/filtered": col("filtered"),
             "level/threshold": np.full(n, float(self.info.threshold_level)),
-            "gradient": col("gradient"), "probability": col("probability"),
+            "gradient": col("gradient"),
+            "probability": col("probability"),
             "action": np.array([ACTION_CODES.get(r.action, -1) for r in records], dtype=np.float64),
-            "command/speed_m_s": col("speed_m_s"), "command/turn_rate_rad_s": col("turn_rate_rad_s"),
-            "loop/lateness_ms": 1000.0 * col("lateness_s"), "loop/overruns": col("overruns"),
+            "command/speed_m_s": col("speed_m_s"),
+            "command/turn_rate_rad_s": col("turn_rate_rad_s"),
+            "loop/lateness_ms": 1000.0 * col("lateness_s"),
+            "loop/overruns": col("overruns"),
         }
         for path, values in scalars.items():
             send(path, rr.Scalars.columns(scalars=values))
@@ -197,8 +223,13 @@ class StepLogger:
                 rows.append(i)
                 strips.append(np.asarray(seg[1], dtype=np.float32))
         for k, (rows, strips) in trail.items():
-            send(f"trail/{k}", rr.LineStrips2D.columns(strips=strips, colors=[COLORS["trail"]] * len(rows),
-                                                       radii=np.full(len(rows), 0.02)), rows)
+            send(
+                f"trail/{k}",
+                rr.LineStrips2D.columns(
+                    strips=strips, colors=[COLORS["trail"]] * len(rows), radii=np.full(len(rows), 0.02)
+                ),
+                rows,
+            )
 
         self._nest_and_circles(records, send)
 
@@ -224,8 +255,15 @@ class StepLogger:
 
     def _provenance(self) -> dict:
         info = self.info
-        return provenance.collect(seed=info.seed, config=info.config, robot_name=info.robot_name, role=info.role,
-                                  clock=info.clock, backends=info.backends, config_source=info.config_source)
+        return provenance.collect(
+            seed=info.seed,
+            config=info.config,
+            robot_name=info.robot_name,
+            role=info.role,
+            clock=info.clock,
+            backends=info.backends,
+            config_source=info.config_source,
+        )
 
     def finish(self, summary: dict) -> None:
         self.rec.set_time("step", sequence=self._last_step[0])
@@ -256,11 +294,23 @@ class StepLogger:
         rr = self.rr
         centers_a = np.asarray(centers, dtype=np.float64)
         m = len(rows)
-        send("nest", rr.Points2D.columns(positions=centers_a, radii=np.full(m, NEST_RADIUS_M),
-                                         colors=[COLORS["nest"]] * m, labels=["nest"] * m), rows)
+        send(
+            "nest",
+            rr.Points2D.columns(
+                positions=centers_a, radii=np.full(m, NEST_RADIUS_M), colors=[COLORS["nest"]] * m, labels=["nest"] * m
+            ),
+            rows,
+        )
         d_c = self.info.work_area_radius_m
         if math.isfinite(d_c) and d_c > 0:
             for part, radius in (("inner", d_c), ("outer", d_c + OUTER_MARGIN_M)):
-                send(f"work_area/{part}", rr.Ellipses2D.columns(
-                    centers=centers_a, half_sizes=np.full((m, 2), radius), colors=[COLORS[part]] * m,
-                    line_radii=np.full(m, 0.03)), rows)
+                send(
+                    f"work_area/{part}",
+                    rr.Ellipses2D.columns(
+                        centers=centers_a,
+                        half_sizes=np.full((m, 2), radius),
+                        colors=[COLORS[part]] * m,
+                        line_radii=np.full(m, 0.03),
+                    ),
+                    rows,
+                )

@@ -77,8 +77,11 @@ def parse_url(url: str) -> tuple[str, str, int]:
 
 def check_name(name: str, key: str) -> str:
     if not _NAME_RE.match(name):
-        raise ConfigError(f"{name!r} may only contain letters, digits, '_' and '-' "
-                          "(it becomes part of the rerun entity path robots/NAME)", key=key)
+        raise ConfigError(
+            f"{name!r} may only contain letters, digits, '_' and '-' "
+            "(it becomes part of the rerun entity path robots/NAME)",
+            key=key,
+        )
     return name
 
 
@@ -96,13 +99,23 @@ def _check_rerun_enabled(option: str) -> None:
     """rerun ignores every call while ``RERUN=off``: a recording would be empty, a viewer blank."""
     value = os.environ.get("RERUN", "")
     if value.strip().lower() in RERUN_OFF:
-        raise ConfigError(f"the environment sets RERUN={value}, which switches rerun off: nothing would be "
-                          "recorded or shown; unset RERUN (or set RERUN=on)", key=option)
+        raise ConfigError(
+            f"the environment sets RERUN={value}, which switches rerun off: nothing would be "
+            "recorded or shown; unset RERUN (or set RERUN=on)",
+            key=option,
+        )
 
 
-def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str | Path | None = None,
-                 recording_id: str | None = None, robot_name: str | None = None,
-                 overwrite: bool = False, record_option: str = "--record") -> TelemetryOptions:
+def make_options(
+    *,
+    mode: str = "none",
+    url: str = DEFAULT_URL,
+    record_path: str | Path | None = None,
+    recording_id: str | None = None,
+    robot_name: str | None = None,
+    overwrite: bool = False,
+    record_option: str = "--record",
+) -> TelemetryOptions:
     """Validated ``TelemetryOptions`` (raises ``ConfigError`` with the offending option named).
 
     ``record_path`` must be a new file in a folder that takes files, or an existing one with
@@ -126,9 +139,13 @@ def make_options(*, mode: str = "none", url: str = DEFAULT_URL, record_path: str
         raise ConfigError("the recording id is empty", key="--recording-id")
     if robot_name is not None:
         check_name(robot_name, "--robot-name")
-    return TelemetryOptions(mode=mode, url=norm_url, record_path=record,
-                            recording_id=recording_id.strip() if recording_id else None,
-                            robot_name=robot_name)
+    return TelemetryOptions(
+        mode=mode,
+        url=norm_url,
+        record_path=record,
+        recording_id=recording_id.strip() if recording_id else None,
+        robot_name=robot_name,
+    )
 
 
 def new_recording_id() -> str:

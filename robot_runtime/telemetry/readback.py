@@ -31,8 +31,10 @@ def _libraries():
         import pyarrow as pa
         from rerun.chunk import RrdReader
     except ImportError as err:
-        raise MissingDependencyError(f"reading a recording needs rerun-sdk and pandas ({err.name} is not "
-                                     f"installed): {install_command('telemetry')}") from err
+        raise MissingDependencyError(
+            f"reading a recording needs rerun-sdk and pandas ({err.name} is not "
+            f"installed): {install_command('telemetry')}"
+        ) from err
     return pd, pa, RrdReader
 
 
@@ -108,12 +110,14 @@ def scalar_table(path: str | Path):
         width = max((len(v) for v in values if isinstance(v, list)), default=0)
         if width:  # several series on one entity (safety): one column each, named as the viewer names them
             static = entities.get(f"{entity}:static")
-            names = static["SeriesLines:names"].iloc[0] if static is not None and "SeriesLines:names" in static \
-                else None
+            names = (
+                static["SeriesLines:names"].iloc[0] if static is not None and "SeriesLines:names" in static else None
+            )
             names = names if isinstance(names, list) and len(names) == width else [str(i) for i in range(width)]
             for i, name in enumerate(names):
-                series[f"{entity}/{name}"] = values.map(lambda v, i=i: v[i] if isinstance(v, list) else v
-                                                        ).astype("float64")
+                series[f"{entity}/{name}"] = values.map(lambda v, i=i: v[i] if isinstance(v, list) else v).astype(
+                    "float64"
+                )
         else:
             series[entity] = values.astype("float64")
         if "time_s" in indexed:

@@ -56,10 +56,18 @@ class RerunObserver(RunObserver):
     gives a stuck viewer ``viewer_close_timeout_s``.
     """
 
-    def __init__(self, options: TelemetryOptions, *, queue_size: int = 20000, max_block_s: float = 0.05,
-                 close_timeout_s: float = 2.0, flush_timeout_s: float = 5.0, viewer_close_timeout_s: float = 0.8,
-                 viewer_flush_timeout_s: float = 2.0,
-                 sim_clock_file_block_s: float = SIM_CLOCK_FILE_BLOCK_S):
+    def __init__(
+        self,
+        options: TelemetryOptions,
+        *,
+        queue_size: int = 20000,
+        max_block_s: float = 0.05,
+        close_timeout_s: float = 2.0,
+        flush_timeout_s: float = 5.0,
+        viewer_close_timeout_s: float = 0.8,
+        viewer_flush_timeout_s: float = 2.0,
+        sim_clock_file_block_s: float = SIM_CLOCK_FILE_BLOCK_S,
+    ):
         self.options = options
         self.sim_clock_file_block_s = sim_clock_file_block_s
         self.warnings: list[str] = []
@@ -70,12 +78,23 @@ class RerunObserver(RunObserver):
         self._file_error: str | None = None
         self.steps = 0  # records the run produced
         if options.record_path is not None:
-            self._senders[FILE] = Sender(warn=self._warn, queue_size=queue_size, max_block_s=max_block_s,
-                                         close_timeout_s=close_timeout_s, name="rerun-file", what="file")
+            self._senders[FILE] = Sender(
+                warn=self._warn,
+                queue_size=queue_size,
+                max_block_s=max_block_s,
+                close_timeout_s=close_timeout_s,
+                name="rerun-file",
+                what="file",
+            )
         if options.streams:
-            self._senders[VIEWER] = Sender(warn=self._warn, queue_size=queue_size, max_block_s=max_block_s,
-                                           close_timeout_s=viewer_close_timeout_s, name="rerun-viewer",
-                                           what="viewer")
+            self._senders[VIEWER] = Sender(
+                warn=self._warn,
+                queue_size=queue_size,
+                max_block_s=max_block_s,
+                close_timeout_s=viewer_close_timeout_s,
+                name="rerun-viewer",
+                what="viewer",
+            )
             # The final flush and disconnect are bounded in close_stream (each viewer_flush_timeout_s);
             # close() waits for them, and a little more for a loaded machine to get round to it.
             self._senders[VIEWER].closing_timeout_s = 2 * viewer_flush_timeout_s + viewer_close_timeout_s
@@ -175,8 +194,11 @@ class RerunObserver(RunObserver):
         else:
             options = dataclasses.replace(self.options, record_path=None)
         try:
-            rec = open_stream(options, blueprint=lambda: robot_blueprint(
-                [name], max_turn_probability=info.max_turn_probability), warn=self._warn)
+            rec = open_stream(
+                options,
+                blueprint=lambda: robot_blueprint([name], max_turn_probability=info.max_turn_probability),
+                warn=self._warn,
+            )
         except Exception as err:  # rerun could not create or write the file
             if kind == FILE:
                 self._file_error = str(err)
@@ -186,8 +208,14 @@ class RerunObserver(RunObserver):
         import rerun as rr
 
         what = self.options.url if kind == VIEWER else "file"
-        session = _RunSession(StepLogger(rr, rec, name, info), rec, warn=self._warn,
-                              flush_timeout_s=self._flush_timeout[kind], what=what, kind=kind)
+        session = _RunSession(
+            StepLogger(rr, rec, name, info),
+            rec,
+            warn=self._warn,
+            flush_timeout_s=self._flush_timeout[kind],
+            what=what,
+            kind=kind,
+        )
         self._sessions[kind] = session
         session.attempt(session.logger.start)
         return session
@@ -238,5 +266,6 @@ class _RunSession:
         self.attempt(self.logger.steps, steps)
 
     def close(self) -> None:
-        self.close_error = close_stream(self.rec, timeout_s=self.flush_timeout_s, warn=self.warn, what=self.what,
-                                        is_file=self.kind == FILE)
+        self.close_error = close_stream(
+            self.rec, timeout_s=self.flush_timeout_s, warn=self.warn, what=self.what, is_file=self.kind == FILE
+        )

@@ -46,6 +46,7 @@ MAX_BATCH = 512
 # Opening and closing
 # ---------------------------------------------------------------------------------------------
 
+
 def viewer_unreachable(host: str, port: int, timeout_s: float = CONNECT_TIMEOUT_S) -> str | None:
     """None when something accepts TCP connections at host:port, else why not (one line)."""
     try:
@@ -78,20 +79,26 @@ def live_target(options: TelemetryOptions, warn) -> tuple[str | None, str | None
         _, host, port = parse_url(options.url)
         why = viewer_unreachable(host, port)
         if why:
-            warn(f"no rerun viewer at {options.url}: {why}; running without live telemetry"
-                 + (f" (still recording to {options.record_path})" if options.record_path else "")
-                 + ". Start one with: rerun --bind 0.0.0.0")
+            warn(
+                f"no rerun viewer at {options.url}: {why}; running without live telemetry"
+                + (f" (still recording to {options.record_path})" if options.record_path else "")
+                + ". Start one with: rerun --bind 0.0.0.0"
+            )
             return None, None
         return options.url, None
     if options.mode == "spawn":
         exe = find_viewer_executable()
         if exe is None:
-            warn("--telemetry spawn: the 'rerun' program is not on PATH (it comes with "
-                 f"{install_command('telemetry')}); running without a viewer")
+            warn(
+                "--telemetry spawn: the 'rerun' program is not on PATH (it comes with "
+                f"{install_command('telemetry')}); running without a viewer"
+            )
             return None, None
         if not display_available():
-            warn("--telemetry spawn: no display (DISPLAY/WAYLAND_DISPLAY unset), cannot open a viewer "
-                 "here; use --telemetry connect to a viewer on another machine, or --record")
+            warn(
+                "--telemetry spawn: no display (DISPLAY/WAYLAND_DISPLAY unset), cannot open a viewer "
+                "here; use --telemetry connect to a viewer on another machine, or --record"
+            )
             return None, None
         _, _, port = parse_url(options.url)
         return f"rerun+http://127.0.0.1:{port}/proxy", exe
@@ -117,8 +124,7 @@ def open_stream(options: TelemetryOptions, *, blueprint=None, warn=None):
             warn(f"default viewer layout unavailable: {err}")
             blueprint = None
 
-    rec = rr.RecordingStream(options.application_id,
-                             recording_id=options.recording_id or new_recording_id())
+    rec = rr.RecordingStream(options.application_id, recording_id=options.recording_id or new_recording_id())
     if exe is not None and url is not None:  # (a viewer to spawn always comes with its url)
         port = parse_url(url)[2]
         try:
@@ -158,8 +164,10 @@ def close_stream(rec, *, timeout_s: float, warn, what: str, is_file: bool = Fals
     except Exception as err:  # rerun raises RuntimeError when a sink fails (viewer gone, disk full)
         error = str(err) or type(err).__name__
         if not is_file:
-            warn(f"the rerun viewer {what} stopped taking data ({error}); the live view is incomplete "
-                 "(a --record file is written by its own stream)")
+            warn(
+                f"the rerun viewer {what} stopped taking data ({error}); the live view is incomplete "
+                "(a --record file is written by its own stream)"
+            )
     closer = threading.Thread(target=_disconnect, args=(rec, warn), name="rerun-close", daemon=True)
     closer.start()
     closer.join(timeout=timeout_s if error is None else min(timeout_s, 0.3))
@@ -193,6 +201,7 @@ def release_exit_handler() -> None:
 # The off-thread sender
 # ---------------------------------------------------------------------------------------------
 
+
 class Session(Protocol):
     """What the sender's worker drives once a stream is open."""
 
@@ -222,8 +231,16 @@ class Sender:
     at most ``close_timeout_s`` between two batches.
     """
 
-    def __init__(self, *, warn: Callable[[str], None], queue_size: int = 20000, max_block_s: float = 0.05,
-                 close_timeout_s: float = 2.0, name: str = "rerun-telemetry", what: str = "viewer or file"):
+    def __init__(
+        self,
+        *,
+        warn: Callable[[str], None],
+        queue_size: int = 20000,
+        max_block_s: float = 0.05,
+        close_timeout_s: float = 2.0,
+        name: str = "rerun-telemetry",
+        what: str = "viewer or file",
+    ):
         self.warn = warn
         self.max_block_s = max_block_s
         self.close_timeout_s = close_timeout_s
@@ -270,8 +287,10 @@ class Sender:
             self.dropped += 1
             if not self._degraded:
                 self._degraded = True
-                self.warn(f"telemetry is falling behind; dropping steps from the {self.what} "
-                          "(the control loop is not affected)")
+                self.warn(
+                    f"telemetry is falling behind; dropping steps from the {self.what} "
+                    "(the control loop is not affected)"
+                )
 
     def close(self) -> None:
         """Let the worker drain and close its session; give up after ``close_timeout_s`` without progress.
@@ -323,8 +342,10 @@ class Sender:
         self._finished = True
         if self._thread.is_alive():
             self.abandoned = True
-            self.warn(f"telemetry made no progress for {allowed:g} s while {self.phase}; "
-                      f"the end of the run may be missing from the {self.what}")
+            self.warn(
+                f"telemetry made no progress for {allowed:g} s while {self.phase}; "
+                f"the end of the run may be missing from the {self.what}"
+            )
             release_exit_handler()
 
     def _allowed(self, phase: str) -> float:

@@ -33,8 +33,18 @@ from robot_runtime.telemetry.layout import (
 from robot_runtime.telemetry.options import TelemetryOptions
 from robot_runtime.telemetry.streams import close_stream, log, open_stream
 
-_PALETTE = [(40, 120, 255), (60, 200, 90), (230, 60, 160), (150, 90, 255), (0, 190, 200),
-            (200, 170, 0), (255, 100, 60), (120, 200, 255), (180, 255, 120), (255, 160, 220)]
+_PALETTE = [
+    (40, 120, 255),
+    (60, 200, 90),
+    (230, 60, 160),
+    (150, 90, 255),
+    (0, 190, 200),
+    (200, 170, 0),
+    (255, 100, 60),
+    (120, 200, 255),
+    (180, 255, 120),
+    (255, 160, 220),
+]
 TARGET_RADIUS_M = 0.12
 
 
@@ -50,7 +60,7 @@ def trail_rows(xy: np.ndarray, segment_points: int) -> tuple[list[int], list[np.
         k = max(0, (p - 1) // step) if p else 0
         start = k * step
         segs.append(k)
-        strips.append(xy[start:p + 1])
+        strips.append(xy[start : p + 1])
         at.append(p)
     return segs, strips, at
 
@@ -82,16 +92,27 @@ def _check(times_s, robots_xy, robots_heading, nest_xy, targets_xy, target_found
             target_found_time_s = np.full(len(targets_xy), np.inf)
         target_found_time_s = np.asarray(target_found_time_s, dtype=float)
         if target_found_time_s.shape != (len(targets_xy),):
-            raise ValueError(f"target_found_time_s must have shape ({len(targets_xy)},), "
-                             f"got {target_found_time_s.shape}")
+            raise ValueError(
+                f"target_found_time_s must have shape ({len(targets_xy)},), got {target_found_time_s.shape}"
+            )
     return times_s, robots_xy, robots_heading, nest_xy, targets_xy, target_found_time_s
 
 
-def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarray,
-                  robots_heading: np.ndarray, nest_xy: np.ndarray, work_area_radius_m: float,
-                  targets_xy: np.ndarray | None = None, target_found_time_s: np.ndarray | None = None,
-                  name_prefix: str = "robots", max_trail_rows: int = 500,
-                  trail_segment_points: int = 50, provenance: dict | None = None) -> None:
+def log_swarm_run(
+    stream_or_options,
+    *,
+    times_s: np.ndarray,
+    robots_xy: np.ndarray,
+    robots_heading: np.ndarray,
+    nest_xy: np.ndarray,
+    work_area_radius_m: float,
+    targets_xy: np.ndarray | None = None,
+    target_found_time_s: np.ndarray | None = None,
+    name_prefix: str = "robots",
+    max_trail_rows: int = 500,
+    trail_segment_points: int = 50,
+    provenance: dict | None = None,
+) -> None:
     """Log a whole swarm run.
 
     ``stream_or_options``: a ``rerun.RecordingStream`` (used as is, left open) or
@@ -103,7 +124,8 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
     study's, ``core.provenance.collect``) is stored as a static JSON document.
     """
     times_s, robots_xy, robots_heading, nest_xy, targets_xy, target_found_time_s = _check(
-        times_s, robots_xy, robots_heading, nest_xy, targets_xy, target_found_time_s)
+        times_s, robots_xy, robots_heading, nest_xy, targets_xy, target_found_time_s
+    )
     owned = isinstance(stream_or_options, TelemetryOptions)
     if owned:
         from robot_runtime.telemetry.blueprint import swarm_blueprint
@@ -118,12 +140,14 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
     n_t, n_robots = robots_xy.shape[:2]
     steps = np.arange(n_t)
     if provenance is not None:
-        rec.log("provenance", rr.TextDocument(json.dumps(json_safe(provenance), indent=1), media_type="text/plain"),
-                static=True)
+        rec.log(
+            "provenance",
+            rr.TextDocument(json.dumps(json_safe(provenance), indent=1), media_type="text/plain"),
+            static=True,
+        )
 
     def indexes(rows: np.ndarray | slice | list):
-        return [rr.TimeColumn("control_time", duration=times_s[rows]),
-                rr.TimeColumn("step", sequence=steps[rows])]
+        return [rr.TimeColumn("control_time", duration=times_s[rows]), rr.TimeColumn("step", sequence=steps[rows])]
 
     for root in (name_prefix.split("/")[0], "nest", "targets"):
         flip_y(rr, rec, root)
@@ -136,46 +160,65 @@ def log_swarm_run(stream_or_options, *, times_s: np.ndarray, robots_xy: np.ndarr
         xy = robots_xy[:, i, :]
         heading = robots_heading[:, i]
         rec.log(f"{root}/pose", rr.Points2D.from_fields(radii=[ROBOT_RADIUS_M], colors=[color]), static=True)
-        rec.send_columns(f"{root}/pose", indexes=indexes(slice(None)),
-                         columns=rr.Points2D.columns(positions=xy))
-        rec.send_columns(f"{root}/heading", indexes=indexes(slice(None)),
-                         columns=rr.Arrows2D.columns(origins=xy, vectors=heading_vectors(heading)))
+        rec.send_columns(f"{root}/pose", indexes=indexes(slice(None)), columns=rr.Points2D.columns(positions=xy))
+        rec.send_columns(
+            f"{root}/heading",
+            indexes=indexes(slice(None)),
+            columns=rr.Arrows2D.columns(origins=xy, vectors=heading_vectors(heading)),
+        )
         seg_list, strips, at_list = trail_rows(xy[thin], trail_segment_points)
         segs, at = np.asarray(seg_list), np.asarray(at_list)
         for k in np.unique(segs):
             rows = np.flatnonzero(segs == k)
             path = f"{root}/trail/{k}"
             rec.log(path, rr.LineStrips2D.from_fields(colors=[color + (140,)], radii=[0.02]), static=True)
-            rec.send_columns(path, indexes=indexes(thin[at[rows]]),
-                             columns=rr.LineStrips2D.columns(strips=[strips[j] for j in rows]))
+            rec.send_columns(
+                path, indexes=indexes(thin[at[rows]]), columns=rr.LineStrips2D.columns(strips=[strips[j] for j in rows])
+            )
 
     moved = np.concatenate([[True], np.hypot(*np.diff(nest_xy, axis=0).T) >= 0.01])
     nest_rows = np.flatnonzero(moved)
-    rec.log("nest", rr.Points2D.from_fields(radii=[NEST_RADIUS_M], colors=[COLORS["nest"]], labels=["nest"]),
-            static=True)
-    rec.send_columns("nest", indexes=indexes(nest_rows),
-                     columns=rr.Points2D.columns(positions=nest_xy[nest_rows]))
-    for part, radius, edge in (("inner", work_area_radius_m, COLORS["inner"]),
-                                ("outer", work_area_radius_m + OUTER_MARGIN_M, COLORS["outer"])):
-        rec.log(f"nest/work_area/{part}", rr.Ellipses2D.from_fields(
-            half_sizes=[[radius, radius]], colors=[edge], line_radii=[0.03]), static=True)
-        rec.send_columns(f"nest/work_area/{part}", indexes=indexes(nest_rows),
-                         columns=rr.Ellipses2D.columns(centers=nest_xy[nest_rows]))
+    rec.log(
+        "nest", rr.Points2D.from_fields(radii=[NEST_RADIUS_M], colors=[COLORS["nest"]], labels=["nest"]), static=True
+    )
+    rec.send_columns("nest", indexes=indexes(nest_rows), columns=rr.Points2D.columns(positions=nest_xy[nest_rows]))
+    for part, radius, edge in (
+        ("inner", work_area_radius_m, COLORS["inner"]),
+        ("outer", work_area_radius_m + OUTER_MARGIN_M, COLORS["outer"]),
+    ):
+        rec.log(
+            f"nest/work_area/{part}",
+            rr.Ellipses2D.from_fields(half_sizes=[[radius, radius]], colors=[edge], line_radii=[0.03]),
+            static=True,
+        )
+        rec.send_columns(
+            f"nest/work_area/{part}",
+            indexes=indexes(nest_rows),
+            columns=rr.Ellipses2D.columns(centers=nest_xy[nest_rows]),
+        )
 
     if targets_xy is not None and len(targets_xy):
         row_times, masks = found_rows(times_s, target_found_time_s)
         row_steps = np.minimum(np.searchsorted(times_s, row_times, side="left"), n_t - 1)
         idx = [rr.TimeColumn("control_time", duration=row_times), rr.TimeColumn("step", sequence=row_steps)]
-        rec.log("targets/found", rr.Points2D.from_fields(radii=[TARGET_RADIUS_M], colors=[COLORS["inner"]]),
-                static=True)
-        rec.log("targets/remaining", rr.Points2D.from_fields(radii=[TARGET_RADIUS_M], colors=[(160, 160, 160)]),
-                static=True)
+        rec.log(
+            "targets/found", rr.Points2D.from_fields(radii=[TARGET_RADIUS_M], colors=[COLORS["inner"]]), static=True
+        )
+        rec.log(
+            "targets/remaining", rr.Points2D.from_fields(radii=[TARGET_RADIUS_M], colors=[(160, 160, 160)]), static=True
+        )
         for path, pick in (("targets/found", lambda m: m), ("targets/remaining", lambda m: ~m)):
             chosen = [targets_xy[pick(m)] for m in masks]
-            rec.send_columns(path, indexes=idx, columns=rr.Points2D.columns(
-                positions=np.concatenate(chosen).reshape(-1, 2)).partition([len(c) for c in chosen]))
-        rec.send_columns("targets/found_count", indexes=idx,
-                         columns=rr.Scalars.columns(scalars=[float(m.sum()) for m in masks]))
+            rec.send_columns(
+                path,
+                indexes=idx,
+                columns=rr.Points2D.columns(positions=np.concatenate(chosen).reshape(-1, 2)).partition(
+                    [len(c) for c in chosen]
+                ),
+            )
+        rec.send_columns(
+            "targets/found_count", indexes=idx, columns=rr.Scalars.columns(scalars=[float(m.sum()) for m in masks])
+        )
         rec.log("targets/found_count", rr.SeriesLines(names=["targets found"]), static=True)
 
     if owned:
