@@ -4,4 +4,4 @@ Pure logic (sound model, controller, nest paths) lives in modules with no I/O; t
 joins it to the devices chosen in the configuration (see ``drivers``).
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
