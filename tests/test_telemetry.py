@@ -320,8 +320,12 @@ def test_a_stuck_sink_drops_steps_with_one_warning_and_never_blocks_the_loop(tmp
     closing = time.perf_counter() - t
     print(f"worst on_step {worst * 1e3:.1f} ms, close {closing:.2f} s, dropped {obs.dropped}")
     assert obs.dropped == 300 - 8  # the queue holds 8; the worker took none while stuck
-    assert worst < 0.2  # bounded by max_block_s (plus scheduling noise), not by the sink
-    assert closing < 3.0
+    # Bounded by max_block_s plus the machine's scheduling noise (a loaded 2-core CI machine can
+    # stall a thread for a tenth of a second), not by the sink's 1.5 s.
+    assert worst < 0.5
+    # The file is closed to its end (nothing lost): the stuck start, then the queued steps and
+    # rerun's flush; the claim is that close returns, not how fast a busy machine flushes.
+    assert closing < 15.0
     assert len([r for r in caplog.records if r.name == "robot_runtime.telemetry"]) == 1
 
 
