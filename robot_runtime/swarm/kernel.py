@@ -473,20 +473,22 @@ def _bin(d, edges):
 
 
 @nb.njit(cache=CACHE)
-def _steps_alone(
-    b0, b1, together, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
-):
+def _steps_alone(b0, b1, together, kn, robots, out, scene, recording, prm):
     """One block [b0, b1) of the robots not ``together``, that nothing couples: each runs the whole block alone.
 
     Two robots at a time (``a`` and ``b``; ``b == a`` when one is left): each robot's state is a
     local tuple (``_load``) for the whole block, which keeps it in registers, and the two robots'
     steps share no operation, so the processor overlaps them (a robot's step is a chain of
     operations that each wait for the one before). ``kn[o]``: the nest's track row at step b0 + o
-    (fixed for a still nest; for a moving one, as the robots stepped together left it). ``out``:
-    (histogram, found times, block-start distances).
+    (fixed for a still nest; for a moving one, as the robots stepped together left it). The
+    bundles (``_block``) are taken apart once, here: an array taken out of a tuple costs a reference
+    count, which the step loop must not pay.
     """
+    rob, next_turn, contact, state, mstate, skip = robots
     hist, found, d0 = out
-    n_targets = tg[0].shape[0]  # once: taking an array out of a tuple costs a reference count
+    track, tg, edges = scene
+    rec_every, rec = recording
+    n_targets = tg[0].shape[0]
     a = _next_alone(together, 0)
     while a < rob.shape[1]:
         b = _next_alone(together, a + 1)
@@ -541,9 +543,7 @@ def _check_targets_together(step, x, y, together, skip, found, tg, prm):
 
 
 @nb.njit(cache=CACHE)
-def _steps_together(
-    b0, b1, together, nk, kn, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
-):
+def _steps_together(b0, b1, together, nk, kn, robots, out, scene, recording, prm):
     """One block [b0, b1) of the robots ``together``: each takes a step, then what couples them.
 
     That is robot contact, the nest's advance (only these robots can pause it: ``_may_pause``) and
@@ -551,7 +551,10 @@ def _steps_together(
     a call per step that takes arrays costs reference counts. Fills ``kn`` (the nest's track row
     at each step) and returns the row after the block.
     """
+    rob, next_turn, contact, state, mstate, skip = robots
     hist, found, d0 = out
+    track, tg, edges = scene
+    rec_every, rec = recording
     n_targets = tg[0].shape[0]
     x, y = rob[X], rob[Y]
     last = track.shape[0] - 1
@@ -613,9 +616,7 @@ def _may_pause(x, y, nest_x, nest_y, span, prm, out):
 
 
 @nb.njit(cache=CACHE)
-def _block(
-    b0, b1, nk, sel, kn, d0, rob, next_turn, contact, state, mstate, skip, out, track, tg, edges, rec_every, rec, prm
-):
+def _block(b0, b1, nk, scratch, robots, out, scene, recording, prm):
     """One block [b0, b1) of every robot; returns the nest's track row after it.
 
     Robots are coupled (per step) by robot contact and by a moving nest that one of them could
@@ -625,8 +626,17 @@ def _block(
     other robot then runs the whole block alone on that nest. A robot's own numbers do not depend
     on the order robots are stepped in (one stream per robot), and the block-start distances are
     summed in robot order after both, so the results are those of stepping all together.
+
+    The arguments come in bundles (``_run_one`` makes them): ``scratch`` (which robots step
+    together, the nest's row at each step, the block-start distances), ``robots`` (the state
+    rows, next turn steps, contacts, the two stream states, the target-check skips), ``out``
+    (histogram, found times, block mean distances), ``scene`` (the nest's track, the targets, the
+    distance bins' edges) and ``recording`` (every how many steps, the frames' arrays).
     """
+    sel, kn, d0 = scratch
+    rob = robots[0]
     hist, found, mdist = out
+    track = scene[0]
     n = rob.shape[1]
     last = track.shape[0] - 1
     if prm.robot_contact or prm.step_major:
@@ -638,63 +648,28 @@ def _block(
         sel[:] = False
         coupled = 0
     if coupled > 0:
-        nk_end = _steps_together(
-            b0,
-            b1,
-            sel,
-            nk,
-            kn,
-            rob,
-            next_turn,
-            contact,
-            state,
-            mstate,
-            skip,
-            (hist, found, d0),
-            track,
-            tg,
-            edges,
-            rec_every,
-            rec,
-            prm,
-        )
+        nk_end = _steps_together(b0, b1, sel, nk, kn, robots, (hist, found, d0), scene, recording, prm)
     else:
         # No robot can pause the nest in this block: it advances one row per step (to its end).
         for o in range(b1 - b0):
             kn[o] = min(nk + o, last) if prm.nest_moves else nk
         nk_end = min(nk + b1 - b0, last) if prm.nest_moves else nk
     if coupled < n:
-        _steps_alone(
-            b0,
-            b1,
-            sel,
-            kn,
-            rob,
-            next_turn,
-            contact,
-            state,
-            mstate,
-            skip,
-            (hist, found, d0),
-            track,
-            tg,
-            edges,
-            rec_every,
-            rec,
-            prm,
-        )
+        _steps_alone(b0, b1, sel, kn, robots, (hist, found, d0), scene, recording, prm)
     for i in range(n):
         mdist[b0 // prm.block] += d0[i] / n
     return nk_end
 
 
 @nb.njit(cache=CACHE)
-def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, found, mdist, nest_end, rec_every, rec):
+def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, results, recording):
     """One run: its robots' state, the blocks, then the containment statistic and the nest's end.
 
     ``targets``: the run's targets, their cell starts and items, and the grid (an array of
-    (x0, y0, cell size, nx, ny)), as ``target_grid`` makes them.
+    (x0, y0, cell size, nx, ny)), as ``target_grid`` makes them; ``results``: this run's rows of
+    within, found times, block mean distances and the nest's end.
     """
+    within, found, mdist, nest_end = results
     targ, cstart, citems, g = targets
     tg = (targ, cstart, citems, (g[0], g[1], g[2], int(g[3]), int(g[4])))
     n = x0.shape[0]
@@ -717,73 +692,44 @@ def _run_one(x0, y0, h0, seeds, mseeds, track, prm, edges, targets, within, foun
     sel = np.empty(n, np.bool_)  # scratch of _block: which robots are stepped together
     kn = np.empty(prm.block, np.int64)  # the nest's track row at each step of the block
     d0 = np.empty(n)  # and each robot's distance at the block's start
+    robots = (rob, next_turn, contact, state, mstate, skip)
+    scene = (track, tg, edges)
     for b0 in range(0, prm.n_steps, prm.block):
-        nk = _block(
-            b0,
-            min(prm.n_steps, b0 + prm.block),
-            nk,
-            sel,
-            kn,
-            d0,
-            rob,
-            next_turn,
-            contact,
-            state,
-            mstate,
-            skip,
-            (hist, found, mdist),
-            track,
-            tg,
-            edges,
-            rec_every,
-            rec,
-            prm,
-        )
+        b1 = min(prm.n_steps, b0 + prm.block)
+        nk = _block(b0, b1, nk, (sel, kn, d0), robots, (hist, found, mdist), scene, recording, prm)
     within[:] = np.cumsum(hist[:-1]) / prm.n_steps
     nest_end[0] = track[nk, 0]
     nest_end[1] = track[nk, 1]
 
 
 @nb.njit(cache=CACHE, parallel=True)
-def _run_batch(
-    x0,
-    y0,
-    h0,
-    seeds,
-    mseeds,
-    track,
-    prm,
-    edges,
-    targ,
-    cstart,
-    citems,
-    grid,
-    within,
-    found,
-    mdist,
-    nest_end,
-    rec_every,
-    rec_xy,
-    rec_h,
-    rec_nest,
-):
+def _run_batch(start, seeds, track, prm, edges, targets, results, recording):
+    """Every run of the batch, in parallel: ``start`` (x, y, heading), ``seeds`` (the robots' decision
+    and motion streams), ``targets`` (per run, and the grid), ``results`` (within, found, block mean
+    distances, nest end) and ``recording`` (every how many steps, the frames' arrays), run by run.
+
+    The bundles are taken apart before the parallel loop, which passes arrays to its workers.
+    """
+    x0, y0, h0 = start
+    kseeds, mseeds = seeds
+    targ, cstart, citems, grid = targets
+    within, found, mdist, nest_end = results
+    rec_every, rec_xy, rec_h, rec_nest = recording
     for r in nb.prange(x0.shape[0]):
+        run_targets = (targ[r], cstart[r], citems[r], grid)
+        run_results = (within[r], found[r], mdist[r], nest_end[r])
         _run_one(
             x0[r],
             y0[r],
             h0[r],
-            seeds[r],
+            kseeds[r],
             mseeds[r],
             track,
             prm,
             edges,
-            (targ[r], cstart[r], citems[r], grid),
-            within[r],
-            found[r],
-            mdist[r],
-            nest_end[r],
-            rec_every,
-            (rec_xy, rec_h, rec_nest),
+            run_targets,
+            run_results,
+            (rec_every, (rec_xy, rec_h, rec_nest)),
         )
 
 
@@ -887,26 +833,14 @@ def _run(cfg, seed, config_index, reps, rec_every=0, step_major=False, no_skip=F
     frames = (T + rec_every - 1) // rec_every if rec_every else 0
     rec_xy, rec_h, rec_nest = np.zeros((frames, N, 2)), np.zeros((frames, N)), np.zeros((frames, 2))
     _run_batch(
-        init.x,
-        init.y,
-        init.heading,
-        seeds,
-        mseeds,
+        (init.x, init.y, init.heading),
+        (seeds, mseeds),
         track,
         prm,
         edges,
-        init.targets,
-        cstart,
-        citems,
-        grid,
-        within,
-        found,
-        mdist,
-        nest_end,
-        int(rec_every),
-        rec_xy,
-        rec_h,
-        rec_nest,
+        (init.targets, cstart, citems, grid),
+        (within, found, mdist, nest_end),
+        (int(rec_every), rec_xy, rec_h, rec_nest),
     )
     results = world.RunResults(within, found, mdist, nest_end, reps)
     recording = None
