@@ -250,3 +250,24 @@ def test_resume_refusals_from_the_command_line_are_one_line_and_change_nothing(t
     manifest.write_text(before[checkpoint.MANIFEST].decode())
     assert {p.name: p.read_bytes() for p in chunks.iterdir()} == before
     assert np.load(next(chunks.glob("chunk-*.npz")))["within"].shape[0] == 1
+
+
+def test_a_study_is_the_same_study_wherever_its_file_lies(tmp_path):
+    # A study resumed after its experiment file moved (or the package was installed elsewhere) is
+    # the same study; a change of what the file says is not.
+    import dataclasses
+
+    data = {
+        "name": "t",
+        "report": "generic",
+        "base": {"swarm": {"engine": "plain", "duration_s": 10}},
+        "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 6]}],
+    }
+    exp, cells = study.prepare(data)
+    here = dataclasses.replace(exp, source=str(tmp_path / "a" / "t.yaml"))
+    there = dataclasses.replace(exp, source=str(tmp_path / "b" / "t.yaml"))
+    assert study.identity(here, cells, 1, 2, 1) == study.identity(there, cells, 1, 2, 1)
+    other, other_cells = study.prepare(
+        {**data, "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 8]}]}
+    )
+    assert study.identity(other, other_cells, 1, 2, 1) != study.identity(exp, cells, 1, 2, 1)

@@ -58,7 +58,8 @@ def _config_provenance(exp: Experiment, cell_list: list[Cell]) -> dict:
 
 def identity(exp: Experiment, cell_list: list[Cell], seed: int, reps: int, chunk_reps: int) -> dict:
     """What a resumed study must share with the interrupted one (not the file's path: it may move)."""
-    configs = {"experiment": to_dict(exp), "cells": [to_dict(c.config) for c in cell_list]}
+    experiment = {k: v for k, v in to_dict(exp).items() if k != "source"}  # where the file is may change
+    configs = {"experiment": experiment, "cells": [to_dict(c.config) for c in cell_list]}
     return checkpoint.identity(exp.name, configs, seed=seed, reps=reps, chunk_reps=chunk_reps)
 
 
