@@ -359,3 +359,39 @@ def test_the_nest_logs_its_steps_in_the_world_frame(tmp_path):
     assert meta["run"]["role"] == "nest" and meta["frame"]["name"] == "world" and meta["rows"] == 80
     rows = list(csv.DictReader((tmp_path / "nest.csv").open()))
     assert rows[-1]["x_m"] == rows[-1]["nest_x_m"] and float(rows[-1]["x_m"]) != float(rows[0]["x_m"])
+
+
+def test_the_import_summary_says_when_a_trial_s_drift_is_unknown(capsys):
+    # A trial the tracker saw at no time the odometry did has no drift: the line says so instead of
+    # failing on a missing number.
+    from types import SimpleNamespace
+
+    from robot_runtime.cli import trials_track
+
+    report = {
+        "offset_s": 1.5,
+        "offset_residual_mad_s": None,
+        "left_out": [],
+        "trials": [
+            {
+                "trial": 1,
+                "condition": "chemotaxis",
+                "coverage": 0.0,
+                "drift_final_m": None,
+                "drift_max_m": None,
+                "track": "t1.csv",
+            },
+            {
+                "trial": 2,
+                "condition": "chemotaxis",
+                "coverage": 1.0,
+                "drift_final_m": 0.01,
+                "drift_max_m": 0.02,
+                "track": "t2.csv",
+            },
+        ],
+    }
+    trials_track._print_import(report, SimpleNamespace(offset=1.5), 0)
+    out = capsys.readouterr().out
+    assert "trial 1 (chemotaxis): 0% tracked, odometry drift unknown" in out
+    assert "trial 2 (chemotaxis): 100% tracked, odometry drift 0.010 m at the end, 0.020 m at most" in out

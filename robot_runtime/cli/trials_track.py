@@ -335,10 +335,11 @@ def _print_import(report, args, n_estimates) -> None:
     spread = "" if residual is None else f", residual {residual:.3f} s (median absolute deviation)"
     print(f"clock offset {offset:+.3f} s ({how}{spread})")
     for t in report["trials"]:
-        print(
-            f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, odometry drift "
-            f"{t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most -> {t['track']}"
-        )
+        if t["drift_final_m"] is None:  # no time at which both the tracker and the odometry had a pose
+            drift = "odometry drift unknown (no pose in common with the tracker)"
+        else:
+            drift = f"odometry drift {t['drift_final_m']:.3f} m at the end, {t['drift_max_m']:.3f} m at most"
+        print(f"  trial {t['trial']} ({t['condition']}): {t['coverage']:.0%} tracked, {drift} -> {t['track']}")
     for k in report["left_out"]:
         print(f"  trial {k}: no tracker data in its time: not tracked")
 
