@@ -108,13 +108,16 @@ def _add_output(p: argparse.ArgumentParser, figures: bool = False) -> None:
         )
 
 
+def _parser(sub, name: str, help: str, config_help: str | None = None):
+    """One of this module's commands, with the shared examples; ``config_help``: it takes ``--config``."""
+    p = sub.add_parser(name, help=help, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    if config_help is not None:
+        p.add_argument("--config", default=None, metavar="FILE|NAME", help=config_help)
+    return p
+
+
 def register(sub) -> None:
-    p = sub.add_parser(
-        "reproduce",
-        help="run the paper's simulation experiments and write reports",
-        epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = _parser(sub, "reproduce", "run the paper's simulation experiments and write reports")
     p.add_argument(
         "name",
         help="containment, heatmap, search-stationary, search-moving, hardware-arena, "
@@ -135,17 +138,11 @@ def register(sub) -> None:
     _add_scale_out(p)
     p.set_defaults(func=_interruptible(cmd_reproduce))
 
-    p = sub.add_parser(
+    p = _parser(
+        sub,
         "swarm",
-        help="simulate one swarm configuration",
-        epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--config",
-        default=None,
-        metavar="FILE|NAME",
-        help="swarm or robot runtime configuration YAML, or a shipped config by name (sim, ...) "
+        "simulate one swarm configuration",
+        "swarm or robot runtime configuration YAML, or a shipped config by name (sim, ...) "
         "(default: built-in defaults, 1500 s)",
     )
     add_overrides(p, "swarm.robots=20")
@@ -170,17 +167,11 @@ def register(sub) -> None:
     _add_scale_out(p, "master seed (default: the file's run.seed, else 1)")
     p.set_defaults(func=_interruptible(cmd_swarm))
 
-    p = sub.add_parser(
+    p = _parser(
+        sub,
         "design",
-        help="recommend d_c, M and D for a wanted containment radius d_w",
-        epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--config",
-        default=None,
-        metavar="FILE|NAME",
-        help="design for this robot: a runtime or swarm configuration (its sound model, speed, "
+        "recommend d_c, M and D for a wanted containment radius d_w",
+        "design for this robot: a runtime or swarm configuration (its sound model, speed, "
         "turn mode, motion noise, robots); default: the paper's robot",
     )
     add_overrides(p, "robot.speed_m_s=0.3")
