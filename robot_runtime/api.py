@@ -120,17 +120,8 @@ def run_study(
     elif resume:
         raise ValueError("resume=True needs out (the folder of the interrupted study)")
     try:
-        result = study.simulate(
-            exp,
-            cells,
-            seed,
-            reps,
-            workers=workers,
-            scheduler=scheduler,
-            chunk_reps=chunk_reps,
-            store=store,
-            entry="robot_runtime.api.run_study",
-        )
+        scale: dict[str, Any] = {"workers": workers, "scheduler": scheduler, "chunk_reps": chunk_reps}
+        result = study.simulate(exp, cells, seed, reps, **scale, store=store, entry="robot_runtime.api.run_study")
         if folder is not None:
             result.write(folder, fmt=fmt, dpi=dpi)
     finally:
@@ -153,16 +144,8 @@ def run_swarm(
     _check_runs(reps=reps, seed=seed, workers=workers, chunk_reps=chunk_reps)
     cfg = load_swarm_config(config, overrides)
     exp, cells = study.single(cfg, source=None if isinstance(config, Mapping) or config is None else str(config))
-    return study.simulate(
-        exp,
-        cells,
-        seed,
-        reps,
-        workers=workers,
-        scheduler=scheduler,
-        chunk_reps=chunk_reps,
-        entry="robot_runtime.api.run_swarm",
-    )
+    scale: dict[str, Any] = {"workers": workers, "scheduler": scheduler, "chunk_reps": chunk_reps}
+    return study.simulate(exp, cells, seed, reps, **scale, entry="robot_runtime.api.run_swarm")
 
 
 def run_robot(

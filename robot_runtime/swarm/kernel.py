@@ -443,16 +443,12 @@ def _load(i, rob, next_turn, contact, state, mstate):
 
 @nb.njit(cache=CACHE, inline="always")
 def _store(i, rs, rob, next_turn, contact, state, mstate):
-    """The local tuple back into robot ``i``'s columns."""
-    (
-        (rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i]),
-        (rob[LAST_D, i], rob[LAST_E, i]),
-        (rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i]),
-        (rob[HELD_V, i], rob[HELD_W, i]),
-        contact[i],
-        state[i],
-        mstate[i],
-    ) = rs
+    """The local tuple back into robot ``i``'s columns (``_load``'s layout)."""
+    pose, sound, ctl, held, contact[i], state[i], mstate[i] = rs
+    rob[X, i], rob[Y, i], rob[H, i], rob[COS, i], rob[SIN, i] = pose
+    rob[LAST_D, i], rob[LAST_E, i] = sound
+    rob[SUM_A, i], rob[SUM_A2, i], rob[PREV, i], rob[P, i], next_turn[i], rob[ROT_LEFT, i] = ctl
+    rob[HELD_V, i], rob[HELD_W, i] = held
 
 
 @nb.njit(cache=CACHE)
