@@ -289,3 +289,16 @@ def test_swarm_and_single_robot_world_build_the_same_nest_path():
     assert swarm.nest_path().length_m >= 0.2 * 0.605 * 900
     track = world.nest_track(swarm)
     np.testing.assert_allclose(track[0, :2], swarm.nest_path().waypoints[0])
+
+
+@pytest.mark.parametrize("robots", [1, 3])
+def test_a_recording_inside_a_block_shows_every_robot_where_it_is(robots):
+    # Robots alone are stepped two at a time; with an odd count the last one steps alone, and a
+    # frame taken inside a block (every 7 steps, a block is 40) must show it where it is then, as
+    # stepping every robot together records it.
+    cfg = small(swarm__robots=robots, swarm__duration_s=20)
+    _, rec = kernel._run(cfg, 3, 0, [0], rec_every=7)
+    _, together = kernel._run(cfg, 3, 0, [0], rec_every=7, step_major=True)
+    np.testing.assert_array_equal(rec.robots_xy, together.robots_xy)
+    np.testing.assert_array_equal(rec.robots_heading, together.robots_heading)
+    assert np.ptp(rec.robots_xy[:, -1, 0]) > 0.1  # the last robot does move between frames

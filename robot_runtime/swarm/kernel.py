@@ -498,7 +498,8 @@ def _steps_alone(b0, b1, together, kn, robots, out, scene, recording, prm):
                 nest_x, nest_y = track[kn[step - b0], 0], track[kn[step - b0], 1]
             if rec_every > 0 and step % rec_every == 0:
                 _record(step // rec_every, a, ra[0], track[kn[step - b0]], rec)
-                _record(step // rec_every, b, rb[0], track[kn[step - b0]], rec)  # (b == a: the same again)
+                if two:  # (alone, rb is a's unstepped copy: it must not overwrite a's frame)
+                    _record(step // rec_every, b, rb[0], track[kn[step - b0]], rec)
             ra, da = _robot_step(step, step - b0, ra, nest_x, nest_y, prm)
             hist[_bin(da, edges)] += 1.0
             if two:
