@@ -20,14 +20,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from robot_runtime.app import config as runtime_config
 from robot_runtime.core.errors import ConfigError
-from robot_runtime.core.schema import build, spec
+from robot_runtime.core.schema import build, loader_set, spec
 from robot_runtime.core.yaml_io import read_yaml
 from robot_runtime.swarm import experiments
 
@@ -74,7 +74,7 @@ class Study:
         doc="experiment -> {max: largest |diff|, mean: mean |diff|}, the limits a set-up must meet in that table",
     )
     joint: tuple[Variant, ...] = spec(default_factory=tuple, doc="whole set-ups scored on every table")
-    source: str | None = field(default=None, compare=False, init=False)
+    source: str | None = loader_set(None)  # the file it was read from
 
     def validate(self) -> None:
         if self.fit not in self.scored:
@@ -99,8 +99,7 @@ class Study:
 
 def load_study(path: str | Path = STUDY_FILE) -> Study:
     study = build(Study, read_yaml(path, "study file"), source=str(path))
-    object.__setattr__(study, "source", str(path))
-    return study
+    return dataclasses.replace(study, source=str(path))
 
 
 def grid_variants(study: Study) -> list[Variant]:
