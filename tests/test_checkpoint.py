@@ -101,15 +101,18 @@ def test_another_study_a_damaged_chunk_and_an_edited_manifest_are_refused(tmp_pa
     assert _store(tmp_path).done_runs == 2
 
 
+def _tiny_study(m_values: list) -> dict:
+    """A two-cell plain-engine study of 10 s runs over M."""
+    return {
+        "name": "t",
+        "report": "generic",
+        "base": {"swarm": {"engine": "plain", "duration_s": 10}},
+        "axes": [{"name": "M", "key": "control.multiplier_M", "values": m_values}],
+    }
+
+
 def test_claim_resumes_an_interrupted_study_and_refuses_a_finished_one(tmp_path):
-    exp, cells = study.prepare(
-        {
-            "name": "t",
-            "report": "generic",
-            "base": {"swarm": {"engine": "plain", "duration_s": 10}},
-            "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 6]}],
-        }
-    )
+    exp, cells = study.prepare(_tiny_study([4, 6]))
     ident = study.identity(exp, cells, 1, 2, 1)
     with pytest.raises(ConfigError, match="nothing to resume"):
         study.claim(tmp_path, "t", ident, 4, resume=True)
@@ -193,41 +196,14 @@ def test_resume_refusals_from_the_command_line_are_one_line_and_change_nothing(t
     out = tmp_path / "o"
     res = run_cli("reproduce", str(tmp_path / "s.yaml"), "--resume", "--out", str(out))
     assert res.returncode == 2 and "nothing to resume" in res.stderr and len(res.stderr.splitlines()) == 1
-    res = run_cli(
-        "swarm",
-        "--config",
-        str(ROOT / "configs" / "sim.yaml"),
-        "--set",
-        "swarm.engine=plain",
-        "--set",
-        "swarm.duration_s=10",
-        "--reps",
-        "2",
-        "--chunk-reps",
-        "1",
-        "--out",
-        str(out),
-    )
+    swarm = ["swarm", "--config", str(ROOT / "configs" / "sim.yaml"), "--set", "swarm.engine=plain"]
+    swarm += ["--set", "swarm.duration_s=10", "--reps", "2", "--chunk-reps", "1", "--out", str(out)]
+    res = run_cli(*swarm)
     assert res.returncode == 0, res.stderr
     chunks = checkpoint.chunk_dir(out, "swarm")
     before = {p.name: p.read_bytes() for p in chunks.iterdir()}
     for change in (["--seed", "9"], ["--reps", "3"], ["--set", "swarm.robots=4"]):
-        res = run_cli(
-            "swarm",
-            "--config",
-            str(ROOT / "configs" / "sim.yaml"),
-            "--set",
-            "swarm.engine=plain",
-            "--set",
-            "swarm.duration_s=10",
-            "--reps",
-            "2",
-            "--chunk-reps",
-            "1",
-            "--out",
-            str(out),
-            *change,
-        )
+        res = run_cli(*swarm, *change)
         assert res.returncode == 2 and len(res.stderr.splitlines()) == 1, res.stderr
     manifest = chunks / checkpoint.MANIFEST
     manifest.write_text(manifest.read_text().replace('"finished": true', '"finished": false'))
@@ -257,17 +233,9 @@ def test_a_study_is_the_same_study_wherever_its_file_lies(tmp_path):
     # the same study; a change of what the file says is not.
     import dataclasses
 
-    data = {
-        "name": "t",
-        "report": "generic",
-        "base": {"swarm": {"engine": "plain", "duration_s": 10}},
-        "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 6]}],
-    }
-    exp, cells = study.prepare(data)
+    exp, cells = study.prepare(_tiny_study([4, 6]))
     here = dataclasses.replace(exp, source=str(tmp_path / "a" / "t.yaml"))
     there = dataclasses.replace(exp, source=str(tmp_path / "b" / "t.yaml"))
     assert study.identity(here, cells, 1, 2, 1) == study.identity(there, cells, 1, 2, 1)
-    other, other_cells = study.prepare(
-        {**data, "axes": [{"name": "M", "key": "control.multiplier_M", "values": [4, 8]}]}
-    )
+    other, other_cells = study.prepare(_tiny_study([4, 8]))
     assert study.identity(other, other_cells, 1, 2, 1) != study.identity(exp, cells, 1, 2, 1)
